@@ -72,9 +72,7 @@ def check_finite(arr: NDArray[np.float64], name: str) -> None:
         )
 
 
-def check_unit_quaternions(
-    q: NDArray[np.float64], name: str, atol: float = UNIT_NORM_ATOL
-) -> None:
+def check_unit_quaternions(q: NDArray[np.float64], name: str, atol: float = UNIT_NORM_ATOL) -> None:
     """Raise :class:`NotUnitQuaternionError` if any row of ``q`` (N, 4) is not unit norm."""
     err = np.abs(np.sqrt(np.einsum("ij,ij->i", q, q)) - 1.0)
     if err.size and err.max() > atol:
