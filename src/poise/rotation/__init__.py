@@ -16,7 +16,9 @@ from poise.rotation.frames import *  # noqa: F403
 from poise.rotation.frames import __all__ as _fr
 from poise.rotation.kinematics import *  # noqa: F403
 from poise.rotation.kinematics import __all__ as _kin
+from poise.rotation.noncommutativity import *  # noqa: F403
+from poise.rotation.noncommutativity import __all__ as _nc
 from poise.rotation.quaternion import *  # noqa: F403
 from poise.rotation.quaternion import __all__ as _q
 
-__all__ = [*_q, *_dcm, *_aa, *_eu, *_fr, *_kin]
+__all__ = [*_q, *_dcm, *_aa, *_eu, *_fr, *_kin, *_nc]
