@@ -3,7 +3,8 @@
 Run:  python benchmarks/bench_rotation.py [--n 1000000] [--repeat 5]
 
 Prints, for N samples: batch quaternion ↔ matrix ↔ Euler conversion time for poise and for
-scipy's ``Rotation`` (the ratio is scipy time / poise time; the target is ≥ 5×), and gyro
+scipy's ``Rotation`` (the ratio is scipy time / poise time; the target is ≥ 5×; "out=" reuses
+an output buffer, which removes the page faults of a fresh 72 MB matrix array), and gyro
 integration throughput in samples/s for poise's integrators (target ≥ 20 M samples/s) with the
 ratio against ahrs's ``AngularRate`` integrator and a scipy ``Rotation`` composition loop, both
 measured on a smaller slice and scaled per sample. numba compilation is excluded (warm-up run).
@@ -51,11 +52,14 @@ def conversions(n: int, repeat: int) -> list[tuple[str, float, float]]:
     rot = Rotation.from_quat(xyzw)
     m = rot.as_matrix()
     e = rot.as_euler("ZYX")
+    buf = np.empty((n, 3, 3))
+    scipy_q2m = best_time(lambda: Rotation.from_quat(xyzw).as_matrix(), repeat)
     rows = [
+        ("quaternion → matrix", best_time(lambda: matrix_from_quaternion(q), repeat), scipy_q2m),
         (
-            "quaternion → matrix",
-            best_time(lambda: matrix_from_quaternion(q), repeat),
-            best_time(lambda: Rotation.from_quat(xyzw).as_matrix(), repeat),
+            "quaternion → matrix, out=",
+            best_time(lambda: matrix_from_quaternion(q, out=buf), repeat),
+            scipy_q2m,
         ),
         (
             "matrix → quaternion",

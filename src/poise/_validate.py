@@ -63,6 +63,9 @@ def as_batch(
 
 def check_finite(arr: NDArray[np.float64], name: str) -> None:
     """Raise :class:`NonFiniteInputError` naming the first sample that holds NaN or Inf."""
+    with np.errstate(all="ignore"):
+        if np.isfinite(arr.sum()):  # fast path: a NaN or Inf makes the sum non-finite
+            return
     ok = np.isfinite(arr)
     if not ok.all():
         flat = ok.reshape(len(arr), -1).all(axis=1) if arr.ndim > 1 else ok

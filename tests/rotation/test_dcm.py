@@ -68,3 +68,15 @@ def test_skew_is_cross_product(rng: np.random.Generator) -> None:
     a = rng.normal(size=(10, 3))
     b = rng.normal(size=(10, 3))
     np.testing.assert_allclose(np.einsum("nij,nj->ni", skew(a), b), np.cross(a, b), atol=1e-14)
+
+
+def test_out_buffer(rng: np.random.Generator) -> None:
+    q = random_unit_quaternions(rng, 50)
+    buf = np.empty((50, 3, 3))
+    res = matrix_from_quaternion(q, out=buf)
+    assert res is buf
+    np.testing.assert_array_equal(buf, matrix_from_quaternion(q))
+    from poise.errors import InputShapeError
+
+    with pytest.raises(InputShapeError, match="out must be"):
+        matrix_from_quaternion(q, out=np.empty((49, 3, 3)))

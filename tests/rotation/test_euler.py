@@ -303,8 +303,10 @@ def _scalar_loop(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     e = np.empty((q.shape[0], 3))
     back = np.empty_like(q)
     for i in range(q.shape[0]):
-        e[i] = euler_zyx_from_quat(q[i, 0], q[i, 1], q[i, 2], q[i, 3])
-        back[i] = quat_from_euler_zyx(e[i, 0], e[i, 1], e[i, 2])
+        e[i, 0], e[i, 1], e[i, 2] = euler_zyx_from_quat(q[i, 0], q[i, 1], q[i, 2], q[i, 3])
+        back[i, 0], back[i, 1], back[i, 2], back[i, 3] = quat_from_euler_zyx(
+            e[i, 0], e[i, 1], e[i, 2]
+        )
     return e, back
 
 

@@ -175,3 +175,17 @@ def test_scipy_boundary_is_scalar_last() -> None:
     xyzw = scipy_from_quaternion(q).as_quat()
     np.testing.assert_allclose(xyzw, [0, 0, np.sin(0.15), np.cos(0.15)], atol=ATOL)
     assert isinstance(scipy_from_quaternion(q), Rotation)
+
+
+def test_nonfinite_detected_even_when_sum_overflows() -> None:
+    """The finite fast path (a sum) must not hide NaN/Inf, nor flag huge finite values."""
+    big = np.full((3, 4), 1e308)
+    quat_conjugate(big)  # finite, though the sum overflows: accepted
+    big[2, 1] = np.inf
+    with pytest.raises(NonFiniteInputError, match="index 2"):
+        quat_conjugate(big)
+    q = np.ones((4, 4))
+    q[1, 0] = np.inf
+    q[1, 1] = -np.inf  # inf − inf: the sum is NaN, still caught
+    with pytest.raises(NonFiniteInputError, match="index 1"):
+        quat_conjugate(q)

@@ -88,7 +88,7 @@ def _first_at_lock(a, b, c, d, eps, rev, at_zero):  # noqa: ANN001, ANN201
     return _atan2(eps * 2.0 * c * d if rev else -2.0 * c * d, c * c - d * d)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def euler_zyx_from_quat(w, x, y, z):  # noqa: ANN001, ANN201
     """Intrinsic Z-Y-X angles ``(yaw, pitch, roll)`` (rad) of unit ``q``; scalar numba kernel.
 
@@ -109,7 +109,7 @@ def euler_zyx_from_quat(w, x, y, z):  # noqa: ANN001, ANN201
     return yaw, pitch, roll
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def quat_from_euler_zyx(yaw, pitch, roll):  # noqa: ANN001, ANN201
     """Unit quaternion ``(w, x, y, z)``, ``w ≥ 0``, of ``Rz(yaw) Ry(pitch) Rx(roll)``; scalar.
 
@@ -242,72 +242,4 @@ def _matrix_from_euler_impl(ang, ax0, ax1, ax2, c0, c1, c2):  # noqa: ANN001, AN
             0.5 * ang[i, c0], 0.5 * ang[i, c1], 0.5 * ang[i, c2], ax0, ax1, ax2
         )
         qmatrix_into(w, x, y, z, out[i])
-    return out
-
-
-@njit(cache=True, error_model="numpy")
-def _count_non_rotations_impl(m, atol):  # noqa: ANN001, ANN201
-    """Number of ``m[i]`` with ``max|R Rᵀ − I| > atol`` or ``|det R − 1| > atol``."""
-    mf = m.reshape(-1)
-    bad = 0
-    for i in range(m.shape[0]):  # branch-free: vectorises
-        o = 9 * i
-        a0, a1, a2 = mf[o], mf[o + 1], mf[o + 2]
-        b0, b1, b2 = mf[o + 3], mf[o + 4], mf[o + 5]
-        c0, c1, c2 = mf[o + 6], mf[o + 7], mf[o + 8]
-        e = max(
-            abs(a0 * a0 + a1 * a1 + a2 * a2 - 1.0),
-            abs(b0 * b0 + b1 * b1 + b2 * b2 - 1.0),
-            abs(c0 * c0 + c1 * c1 + c2 * c2 - 1.0),
-        )
-        e = max(e, abs(a0 * b0 + a1 * b1 + a2 * b2))
-        e = max(e, abs(a0 * c0 + a1 * c1 + a2 * c2))
-        e = max(e, abs(b0 * c0 + b1 * c1 + b2 * c2))
-        det = a0 * (b1 * c2 - b2 * c1) - a1 * (b0 * c2 - b2 * c0) + a2 * (b0 * c1 - b1 * c0)
-        bad += (e > atol) | (abs(det - 1.0) > atol)
-    return bad
-
-
-@njit(cache=True, error_model="numpy")
-def _quat_from_matrix_impl(m):  # noqa: ANN001, ANN201
-    """Unit quaternions (``w ≥ 0``) of rotation matrices: Shepperd's method, branch-free.
-
-    The pivot is the largest of ``4w², 4x², 4y², 4z²`` (the same choice as
-    :func:`poise.rotation.kernels.quat_from_matrix_rows`); the pivot's row of the symmetric
-    matrix ``4 q qᵀ`` is then normalised, so no division is by a small number.
-    """
-    n = m.shape[0]
-    mf = m.reshape(-1)
-    out = np.empty((n, 4))
-    of = out.reshape(-1)
-    for i in range(n):  # selects only: vectorises
-        o = 9 * i
-        m00, m01, m02 = mf[o], mf[o + 1], mf[o + 2]
-        m10, m11, m12 = mf[o + 3], mf[o + 4], mf[o + 5]
-        m20, m21, m22 = mf[o + 6], mf[o + 7], mf[o + 8]
-        t0 = 1.0 + m00 + m11 + m22  # 4w²
-        t1 = 1.0 + m00 - m11 - m22  # 4x²
-        t2 = 1.0 - m00 + m11 - m22  # 4y²
-        t3 = 1.0 - m00 - m11 + m22  # 4z²
-        wx = m21 - m12  # 4wx
-        wy = m02 - m20
-        wz = m10 - m01
-        xy = m01 + m10
-        xz = m02 + m20
-        yz = m12 + m21
-        p01 = t0 >= t1
-        p23 = t2 >= t3
-        pw = p01 & (t0 >= t2) & (t0 >= t3)
-        px = ~p01 & (t1 >= t2) & (t1 >= t3)
-        py = ~pw & ~px & p23
-        vw = t0 if pw else (wx if px else (wy if py else wz))
-        vx = wx if pw else (t1 if px else (xy if py else xz))
-        vy = wy if pw else (xy if px else (t2 if py else yz))
-        vz = wz if pw else (xz if px else (yz if py else t3))
-        k = 1.0 / math.sqrt(vw * vw + vx * vx + vy * vy + vz * vz)
-        k = -k if vw < 0.0 else k
-        of[4 * i] = k * vw
-        of[4 * i + 1] = k * vx
-        of[4 * i + 2] = k * vy
-        of[4 * i + 3] = k * vz
     return out

@@ -45,15 +45,18 @@ from poise.errors import GimbalLockWarning, InputShapeError
 from poise.rotation._euler_kernels import (
     _PIO2,
     GIMBAL_TOL,
-    _count_non_rotations_impl,
     _euler_from_quat_impl,
     _matrix_from_euler_impl,
     _quat_from_euler_impl,
-    _quat_from_matrix_impl,
     euler_zyx_from_quat,
     quat_from_euler_zyx,
 )
-from poise.rotation.dcm import ROTATION_MATRIX_ATOL, check_rotation_matrix
+from poise.rotation.dcm import (
+    ROTATION_MATRIX_ATOL,
+    _count_non_rotations_impl,
+    _quat_from_matrix_impl,
+    check_rotation_matrix,
+)
 
 __all__ = [
     "EULER_SEQUENCES",
