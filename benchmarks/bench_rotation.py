@@ -2,12 +2,18 @@
 
 Run:  python benchmarks/bench_rotation.py [--n 1000000] [--repeat 5]
 
-Prints, for N samples: batch quaternion ↔ matrix ↔ Euler conversion time for poise and for
-scipy's ``Rotation`` (the ratio is scipy time / poise time; the target is ≥ 5×; "out=" reuses
-an output buffer, which removes the page faults of a fresh 72 MB matrix array), and gyro
-integration throughput in samples/s for poise's integrators (target ≥ 20 M samples/s) with the
-ratio against ahrs's ``AngularRate`` integrator and a scipy ``Rotation`` composition loop, both
-measured on a smaller slice and scaled per sample. numba compilation is excluded (warm-up run).
+Prints, for N samples:
+
+* batch quaternion ↔ matrix ↔ Euler conversion time for poise and for scipy's ``Rotation``
+  (ratio = scipy time / poise time; target ≥ 5×). "out=" reuses an output buffer, which
+  removes the page faults of a fresh 72 MB matrix array. Quaternion → matrix is bound by
+  memory bandwidth: it writes 72 MB per 10⁶ samples, which alone takes ~12 ms here (a plain
+  ``np.empty(...).fill(0)``), so its ratio to scipy's tight C loop stays near 2–3×;
+* gyro integration throughput in samples/s (target ≥ 20 M samples/s) and its ratio to ahrs's
+  ``AngularRate`` integrator and to a scipy ``Rotation`` composition loop, both measured on a
+  smaller slice and scaled per sample.
+
+numba compilation is excluded (a warm-up call precedes the timing); best of ``--repeat``.
 """
 
 from __future__ import annotations

@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-BROAD_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "broad"
+BROAD_DIR = Path(
+    os.environ.get(
+        "POISE_BROAD_DIR", Path(__file__).resolve().parents[1].parent / "shared" / "data" / "broad"
+    )
+)
 
 
 def random_unit_quaternions(rng: np.random.Generator, n: int) -> np.ndarray:
