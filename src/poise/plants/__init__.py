@@ -1,0 +1,37 @@
+"""Plants: nonlinear models with analytic linearisations (thesis 4.22, 4.30 and ch. 5).
+
+- :mod:`~poise.plants.base` — the :class:`Plant` protocol, parameter checks, helpers;
+- :mod:`~poise.plants.mass_spring_damper` — (4.1–4.2, 4.30–4.31);
+- :mod:`~poise.plants.inverted_pendulum` — the simple inverted pendulum (4.22–4.28);
+- :mod:`~poise.plants.motor` — DC motor and drive limits;
+- :mod:`~poise.plants.reaction_wheel` — the reaction-wheel pendulum (Lagrange derivation);
+- :mod:`~poise.plants.presets` — the Cubli 1-D module and the thesis prototype;
+- :mod:`~poise.plants.integrate` — fixed-step RK4 with a sampled controller, and DOP853.
+"""
+
+from __future__ import annotations
+
+from poise.plants.base import *  # noqa: F403
+from poise.plants.base import __all__ as _base_all
+from poise.plants.integrate import *  # noqa: F403
+from poise.plants.integrate import __all__ as _integrate_all
+from poise.plants.inverted_pendulum import *  # noqa: F403
+from poise.plants.inverted_pendulum import __all__ as _ip_all
+from poise.plants.mass_spring_damper import *  # noqa: F403
+from poise.plants.mass_spring_damper import __all__ as _msd_all
+from poise.plants.motor import *  # noqa: F403
+from poise.plants.motor import __all__ as _motor_all
+from poise.plants.presets import *  # noqa: F403
+from poise.plants.presets import __all__ as _presets_all
+from poise.plants.reaction_wheel import *  # noqa: F403
+from poise.plants.reaction_wheel import __all__ as _rw_all
+
+__all__ = [
+    *_base_all,
+    *_integrate_all,
+    *_ip_all,
+    *_msd_all,
+    *_motor_all,
+    *_presets_all,
+    *_rw_all,
+]
