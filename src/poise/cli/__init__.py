@@ -16,15 +16,29 @@ def main() -> None:
     """
 
 
-def _register() -> None:
-    from poise.cli.demo import demo
+#: (module, command attribute) of every subcommand, in ``--help`` order.
+_COMMANDS = (
+    ("poise.cli.demo", "demo"),
+    ("poise.cli.design", "design"),
+    ("poise.cli.calibrate", "calibrate"),
+    ("poise.cli.calibrate", "noise"),
+    ("poise.cli.fuse", "fuse"),
+    ("poise.cli.bench", "bench"),
+    ("poise.cli.tune", "tune"),
+)
 
-    main.add_command(demo)
-    try:
-        from poise.cli.design import design
-    except ImportError:  # pragma: no cover - the control package is being written
-        return
-    main.add_command(design)
+
+def _register() -> None:
+    import importlib
+
+    for module, attr in _COMMANDS:
+        try:
+            mod = importlib.import_module(module)
+        except ModuleNotFoundError as exc:  # a command whose module is not written yet
+            if exc.name != module:
+                raise
+            continue
+        main.add_command(getattr(mod, attr))
 
 
 _register()
