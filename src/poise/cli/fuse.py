@@ -1,0 +1,249 @@
+"""``poise fuse INPUT --filter NAME -o OUT.csv``: orientation from an IMU log.
+
+INPUT is a CSV IMU log (``docs/imu-csv.md``) or a BROAD trial (``.mat``/``.hdf5``). The output
+has one row per input sample: ``t, qw, qx, qy, qz, roll_deg, pitch_deg, yaw_deg``, the body →
+Earth orientation in ``--frame`` (ENU by default). The filters run with a fixed sample period,
+the median of the timestamps (or ``--rate``); jitter is ignored, gaps are reported on stderr and
+bridged by one period (no sample is invented or dropped). Samples with NaN/Inf are kept: the
+filter skips their correction and flags them (counts on stderr). Long inputs show progress on
+stderr; online filters run in chunks with the state handed over (identical to one run).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import click
+import numpy as np
+from numpy.typing import NDArray
+
+from poise.cli._fusion_common import (
+    filter_class,
+    filter_names,
+    filter_params_text,
+    friendly,
+    progress,
+    warnings_to_stderr,
+)
+
+__all__ = ["fuse", "FuseInput", "load_fuse_input", "run_filter", "is_offline"]
+
+Array = NDArray[np.float64]
+_BROAD_SUFFIXES = (".mat", ".hdf5", ".h5")
+#: Inputs longer than this many samples are run in chunks of :data:`CHUNK` with progress.
+PROGRESS_MIN = 200_000
+CHUNK = 100_000
+
+
+@dataclass(frozen=True)
+class FuseInput:
+    """IMU data for :func:`run_filter` (SI units; ``mag`` None if the input has none)."""
+
+    t: Array
+    gyr: Array
+    acc: Array
+    mag: Array | None
+    dt: float
+    kind: str
+
+
+def load_fuse_input(
+    path: Path, *, rate_hz: float | None = None, skip_bad_rows: bool = False
+) -> FuseInput:
+    """Read a CSV IMU log or a BROAD trial; the period is ``1 / rate_hz`` or the median."""
+    from poise.io.broad import load_broad_trial
+    from poise.io.imu_csv import read_imu_csv
+
+    if path.suffix.lower() in _BROAD_SUFFIXES:
+        tr = load_broad_trial(path)
+        rate = float(rate_hz) if rate_hz is not None else tr.rate_hz
+        t = np.arange(len(tr)) / rate
+        return FuseInput(t, tr.gyr, tr.acc, tr.mag, 1.0 / rate, "BROAD trial")
+    log = read_imu_csv(path, rate_hz=rate_hz, skip_bad_rows=skip_bad_rows)
+    dt = 1.0 / rate_hz if rate_hz is not None else 1.0 / log.rate_hz
+    if log.source["gaps"]:
+        progress(
+            f"note: the filter uses the median period {dt * 1e3:.4g} ms for every sample; "
+            "across a gap it predicts one period and the corrections pull it back"
+        )
+    return FuseInput(log.t, log.get("gyr"), log.get("acc"), log.mag, dt, "CSV IMU log")
+
+
+def is_offline(cls: type) -> bool:
+    """True for a filter whose outputs use the whole batch (``offline = True``; a smoother)."""
+    flag = getattr(cls, "offline", None)
+    if flag is None:  # filters that do not declare it: the registry name tells
+        return "smooth" in str(getattr(cls, "name", ""))
+    return bool(flag)
+
+
+def run_filter(
+    cls: type,
+    params: Any,
+    data: FuseInput,
+    *,
+    frame: Any,
+    use_mag: bool,
+    show_progress: bool | None = None,
+) -> tuple[Array, dict[str, NDArray[np.bool_]]]:
+    """Run filter class ``cls``; returns quaternions (N, 4) in ``frame`` and the flags.
+
+    Online filters are run in chunks (state carried) when the input is long, printing
+    progress; an offline filter (class attribute ``offline = True``, e.g. a smoother) runs in
+    one call (:func:`is_offline`).
+    """
+    f = cls(params, data.dt, frame=frame)
+    mag = data.mag if use_mag else None
+    n = len(data.gyr)
+    show = n > PROGRESS_MIN if show_progress is None else show_progress
+    offline = is_offline(cls)
+    if offline or not show:
+        if show:
+            progress(f"fuse: {n} samples in one offline pass …")
+        res = f.run(data.gyr, data.acc, mag)
+        return res.quat, dict(res.flags)
+    quats: list[Array] = []
+    flags: dict[str, list[NDArray[np.bool_]]] = {}
+    t0 = time.perf_counter()
+    for start in range(0, n, CHUNK):
+        stop = min(start + CHUNK, n)
+        res = f.run(
+            data.gyr[start:stop], data.acc[start:stop], None if mag is None else mag[start:stop]
+        )
+        quats.append(res.quat)
+        for k, v in res.flags.items():
+            flags.setdefault(k, []).append(np.asarray(v, dtype=bool))
+        el = time.perf_counter() - t0
+        progress(f"fuse: {stop}/{n} samples ({100 * stop / n:.0f} %, {el:.1f} s)")
+    return np.concatenate(quats), {k: np.concatenate(v) for k, v in flags.items()}
+
+
+def _hint(args: list[str]) -> str | None:
+    """The ``--filter`` value in raw arguments (for ``--help``), if any."""
+    for i, a in enumerate(args):
+        if a == "--filter" and i + 1 < len(args):
+            return args[i + 1]
+        if a.startswith("--filter="):
+            return a.split("=", 1)[1]
+    return None
+
+
+class _FuseCommand(click.Command):
+    """``--help`` lists the filters, and the parameters of the one named by ``--filter``."""
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        ctx.meta["poise_filter_hint"] = _hint(args)
+        return super().parse_args(ctx, args)
+
+    def format_epilog(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        super().format_epilog(ctx, formatter)
+        with formatter.section("Filters"):
+            formatter.write_text(", ".join(filter_names()))
+        name = ctx.meta.get("poise_filter_hint")
+        if name:
+            try:
+                text = filter_params_text(name)
+            except click.BadParameter as exc:
+                text = f"  {exc.message}"
+            with formatter.section(f"Parameters of {name} (--param KEY=VALUE)"):
+                formatter.write(text + "\n")
+        else:
+            formatter.write_paragraph()
+            formatter.write_text("poise fuse --filter NAME --help lists NAME's parameters.")
+
+
+@click.command("fuse", cls=_FuseCommand)
+@click.argument("input_path", metavar="INPUT", type=click.Path(path_type=Path))
+@click.option("--filter", "filter_name", metavar="NAME", help="Estimator (see Filters below).")
+@click.option(
+    "--param",
+    "-p",
+    "params",
+    multiple=True,
+    metavar="KEY=VALUE",
+    help="Set a filter parameter (repeatable); see --list-params.",
+)
+@click.option(
+    "--frame",
+    type=click.Choice(["enu", "ned", "nwu"], case_sensitive=False),
+    default="enu",
+    show_default=True,
+    help="Earth frame of the output orientation.",
+)
+@click.option("--no-mag", is_flag=True, help="6-D: ignore the magnetometer.")
+@click.option(
+    "-o", "--output", type=click.Path(dir_okay=False, path_type=Path), help="Orientation CSV."
+)
+@click.option("--rate", type=float, default=None, help="Sample rate in Hz [default: from t].")
+@click.option("--skip-bad-rows", is_flag=True, help="Skip corrupt CSV rows (listed) instead.")
+@click.option("--list-params", is_flag=True, help="Print the filter's parameters and exit.")
+@click.option("--quiet", "-q", is_flag=True, help="No progress or summary on stderr.")
+@friendly
+def fuse(
+    input_path: Path,
+    filter_name: str | None,
+    params: tuple[str, ...],
+    frame: str,
+    no_mag: bool,
+    output: Path | None,
+    rate: float | None,
+    skip_bad_rows: bool,
+    list_params: bool,
+    quiet: bool,
+) -> None:
+    """Estimate the orientation of every sample of INPUT (CSV IMU log or BROAD trial)."""
+    from poise.fusion.base import FLAG_NAMES
+    from poise.fusion.params import ParameterError, params_from_strings
+    from poise.io.orientation_csv import write_orientation_csv
+    from poise.rotation.frames import Frame
+
+    if filter_name is None:
+        raise click.UsageError(f"--filter NAME is required; one of {', '.join(filter_names())}")
+    cls = filter_class(filter_name)
+    if list_params:
+        click.echo(f"{filter_name} parameters (--param KEY=VALUE):")
+        click.echo(filter_params_text(filter_name))
+        return
+    if output is None:
+        raise click.UsageError("-o/--output OUT.csv is required")
+    if not input_path.is_file():
+        raise click.ClickException(f"input not found: {input_path}")
+    if rate is not None and not (np.isfinite(rate) and rate > 0):
+        raise click.BadParameter(f"must be a positive rate in Hz; got {rate}", param_hint="--rate")
+    try:
+        p = params_from_strings(cls.params_type, params)
+    except ParameterError as exc:
+        raise click.BadParameter(str(exc), param_hint="'--param'") from None
+    with warnings_to_stderr():
+        data = load_fuse_input(input_path, rate_hz=rate, skip_bad_rows=skip_bad_rows)
+        use_mag = not no_mag and data.mag is not None
+        if not no_mag and data.mag is None and not quiet:
+            progress("note: no magnetometer columns: 6-D fusion (the heading drifts)")
+        t0 = time.perf_counter()
+        quat, flags = run_filter(
+            cls,
+            p,
+            data,
+            frame=Frame(frame.lower()),
+            use_mag=use_mag,
+            show_progress=False if quiet else None,
+        )
+        secs = time.perf_counter() - t0
+    write_orientation_csv(output, data.t, quat)
+    if not quiet:
+        n = len(data.t)
+        counts = [
+            f"{k} {int(np.count_nonzero(flags[k]))}"
+            for k in FLAG_NAMES
+            if k in flags and np.any(flags[k])
+        ]
+        if counts:
+            progress("flagged samples: " + ", ".join(counts))
+        progress(
+            f"{filter_name} ({'9-D' if use_mag else '6-D'}) on {n} samples at "
+            f"{1.0 / data.dt:.6g} Hz in {secs:.3g} s"
+        )
+    click.echo(f"wrote {output} ({len(data.t)} rows, frame {frame.upper()})")

@@ -1,0 +1,503 @@
+r"""numba forward kernel of the multiplicative (error-state) Kalman filter ``mekf``.
+
+Private module: :mod:`poise.fusion.mekf` wraps it with checked classes and documents the
+algorithm; the RTS backward pass is in :mod:`poise.fusion._mekf_rts`. The layout of the packed
+parameter vector (``prm``), of the auxiliary state (``aux``) and of the flag bits is defined
+here. The loop allocates nothing: scratch arrays are created once before it.
+
+Error state: :math:`\delta x = [\delta\theta_E, \delta b]` with the attitude error in the
+*Earth* frame, :math:`q_{true} = \exp(\delta\theta_E) \otimes \hat q`, and
+:math:`b_{true} = \hat b + \delta b` (rad/s, body frame).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from poise.fusion._ahrs_common import tilt_quat
+from poise.rotation.kernels import qexp_rotvec, qmul, qnormalize
+
+# -- packed parameters (index into prm; order of the MekfParams fields) ----------------------
+GYR_NOISE = 0
+GYR_RATE_NOISE = 1
+BIAS_RW = 2
+BIAS_INIT = 3
+BIAS_CLIP = 4
+TILT_INIT = 5
+HEADING_INIT = 6
+ACC_TAU = 7
+ACC_NOISE = 8
+ACC_REJECT = 9
+ACC_MIN_NORM = 10
+ACC_RANGE = 11
+GRAVITY = 12
+MAG_NOISE = 13
+DECLINATION = 14
+MAG_NORM_TH = 15
+MAG_DIP_TH = 16
+MAG_CUR_TAU = 17
+MAG_REF_TAU = 18
+MAG_NEW_TIME = 19
+MAG_NEW_MIN_GYR = 20
+MAG_MAX_REJECT = 21
+REST_GYR_TH = 22
+REST_ACC_TH = 23
+REST_TIME = 24
+REST_TAU = 25
+REST_NOISE = 26
+N_PRM = 27
+
+# -- auxiliary state (index into aux) --------------------------------------------------------
+A_INIT = 0  # 1 once the tilt is initialised from an accelerometer sample
+A_HEAD_INIT = 1  # 1 once the heading is initialised from a magnetometer sample
+A_GLP = 2  # 2..4 low-passed gyro (rest detection), rad/s
+A_ALP = 5  # 5..7 low-passed accelerometer (rest detection), m/s²
+A_LP_INIT = 8  # 1 once the rest low-pass filters hold a sample
+A_REST_T = 9  # time the rest conditions have held, s
+A_MCUR_N = 10  # low-passed current field norm
+A_MCUR_D = 11  # low-passed current dip angle, rad
+A_MREF_N = 12  # reference field norm (learned online)
+A_MREF_D = 13  # reference dip, rad
+A_MCAND_N = 14  # candidate new reference norm
+A_MCAND_D = 15  # candidate new reference dip
+A_MCAND_T = 16  # time the candidate has been stable while moving, s
+A_MAG_INIT = 17  # 1 once the field statistics hold a sample
+A_MDIST_T = 18  # time the field has been judged disturbed without a break, s
+A_S1 = 19  # 19..21 first state of the Earth-frame accelerometer low-pass (m/s²)
+A_S2 = 22  # 22..24 second state of that low-pass
+A_MREF_T = 25  # time the reference field has been learned while undisturbed, s
+N_AUX = 26
+
+# -- flag bits (out_flags) -------------------------------------------------------------------
+F_INVALID_GYR = 1
+F_INVALID_ACC = 2
+F_INVALID_MAG = 4
+F_ACC_REJECTED = 8
+F_MAG_DISTURBED = 16
+F_REST = 32
+
+
+@njit(cache=True)
+def initial_covariance_impl(prm, use_mag, p):  # noqa: ANN001, ANN201
+    """Write the initial 6×6 error covariance into ``p``."""
+    for i in range(6):
+        for j in range(6):
+            p[i, j] = 0.0
+    t2 = prm[TILT_INIT] ** 2
+    p[0, 0] = t2
+    p[1, 1] = t2
+    p[2, 2] = prm[HEADING_INIT] ** 2 if use_mag else t2
+    b2 = prm[BIAS_INIT] ** 2
+    for i in range(3, 6):
+        p[i, i] = b2
+
+
+@njit(cache=True)
+def butter2_coefficients(tau, dt):  # noqa: ANN001, ANN201
+    """Second-order Butterworth low-pass (bilinear transform, prewarped) for time constant
+    ``tau`` s: cut-off :math:`f_c = \\sqrt 2 / (2\\pi\\tau)`; returns ``(b0, b1, a1, a2)``
+    (``b2 = b0``) of ``y = b0 x + b1 x' + b0 x'' − a1 y' − a2 y''``."""
+    fc = math.sqrt(2.0) / (2.0 * math.pi * tau)
+    kk = math.tan(math.pi * fc * dt)
+    nrm = 1.0 / (1.0 + math.sqrt(2.0) * kk + kk * kk)
+    b0 = kk * kk * nrm
+    return b0, 2.0 * b0, 2.0 * (kk * kk - 1.0) * nrm, (1.0 - math.sqrt(2.0) * kk + kk * kk) * nrm
+
+
+@njit(cache=True, inline="always")
+def _scalar_update(p, dx, i, innov, r, first_row, pcol, kcol):  # noqa: ANN001, ANN201
+    """Scalar measurement ``z = δx[i] + v`` (var ``r``) with gain rows < ``first_row`` zeroed.
+
+    Joseph form for a selector ``H = e_iᵀ`` and any gain ``K``:
+    ``P' = P − K pᵀ − p Kᵀ + (P_ii + r) K Kᵀ`` with ``p = P e_i``; exact and symmetric.
+    """
+    s = p[i, i] + r
+    for j in range(6):
+        pcol[j] = p[j, i]
+        kcol[j] = pcol[j] / s if j >= first_row else 0.0
+    for j in range(6):
+        dx[j] += kcol[j] * innov
+    for j in range(6):
+        kj = kcol[j]
+        pj = pcol[j]
+        for m in range(j, 6):
+            v = p[j, m] - kj * pcol[m] - pj * kcol[m] + s * kj * kcol[m]
+            p[j, m] = v
+            p[m, j] = v
+
+
+@njit(cache=True, inline="always")
+def _qexp(rx, ry, rz):  # noqa: ANN001, ANN201
+    """``exp`` of a rotation vector (rad) as a quaternion; Taylor series (to θ⁴, error below
+    1e-17) for θ < 0.01 rad, which covers every per-sample step, else exact."""
+    th2 = rx * rx + ry * ry + rz * rz
+    if th2 < 1e-4:
+        c = 1.0 - th2 * (1.0 / 8.0 - th2 * (1.0 / 384.0))
+        s = 0.5 - th2 * (1.0 / 48.0 - th2 * (1.0 / 3840.0))
+        return c, s * rx, s * ry, s * rz
+    return qexp_rotvec(rx, ry, rz)
+
+
+@njit(cache=True, inline="always")
+def _rot(q):  # noqa: ANN001, ANN201
+    """R(q) entries (row major) of a unit quaternion array ``q``."""
+    return _rotq(q[0], q[1], q[2], q[3])
+
+
+@njit(cache=True, inline="always")
+def _rotq(w, x, y, z):  # noqa: ANN001, ANN201
+    """R(q) entries (row major) of unit ``(w, x, y, z)``."""
+    return (
+        1.0 - 2.0 * (y * y + z * z),
+        2.0 * (x * y - w * z),
+        2.0 * (x * z + w * y),
+        2.0 * (x * y + w * z),
+        1.0 - 2.0 * (x * x + z * z),
+        2.0 * (y * z - w * x),
+        2.0 * (x * z - w * y),
+        2.0 * (y * z + w * x),
+        1.0 - 2.0 * (x * x + y * y),
+    )
+
+
+@njit(cache=True, inline="always")
+def _rotate_aux(aux, i0, r00, r01, r02, r10, r11, r12, r20, r21, r22):  # noqa: ANN001, ANN201
+    """aux[i0:i0+3] ← R aux[i0:i0+3]."""
+    x, y, z = aux[i0], aux[i0 + 1], aux[i0 + 2]
+    aux[i0] = r00 * x + r01 * y + r02 * z
+    aux[i0 + 1] = r10 * x + r11 * y + r12 * z
+    aux[i0 + 2] = r20 * x + r21 * y + r22 * z
+
+
+@njit(cache=True, inline="always")
+def _inject(q, b, dx, clip, aux):  # noqa: ANN001, ANN201
+    """q ← exp(δθ) ⊗ q (Earth-frame error), b ← b + δb (clipped per axis); δx ← 0.
+
+    The Earth-frame accelerometer low-pass states are rotated with the attitude, so they stay
+    expressed in the (corrected) estimated Earth frame.
+    """
+    ew, ex, ey, ez = _qexp(dx[0], dx[1], dx[2])
+    w, x, y, z = qmul(ew, ex, ey, ez, q[0], q[1], q[2], q[3])
+    w, x, y, z = qnormalize(w, x, y, z)
+    q[0] = w
+    q[1] = x
+    q[2] = y
+    q[3] = z
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotq(ew, ex, ey, ez)
+    _rotate_aux(aux, A_S1, r00, r01, r02, r10, r11, r12, r20, r21, r22)
+    _rotate_aux(aux, A_S2, r00, r01, r02, r10, r11, r12, r20, r21, r22)
+    for j in range(3):
+        v = b[j] + dx[3 + j]
+        if v > clip:
+            v = clip
+        elif v < -clip:
+            v = -clip
+        b[j] = v
+    for j in range(6):
+        dx[j] = 0.0
+
+
+@njit(cache=True)
+def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
+    gyr,  # noqa: ANN001
+    acc,  # noqa: ANN001
+    mag,  # noqa: ANN001
+    use_mag,  # noqa: ANN001
+    dt,  # noqa: ANN001
+    prm,  # noqa: ANN001
+    q,  # noqa: ANN001
+    b,  # noqa: ANN001
+    p,  # noqa: ANN001
+    aux,  # noqa: ANN001
+    out_q,  # noqa: ANN001
+    out_b,  # noqa: ANN001
+    out_flags,  # noqa: ANN001
+    out_pdiag,  # noqa: ANN001
+    st_h,  # noqa: ANN001
+    st_q_prior,  # noqa: ANN001
+    st_p_prior,  # noqa: ANN001
+    st_p_post,  # noqa: ANN001
+):
+    """Run the MEKF over ``N`` samples, updating ``q, b, p, aux`` in place.
+
+    ``out_pdiag`` may have 0 rows (not written); ``st_*`` have ``N`` rows when the smoother
+    needs the propagation step used (``st_h``: Δt, or 0 when the attitude was not propagated),
+    the prior orientation and the prior/posterior covariances, else 0 rows.
+    """
+    n = gyr.shape[0]
+    want_pdiag = out_pdiag.shape[0] == n
+    store = st_q_prior.shape[0] == n
+    pcol = np.empty(6)
+    kcol = np.empty(6)
+    dx = np.zeros(6)
+    mm = np.empty((3, 3))
+    am = np.empty((3, 3))
+
+    q_att = (prm[GYR_NOISE] ** 2) * dt
+    kr2 = prm[GYR_RATE_NOISE] ** 2 * dt
+    q_bias = (prm[BIAS_RW] ** 2) * dt
+    clip = prm[BIAS_CLIP]
+    lb0, lb1, la1, la2 = butter2_coefficients(prm[ACC_TAU], dt)
+    r_acc = prm[ACC_NOISE] ** 2 / dt
+    acc_reject = prm[ACC_REJECT]
+    g0 = prm[GRAVITY]
+    acc_min = prm[ACC_MIN_NORM]
+    acc_range = prm[ACC_RANGE]
+    r_mag0 = prm[MAG_NOISE] ** 2 / dt
+    r_rest = prm[REST_NOISE] ** 2 / dt
+    k_rest = 1.0 - math.exp(-dt / prm[REST_TAU])
+    k_cur = 1.0 - math.exp(-dt / prm[MAG_CUR_TAU])
+    ref_tau = prm[MAG_REF_TAU]
+    rg2 = prm[REST_GYR_TH] ** 2
+    ra2 = prm[REST_ACC_TH] ** 2
+    new_gyr2 = prm[MAG_NEW_MIN_GYR] ** 2
+
+    for k in range(n):
+        flags = 0
+        gx, gy, gz = gyr[k, 0], gyr[k, 1], gyr[k, 2]
+        ax, ay, az = acc[k, 0], acc[k, 1], acc[k, 2]
+        gyr_ok = math.isfinite(gx) and math.isfinite(gy) and math.isfinite(gz)
+        if not gyr_ok:
+            flags |= F_INVALID_GYR
+        initialised = aux[A_INIT] != 0.0
+        h = 0.0
+        # ---- prediction: q ← q ⊗ exp((ω − b) dt); P ← F P Fᵀ + Q -------------------------
+        if initialised:
+            qa = q_att
+            if gyr_ok:
+                h = dt
+                wx, wy, wz = gx - b[0], gy - b[1], gz - b[2]
+                ew, ex, ey, ez = _qexp(wx * dt, wy * dt, wz * dt)
+                w, x, y, z = qmul(q[0], q[1], q[2], q[3], ew, ex, ey, ez)
+                w, x, y, z = qnormalize(w, x, y, z)
+                q[0] = w
+                q[1] = x
+                q[2] = y
+                q[3] = z
+                qa += kr2 * (wx * wx + wy * wy + wz * wz)
+                r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(q)
+                am[0, 0], am[0, 1], am[0, 2] = r00 * dt, r01 * dt, r02 * dt
+                am[1, 0], am[1, 1], am[1, 2] = r10 * dt, r11 * dt, r12 * dt
+                am[2, 0], am[2, 1], am[2, 2] = r20 * dt, r21 * dt, r22 * dt
+                # A = R dt;  M = P_θb − A P_bb (new P_θb);  P_θθ ← P_θθ − A P_bθ − M Aᵀ
+                for i in range(3):
+                    a0, a1, a2 = am[i, 0], am[i, 1], am[i, 2]
+                    for j in range(3):
+                        mm[i, j] = p[i, 3 + j] - (
+                            a0 * p[3, 3 + j] + a1 * p[4, 3 + j] + a2 * p[5, 3 + j]
+                        )
+                for i in range(3):
+                    a0, a1, a2 = am[i, 0], am[i, 1], am[i, 2]
+                    for j in range(i, 3):
+                        n1 = a0 * p[3, j] + a1 * p[4, j] + a2 * p[5, j]
+                        n2 = mm[i, 0] * am[j, 0] + mm[i, 1] * am[j, 1] + mm[i, 2] * am[j, 2]
+                        v = p[i, j] - n1 - n2
+                        p[i, j] = v
+                        p[j, i] = v
+                for i in range(3):
+                    for j in range(3):
+                        p[i, 3 + j] = mm[i, j]
+                        p[3 + j, i] = mm[i, j]
+            for i in range(3):
+                p[i, i] += qa
+                p[3 + i, 3 + i] += q_bias
+        if h == 0.0:  # not propagated: R(q) still to compute (else done above)
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(q)
+        if store:
+            st_h[k] = h
+            for i in range(4):
+                st_q_prior[k, i] = q[i]
+            for i in range(6):
+                for j in range(6):
+                    st_p_prior[k, i, j] = p[i, j]
+
+        # ---- accelerometer validity and rest detection ------------------------------------
+        an = math.sqrt(ax * ax + ay * ay + az * az)
+        acc_ok = (
+            math.isfinite(an)
+            and an >= acc_min
+            and abs(ax) < acc_range
+            and abs(ay) < acc_range
+            and abs(az) < acc_range
+        )
+        if not acc_ok:
+            flags |= F_INVALID_ACC
+        rest = False
+        if gyr_ok and acc_ok:
+            if aux[A_LP_INIT] == 0.0:
+                aux[A_GLP], aux[A_GLP + 1], aux[A_GLP + 2] = gx, gy, gz
+                aux[A_ALP], aux[A_ALP + 1], aux[A_ALP + 2] = ax, ay, az
+                aux[A_LP_INIT] = 1.0
+            aux[A_GLP] += k_rest * (gx - aux[A_GLP])
+            aux[A_GLP + 1] += k_rest * (gy - aux[A_GLP + 1])
+            aux[A_GLP + 2] += k_rest * (gz - aux[A_GLP + 2])
+            aux[A_ALP] += k_rest * (ax - aux[A_ALP])
+            aux[A_ALP + 1] += k_rest * (ay - aux[A_ALP + 1])
+            aux[A_ALP + 2] += k_rest * (az - aux[A_ALP + 2])
+            dgx, dgy, dgz = gx - aux[A_GLP], gy - aux[A_GLP + 1], gz - aux[A_GLP + 2]
+            dax, day, daz = ax - aux[A_ALP], ay - aux[A_ALP + 1], az - aux[A_ALP + 2]
+            lgx, lgy, lgz = aux[A_GLP], aux[A_GLP + 1], aux[A_GLP + 2]
+            if (
+                dgx * dgx + dgy * dgy + dgz * dgz < rg2
+                and dax * dax + day * day + daz * daz < ra2
+                and lgx * lgx + lgy * lgy + lgz * lgz < rg2
+            ):
+                aux[A_REST_T] += dt
+            else:
+                aux[A_REST_T] = 0.0
+            rest = aux[A_REST_T] >= prm[REST_TIME]
+        else:
+            aux[A_REST_T] = 0.0
+
+        # ---- accelerometer: tilt from the Earth-frame low-passed specific force -----------
+        if acc_ok:
+            if not initialised:
+                # the accelerometer's tilt with zero Z-Y-X yaw (as the other poise filters)
+                w, x, y, z = tilt_quat(ax, ay, az)
+                q[0], q[1], q[2], q[3] = w, x, y, z
+                r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(q)
+                aux[A_INIT] = 1.0
+                initial_covariance_impl(prm, use_mag, p)
+                for i in range(3):
+                    aux[A_S1 + i] = 0.0
+                    aux[A_S2 + i] = 0.0
+                aux[A_S1 + 2] = (1.0 - lb0) * an
+                aux[A_S2 + 2] = (lb0 - la2) * an
+            else:
+                ex_ = r00 * ax + r01 * ay + r02 * az
+                ey_ = r10 * ax + r11 * ay + r12 * az
+                ez_ = r20 * ax + r21 * ay + r22 * az
+                lx = lb0 * ex_ + aux[A_S1]
+                ly = lb0 * ey_ + aux[A_S1 + 1]
+                lz = lb0 * ez_ + aux[A_S1 + 2]
+                aux[A_S1] = lb1 * ex_ - la1 * lx + aux[A_S2]
+                aux[A_S1 + 1] = lb1 * ey_ - la1 * ly + aux[A_S2 + 1]
+                aux[A_S1 + 2] = lb1 * ez_ - la1 * lz + aux[A_S2 + 2]
+                aux[A_S2] = lb0 * ex_ - la2 * lx
+                aux[A_S2 + 1] = lb0 * ey_ - la2 * ly
+                aux[A_S2 + 2] = lb0 * ez_ - la2 * lz
+                ln = math.sqrt(lx * lx + ly * ly + lz * lz)
+                if abs(ln - g0) > acc_reject:  # sustained acceleration the low-pass kept
+                    flags |= F_ACC_REJECTED
+                elif ln > 0.0:
+                    ux, uy, uz = lx / ln, ly / ln, lz / ln
+                    # rotation vector taking u onto e_z: axis u × e_z = (uy, −ux, 0)
+                    s = math.sqrt(ux * ux + uy * uy)
+                    if uz > 0.0 and s < 0.01:
+                        f = 1.0 + s * s * (1.0 / 6.0 + s * s * (3.0 / 40.0))  # asin(s)/s
+                    else:
+                        f = math.atan2(s, uz) / s
+
+                    zx = f * uy
+                    zy = -f * ux
+                    _scalar_update(p, dx, 0, zx, r_acc, 0, pcol, kcol)
+                    _scalar_update(p, dx, 1, zy - dx[1], r_acc, 0, pcol, kcol)
+
+        # ---- magnetometer: disturbance detection and heading-only update ------------------
+        if use_mag:
+            mx, my, mz = mag[k, 0], mag[k, 1], mag[k, 2]
+            mn = math.sqrt(mx * mx + my * my + mz * mz)
+            mag_ok = math.isfinite(mn) and mn > 0.0 and aux[A_INIT] != 0.0
+            if not mag_ok:
+                flags |= F_INVALID_MAG
+            else:
+                ex_ = r00 * mx + r01 * my + r02 * mz
+                ey_ = r10 * mx + r11 * my + r12 * mz
+                ez_ = r20 * mx + r21 * my + r22 * mz
+                hh = math.sqrt(ex_ * ex_ + ey_ * ey_)
+                dip = math.atan2(-ez_, hh)
+                if aux[A_MAG_INIT] == 0.0:
+                    aux[A_MCUR_N] = mn
+                    aux[A_MCUR_D] = dip
+                    aux[A_MREF_N] = mn
+                    aux[A_MREF_D] = dip
+                    aux[A_MCAND_N] = mn
+                    aux[A_MCAND_D] = dip
+                    aux[A_MCAND_T] = 0.0
+                    aux[A_MREF_T] = 0.0
+                    aux[A_MAG_INIT] = 1.0
+                aux[A_MCUR_N] += k_cur * (mn - aux[A_MCUR_N])
+                aux[A_MCUR_D] += k_cur * (dip - aux[A_MCUR_D])
+                cn = aux[A_MCUR_N]
+                cd = aux[A_MCUR_D]
+                disturbed = (
+                    abs(cn - aux[A_MREF_N]) > prm[MAG_NORM_TH] * aux[A_MREF_N]
+                    or abs(cd - aux[A_MREF_D]) > prm[MAG_DIP_TH]
+                )
+                if disturbed:
+                    # a new homogeneous field: stable norm and dip while the sensor turns
+                    if (
+                        abs(cn - aux[A_MCAND_N]) > prm[MAG_NORM_TH] * aux[A_MCAND_N]
+                        or abs(cd - aux[A_MCAND_D]) > prm[MAG_DIP_TH]
+                    ):
+                        aux[A_MCAND_N] = cn
+                        aux[A_MCAND_D] = cd
+                        aux[A_MCAND_T] = 0.0
+                    else:
+                        aux[A_MCAND_N] += k_cur * (cn - aux[A_MCAND_N])
+                        aux[A_MCAND_D] += k_cur * (cd - aux[A_MCAND_D])
+                        if gyr_ok and gx * gx + gy * gy + gz * gz > new_gyr2:
+                            aux[A_MCAND_T] += dt
+                    aux[A_MDIST_T] += dt
+                    if aux[A_MCAND_T] >= prm[MAG_NEW_TIME] or aux[A_MDIST_T] >= prm[MAG_MAX_REJECT]:
+                        # the disturbance has become the field: adopt it as the reference
+                        aux[A_MREF_N] = cn
+                        aux[A_MREF_D] = cd
+                        aux[A_MREF_T] = 0.0
+                        disturbed = False
+                if disturbed:
+                    flags |= F_MAG_DISTURBED
+                else:
+                    aux[A_MDIST_T] = 0.0
+                    aux[A_MCAND_N] = cn
+                    aux[A_MCAND_D] = cd
+                    aux[A_MCAND_T] = 0.0
+                    # reference: running mean at first, then an exponential one (ref_tau)
+                    aux[A_MREF_T] += dt
+                    k_ref = dt / min(aux[A_MREF_T], ref_tau)
+                    aux[A_MREF_N] += k_ref * (cn - aux[A_MREF_N])
+                    aux[A_MREF_D] += k_ref * (cd - aux[A_MREF_D])
+                    if hh > 1e-9 * mn:
+                        # rotation about Earth up taking the field's heading to the declination
+                        zh = math.atan2(ex_, ey_) - prm[DECLINATION]
+                        if zh > math.pi:
+                            zh -= 2.0 * math.pi
+                        elif zh < -math.pi:
+                            zh += 2.0 * math.pi
+                        if aux[A_HEAD_INIT] == 0.0:
+                            dx[2] = zh
+                            aux[A_HEAD_INIT] = 1.0
+                        else:
+                            rat = mn / hh
+                            r = r_mag0 * rat * rat
+                            _scalar_update(p, dx, 2, zh - dx[2], r, 2, pcol, kcol)
+
+        # ---- rest: zero-rate pseudo-measurement on the bias -------------------------------
+        if rest:
+            flags |= F_REST
+            _scalar_update(p, dx, 3, gx - b[0] - dx[3], r_rest, 3, pcol, kcol)
+            _scalar_update(p, dx, 4, gy - b[1] - dx[4], r_rest, 3, pcol, kcol)
+            _scalar_update(p, dx, 5, gz - b[2] - dx[5], r_rest, 3, pcol, kcol)
+
+        nonzero = False
+        for i in range(6):
+            nonzero = nonzero or dx[i] != 0.0
+        if nonzero:
+            _inject(q, b, dx, clip, aux)
+
+        # ---- outputs ----------------------------------------------------------------------
+        for i in range(4):
+            out_q[k, i] = q[i]
+        for i in range(3):
+            out_b[k, i] = b[i]
+        out_flags[k] = flags
+        if want_pdiag:
+            for i in range(6):
+                out_pdiag[k, i] = p[i, i]
+        if store:
+            for i in range(6):
+                for j in range(6):
+                    st_p_post[k, i, j] = p[i, j]

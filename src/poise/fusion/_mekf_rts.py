@@ -1,0 +1,146 @@
+r"""numba backward pass of the MEKF's Rauch–Tung–Striebel smoother (private).
+
+Used by :class:`poise.fusion.mekf.MekfSmoother` on what the forward kernel
+(:func:`poise.fusion._mekf_kernels.mekf_batch_impl`) stores per sample: the propagation step
+``h`` (Δt, or 0 when the attitude was not propagated), the prior orientation
+:math:`\hat q^-_k` and the prior and posterior error covariances
+:math:`P_{k|k-1}, P_{k|k}` of :math:`\delta x = [\delta\theta_E, \delta b]`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from poise.fusion._mekf_kernels import _rot
+from poise.rotation.kernels import qexp_rotvec, qlog_rotvec, qmul, qnormalize
+
+
+@njit(cache=True)
+def _cholesky_solve(a, bm, lmat, out):  # noqa: ANN001, ANN201
+    """Solve ``a X = bm`` for SPD 6×6 ``a`` by Cholesky into ``out``; False if not PD."""
+    for i in range(6):
+        for j in range(i + 1):
+            s = a[i, j]
+            for m in range(j):
+                s -= lmat[i, m] * lmat[j, m]
+            if i == j:
+                if s <= 0.0:
+                    return False
+                lmat[i, i] = math.sqrt(s)
+            else:
+                lmat[i, j] = s / lmat[j, j]
+    for c in range(6):
+        for i in range(6):  # forward: L y = b
+            s = bm[i, c]
+            for m in range(i):
+                s -= lmat[i, m] * out[m, c]
+            out[i, c] = s / lmat[i, i]
+        for i in range(5, -1, -1):  # backward: Lᵀ x = y
+            s = out[i, c]
+            for m in range(i + 1, 6):
+                s -= lmat[m, i] * out[m, c]
+            out[i, c] = s / lmat[i, i]
+    return True
+
+
+@njit(cache=True)
+def rts_backward_impl(  # noqa: ANN201
+    h_steps,  # noqa: ANN001
+    q_post,  # noqa: ANN001
+    b_post,  # noqa: ANN001
+    q_prior,  # noqa: ANN001
+    p_prior,  # noqa: ANN001
+    p_post,  # noqa: ANN001
+    q_s,  # noqa: ANN001
+    b_s,  # noqa: ANN001
+    pdiag_s,  # noqa: ANN001
+):
+    r"""Rauch–Tung–Striebel backward pass over the error state (Earth-frame attitude error).
+
+    With :math:`F_{k+1} = \begin{bmatrix} I & -R(\hat q^-_{k+1}) h_{k+1} \\ 0 & I\end{bmatrix}`
+    the forward transition from sample k to k+1:
+    :math:`C_k = P_{k|k} F_{k+1}^T P_{k+1|k}^{-1}`, :math:`\delta x_k = C_k \Delta_{k+1}` with
+    :math:`\Delta_{k+1} = [\log(q^s_{k+1} \otimes \hat q^{-*}_{k+1}),\ b^s_{k+1} - \hat b_{k|k}]`
+    (the bias is propagated unchanged), then :math:`q^s_k = \exp(\delta\theta_k) \otimes
+    \hat q_{k|k}`, :math:`b^s_k = \hat b_{k|k} + \delta b_k` and
+    :math:`P^s_k = P_{k|k} + C_k (P^s_{k+1} - P_{k+1|k}) C_k^T`. A step whose prior covariance is
+    not positive definite keeps the forward estimate.
+    """
+    n = q_post.shape[0]
+    if n == 0:
+        return
+    fp = np.empty((6, 6))
+    ct = np.empty((6, 6))
+    lmat = np.zeros((6, 6))
+    ps = np.empty((6, 6))
+    ps_new = np.empty((6, 6))
+    tmp = np.empty((6, 6))
+    dlt = np.empty(6)
+    for i in range(4):
+        q_s[n - 1, i] = q_post[n - 1, i]
+    for i in range(3):
+        b_s[n - 1, i] = b_post[n - 1, i]
+    for i in range(6):
+        for j in range(6):
+            ps[i, j] = p_post[n - 1, i, j]
+        pdiag_s[n - 1, i] = ps[i, i]
+    for k in range(n - 2, -1, -1):
+        h = h_steps[k + 1]
+        qp = q_prior[k + 1]
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(qp)
+        # F P_post with F = [[I, −A], [0, I]], A = R(q⁻_{k+1}) h;  (F P_post)ᵀ = P_post Fᵀ
+        for i in range(6):
+            for j in range(6):
+                fp[i, j] = p_post[k, i, j]
+        for j in range(6):
+            p3, p4, p5 = p_post[k, 3, j], p_post[k, 4, j], p_post[k, 5, j]
+            fp[0, j] -= h * (r00 * p3 + r01 * p4 + r02 * p5)
+            fp[1, j] -= h * (r10 * p3 + r11 * p4 + r12 * p5)
+            fp[2, j] -= h * (r20 * p3 + r21 * p4 + r22 * p5)
+        ok = _cholesky_solve(p_prior[k + 1], fp, lmat, ct)  # Cᵀ = P⁻¹ F P_post
+        sw, sx, sy, sz = q_s[k + 1, 0], q_s[k + 1, 1], q_s[k + 1, 2], q_s[k + 1, 3]
+        ew, ex, ey, ez = qmul(sw, sx, sy, sz, qp[0], -qp[1], -qp[2], -qp[3])
+        dlt[0], dlt[1], dlt[2] = qlog_rotvec(ew, ex, ey, ez)
+        for i in range(3):
+            dlt[3 + i] = b_s[k + 1, i] - b_post[k, i]
+        dth0 = dth1 = dth2 = 0.0
+        db0 = db1 = db2 = 0.0
+        if ok:
+            for m in range(6):
+                dth0 += ct[m, 0] * dlt[m]
+                dth1 += ct[m, 1] * dlt[m]
+                dth2 += ct[m, 2] * dlt[m]
+                db0 += ct[m, 3] * dlt[m]
+                db1 += ct[m, 4] * dlt[m]
+                db2 += ct[m, 5] * dlt[m]
+        ew, ex, ey, ez = qexp_rotvec(dth0, dth1, dth2)
+        w, x, y, z = qmul(ew, ex, ey, ez, q_post[k, 0], q_post[k, 1], q_post[k, 2], q_post[k, 3])
+        w, x, y, z = qnormalize(w, x, y, z)
+        q_s[k, 0], q_s[k, 1], q_s[k, 2], q_s[k, 3] = w, x, y, z
+        b_s[k, 0] = b_post[k, 0] + db0
+        b_s[k, 1] = b_post[k, 1] + db1
+        b_s[k, 2] = b_post[k, 2] + db2
+        # P^s_k = P_post + C (P^s_{k+1} − P⁻_{k+1}) Cᵀ
+        for i in range(6):
+            for j in range(6):
+                s = 0.0
+                if ok:
+                    for m in range(6):
+                        s += ct[m, i] * (ps[m, j] - p_prior[k + 1, m, j])
+                tmp[i, j] = s
+        for i in range(6):
+            for j in range(i, 6):
+                s = 0.0
+                if ok:
+                    for m in range(6):
+                        s += tmp[i, m] * ct[m, j]
+                v = p_post[k, i, j] + s
+                ps_new[i, j] = v
+                ps_new[j, i] = v
+        for i in range(6):
+            for j in range(6):
+                ps[i, j] = ps_new[i, j]
+            pdiag_s[k, i] = ps[i, i]

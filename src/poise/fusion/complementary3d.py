@@ -1,0 +1,204 @@
+r"""Quaternion complementary filter: gyro prediction, tilt correction from the accelerometer,
+heading-only correction from the magnetometer (6-D and 9-D).
+
+The 3-D counterpart of the thesis's complementary filter (3.37–3.40; see
+:mod:`poise.fusion.complementary1d`): each correction moves the gyro prediction a fraction
+:math:`1 - c = \Delta t / (\tau + \Delta t)` of the way towards the measurement, with the time
+constant :math:`\tau` in s, so the accelerometer and magnetometer are low-passed and the
+gyroscope high-passed with crossover :math:`1 / (2\pi\tau)` Hz. The corrections are rotations
+in the Earth frame (ENU) applied on the left, each about the axis that changes only what its
+sensor observes:
+
+1. prediction :math:`q^- = q \otimes \exp(\omega\,\Delta t / 2)` (exact for a constant rate);
+2. tilt: with :math:`a_E = R(q^-)\,\hat a`, the smallest rotation taking :math:`a_E` onto
+   :math:`e_{up}` has the horizontal axis :math:`a_E \times e_{up}` and angle
+   :math:`\theta = \operatorname{atan2}(|a_E \times e_{up}|, a_{E,z})`;
+   :math:`q \leftarrow \exp(k_a\,\theta\,\hat n / 2) \otimes q^-` with
+   :math:`k_a = \Delta t / (\tau_a + \Delta t)`. A horizontal axis leaves the heading alone;
+3. heading: with :math:`h = R(q)\,m`, the rotation about :math:`e_{up}` by
+   :math:`\gamma = \operatorname{atan2}(h_x, h_y)` turns the field's horizontal part onto north;
+   :math:`q \leftarrow \exp(k_m\,\gamma\,e_{up} / 2) \otimes q` with
+   :math:`k_m = \Delta t / (\tau_m + \Delta t)`. Only the horizontal part of the field is used,
+   so its dip and any vertical disturbance do not tilt the estimate.
+
+``tau = 0`` trusts the measurement fully each sample; ``tau = inf`` switches that correction
+off. Bad input, initialisation and 6-D steps follow :mod:`poise.fusion._ahrs_common`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from numba import njit
+
+from poise.fusion._ahrs_common import (
+    _INVALID_ACC,
+    _INVALID_GYR,
+    _INVALID_MAG,
+    DEFAULT_ACC_MAX,
+    AhrsState,
+    KernelFilter,
+    acc_status,
+    check_gain,
+    finite3,
+    heading_rotate,
+    initialise,
+    mag_norm,
+)
+from poise.fusion.registry import register
+from poise.rotation.kernels import qexp_rotvec, qmul, qnormalize, qrot
+
+__all__ = ["ComplementaryParams", "ComplementaryState", "Complementary3D", "correction_fraction"]
+
+
+@dataclass(frozen=True)
+class ComplementaryParams:
+    """Tuning of :class:`Complementary3D`.
+
+    Attributes
+    ----------
+    tau_acc : float
+        Time constant of the tilt correction in s (default 3.0); ``inf`` disables it.
+    tau_mag : float
+        Time constant of the heading correction in s (default 9.0); ``inf`` disables it.
+
+    The defaults are VQF's published time constants for its accelerometer and magnetometer
+    corrections (``tauAcc`` 3 s, ``tauMag`` 9 s): long enough that the dynamic accelerations
+    of handheld motion and short magnetic disturbances average out, short enough that a gyro
+    with ~1 °/s of bias drifts by under ~3° in tilt (the steady-state error is about
+    :math:`\tau b`, as in the 1-D filter). Heading is corrected more slowly than tilt
+    because indoor magnetic fields are disturbed more often than gravity is masked.
+    acc_max : float
+        Accelerometer norm in m/s² above which a sample counts as saturated (default 4 g).
+    acc_reject : float
+        Largest ``| |a| - g |`` in m/s² for which the tilt correction is used (default
+        ``inf``: never rejected).
+    """
+
+    tau_acc: float = 3.0
+    tau_mag: float = 9.0
+    acc_max: float = DEFAULT_ACC_MAX
+    acc_reject: float = math.inf
+
+    def __post_init__(self) -> None:
+        check_gain(self.tau_acc, "tau_acc", "s", allow_inf=True)
+        check_gain(self.tau_mag, "tau_mag", "s", allow_inf=True)
+        check_gain(self.acc_max, "acc_max", "m/s²", allow_inf=True)
+        check_gain(self.acc_reject, "acc_reject", "m/s²", allow_inf=True)
+
+
+@dataclass
+class ComplementaryState(AhrsState):
+    """State of :class:`Complementary3D` (``bias`` stays zero: no bias estimation)."""
+
+
+def correction_fraction(tau: float, dt: float) -> float:
+    """Fraction ``1 - c = dt / (tau + dt)`` of the innovation applied per sample (thesis 3.40).
+
+    Parameters
+    ----------
+    tau : float
+        Time constant in s (``inf`` → 0).
+    dt : float
+        Sample period in s.
+    """
+    return 0.0 if math.isinf(tau) else dt / (tau + dt)
+
+
+@njit(cache=True)
+def _complementary_impl(gyr, acc, mag, s, dt, ka, km, acc_max, acc_reject, out_q, out_b, out_f):  # noqa: ANN001, ANN201
+    n = gyr.shape[0]
+    has_mag = mag.shape[0] > 0
+    w, x, y, z = s[0], s[1], s[2], s[3]
+    init = s[7] != 0.0
+    hinit = s[8] != 0.0
+    for i in range(n):
+        fl = 0
+        gx, gy, gz = gyr[i, 0], gyr[i, 1], gyr[i, 2]
+        gyr_ok = finite3(gx, gy, gz)
+        if not gyr_ok:
+            fl |= _INVALID_GYR
+        ax, ay, az = acc[i, 0], acc[i, 1], acc[i, 2]
+        ast, an = acc_status(ax, ay, az, acc_max, acc_reject)
+        fl |= ast
+        mok = False
+        mx, my, mz = 0.0, 0.0, 0.0
+        if has_mag:
+            mx, my, mz = mag[i, 0], mag[i, 1], mag[i, 2]
+            mn = mag_norm(mx, my, mz)
+            if mn > 0.0:
+                mok = True
+                mx, my, mz = mx / mn, my / mn, mz / mn
+            else:
+                fl |= _INVALID_MAG
+        if not init:
+            if (ast & _INVALID_ACC) == 0:
+                hset, w, x, y, z = initialise(ax, ay, az, mx, my, mz, mok)
+                if mok and not hset:
+                    fl |= _INVALID_MAG
+                init = True
+                hinit = hset
+        else:
+            if gyr_ok:
+                dw, dx, dy, dz = qexp_rotvec(gx * dt, gy * dt, gz * dt)
+                w, x, y, z = qmul(w, x, y, z, dw, dx, dy, dz)
+                w, x, y, z = qnormalize(w, x, y, z)
+            if ast == 0 and ka > 0.0:
+                ex, ey, ez = qrot(w, x, y, z, ax / an, ay / an, az / an)
+                # axis a_E × up = (ey, -ex, 0), |.| = horizontal norm
+                sn = math.sqrt(ex * ex + ey * ey)
+                if sn > 1e-12:
+                    k = ka * math.atan2(sn, ez) / sn
+                    rx, ry = k * ey, -k * ex
+                elif ez < 0.0:
+                    rx, ry = ka * math.pi, 0.0  # upside down: any horizontal axis
+                else:
+                    rx, ry = 0.0, 0.0
+                cw, cx, cy, cz = qexp_rotvec(rx, ry, 0.0)
+                w, x, y, z = qmul(cw, cx, cy, cz, w, x, y, z)
+                w, x, y, z = qnormalize(w, x, y, z)
+            if mok:
+                frac = km if hinit else 1.0
+                ok, w, x, y, z = heading_rotate(w, x, y, z, mx, my, mz, frac)
+                if ok:
+                    hinit = True
+                else:
+                    fl |= _INVALID_MAG
+        out_q[i, 0], out_q[i, 1], out_q[i, 2], out_q[i, 3] = w, x, y, z
+        out_b[i, 0], out_b[i, 1], out_b[i, 2] = 0.0, 0.0, 0.0
+        out_f[i] = fl
+    s[0], s[1], s[2], s[3] = w, x, y, z
+    s[7] = 1.0 if init else 0.0
+    s[8] = 1.0 if hinit else 0.0
+
+
+@register("complementary")
+class Complementary3D(KernelFilter):
+    """Quaternion complementary filter with tilt and heading-only corrections.
+
+    Parameters
+    ----------
+    params : ComplementaryParams, optional
+        Time constants and input thresholds (defaults documented there).
+    dt : float
+        Sample period in s.
+    frame : Frame, default Frame.ENU
+        Earth frame of the reported orientation (the filter runs in ENU).
+
+    Notes
+    -----
+    ``run`` returns ``bias=None`` and the flags ``invalid_gyr``, ``invalid_acc``,
+    ``invalid_mag``, ``acc_rejected``.
+    """
+
+    params_type = ComplementaryParams
+    state_type = ComplementaryState
+    has_bias = False
+    params: ComplementaryParams
+
+    def _kernel(self, gyr, acc, mag, s, q, b, f) -> None:  # noqa: ANN001
+        p = self.params
+        ka = correction_fraction(p.tau_acc, self.dt)
+        km = correction_fraction(p.tau_mag, self.dt)
+        _complementary_impl(gyr, acc, mag, s, self.dt, ka, km, p.acc_max, p.acc_reject, q, b, f)

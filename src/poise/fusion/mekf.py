@@ -1,0 +1,352 @@
+r"""Multiplicative (error-state) Kalman filter with gyro-bias states (``mekf``) and its
+offline Rauch–Tung–Striebel smoother (``mekf-smooth``).
+
+Nominal state: the orientation :math:`\hat q` (body → ENU) and the gyroscope bias
+:math:`\hat b` (rad/s, body frame). Error state (6): :math:`\delta x = [\delta\theta_E,\ \delta b]`
+with the attitude error in the **Earth** frame, :math:`q = \exp(\delta\theta_E) \otimes \hat q`.
+In that frame the accelerometer observes :math:`\delta\theta_{E,x}, \delta\theta_{E,y}` (tilt)
+and the magnetometer's heading only :math:`\delta\theta_{E,z}`.
+
+Each sample :math:`k`:
+
+1. **Prediction** :math:`\hat q \leftarrow \hat q \otimes \exp((\omega - \hat b)\,\Delta t)`;
+   with :math:`A = R(\hat q)\,\Delta t`,
+   :math:`F = \begin{bmatrix} I & -A \\ 0 & I \end{bmatrix}`,
+   :math:`P \leftarrow F P F^T + \mathrm{diag}(q_\theta I, q_b I)`,
+   :math:`q_\theta = (\sigma_g^2 + \kappa^2 |\omega - \hat b|^2)\,\Delta t`,
+   :math:`q_b = \sigma_b^2 \Delta t` (``gyr_noise`` σ_g, ``gyr_rate_noise`` κ for the
+   rate-proportional scale-factor/misalignment error, ``bias_rw`` σ_b).
+2. **Rest detection**: first-order low-passes (``rest_tau``) of gyro and accelerometer; rest
+   when the deviations from them stay below ``rest_gyr_th`` / ``rest_acc_th`` and the
+   low-passed rate below ``rest_gyr_th``, for ``rest_time`` s.
+3. **Accelerometer (tilt)** from the specific force low-passed in an almost inertial frame
+   (the idea of Laidig & Seel 2023, VQF): :math:`f_E = R(\hat q) a` is filtered by a
+   second-order Butterworth low-pass with time constant ``acc_tau`` (cut-off
+   :math:`\sqrt 2 / (2\pi\tau)`), whose states are rotated with every correction applied to
+   :math:`\hat q` — they live in the frame the gyro alone would integrate, where gravity is
+   constant and a bounded-velocity motion's acceleration averages out. The measurement is the
+   rotation vector taking the filtered direction :math:`u` onto up,
+   :math:`z = \mathrm{atan2}(s, u_z)/s\,(u_y, -u_x)` (:math:`s = \sqrt{u_x^2 + u_y^2}`),
+   :math:`H = [I_2\ 0]`, :math:`r = \sigma_a^2/\Delta t` (``acc_noise`` σ_a: the equivalent white
+   density of the filtered direction's error, :math:`\sigma\sqrt{2\tau_c}` for an error of
+   standard deviation σ correlated over :math:`\tau_c`). The update is skipped (flag
+   ``acc_rejected``) while the filtered norm differs from ``gravity`` by more than
+   ``acc_reject``: a sustained acceleration (a vehicle's turn) the low-pass cannot remove.
+4. **Magnetometer (heading only)**: :math:`m_E = R(\hat q) m`; norm and dip
+   (:math:`\mathrm{atan2}(-m_{E,z}, |m_{E,xy}|)`) are low-passed (``mag_cur_tau``) and compared
+   with reference values learned while undisturbed (running mean, then time constant
+   ``mag_ref_tau``). Disturbed when the norm is off by more than ``mag_norm_th`` (relative)
+   or the dip by ``mag_dip_th``: the heading is held (no update, flag ``mag_disturbed``). The
+   rejection is time-limited: a disturbed field that stays consistent for ``mag_new_time`` s
+   while turning faster than ``mag_new_min_gyr``, or any disturbance lasting
+   ``mag_max_reject`` s, becomes the new reference. Undisturbed: the measurement is the
+   rotation about up taking the field's heading to ``declination``,
+   :math:`z = \mathrm{wrap}(\mathrm{atan2}(m_{E,x}, m_{E,y}) - \delta)`, :math:`H = e_3^T`,
+   :math:`r = \sigma_m^2/\Delta t\,(|m| / |m_{E,xy}|)^2`; the gain's
+   tilt rows are zero (the Joseph form keeps P exact for that gain), so the magnetometer
+   cannot tilt the estimate.
+5. **Rest**: three scalar zero-rate pseudo-measurements :math:`\omega_i - \hat b_i = \delta b_i
+   + v`, :math:`r = \sigma_{rest}^2/\Delta t`, applied to the bias only.
+
+All updates are sequential scalar Joseph-form updates on a selector :math:`H = e_i^T`,
+:math:`P \leftarrow P - K p^T - p K^T + (P_{ii} + r) K K^T` with :math:`p = P e_i`, exact for any
+gain and symmetric by construction; the accumulated error is injected once per sample
+(:math:`\hat q \leftarrow \exp(\delta\theta) \otimes \hat q`, :math:`\hat b \leftarrow \hat b +
+\delta b`, clipped to ``bias_clip``). Initialisation: the first valid accelerometer sample sets
+the tilt (zero Z-Y-X yaw); the first valid, undisturbed magnetometer sample
+then sets the heading in full (together the TRIAD attitude of
+:func:`poise.measure.attitude_from_accel_mag`). 6-D mode (``mag=None``) skips step 4.
+
+Bad input: a gyro sample with a NaN/Inf component is not propagated (attitude held, P still
+grows; ``invalid_gyr``); an accelerometer sample that is non-finite, below ``acc_min_norm``
+(zero, free fall) or with a component at or above ``acc_range`` (saturation) gets no
+correction and does not enter the low-pass (``invalid_acc``); a NaN/zero magnetometer row is a
+6-D step (``invalid_mag``). ``dt`` is fixed: timestamp jitter is absorbed by the process noise.
+
+The RTS smoother (:class:`MekfSmoother`) runs this filter forward, storing the prior
+orientation and the prior/posterior covariances, and combines backwards in the error state
+(:mod:`poise.fusion._mekf_rts`).
+
+The thesis has no 3-D Kalman filter; its 1-D filter on ``[θ, bias]`` (5.6–5.9) is the special
+case of this one with a single axis, ``F = [[1, -Δt], [0, 1]]`` and ``Q = Δt σ² I``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import astuple, dataclass, field, fields
+
+import numpy as np
+from numpy.typing import NDArray
+
+from poise.conventions import GRAVITY
+from poise.fusion import _mekf_kernels as K
+from poise.fusion._mekf_rts import rts_backward_impl
+from poise.fusion.base import FLAG_NAMES, AttitudeFilter, FilterResult
+from poise.fusion.registry import register
+from poise.rotation.frames import Frame
+
+__all__ = ["MekfParams", "MekfState", "Mekf", "MekfSmoother", "flags_from_bits"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class MekfParams:
+    r"""Tuning of :class:`Mekf` and :class:`MekfSmoother` (SI units).
+
+    The defaults come from sensor physics and the published VQF defaults, not from a search
+    on benchmark data; the noise densities of the measurements include their unmodelled,
+    time-correlated errors as :math:`\sigma\sqrt{2\tau_c}` (module docstring).
+
+    Attributes
+    ----------
+    gyr_noise : float
+        Gyro white noise density σ_g in rad/s/√Hz (default 0.001 ≈ 0.06 °/s/√Hz, a few times a
+        MEMS datasheet value to cover quantisation and vibration).
+    gyr_rate_noise : float
+        Rate-proportional gyro error density κ in 1/√Hz (scale factor, misalignment,
+        g-sensitivity; default 0.01: a 0.3 % error over a 10 s correction horizon).
+    bias_rw : float
+        Bias random walk σ_b in rad/s²/√Hz (default 1e-4: 0.06 °/s in 100 s).
+    bias_init : float
+        Initial bias standard deviation in rad/s (default 0.01 ≈ 0.6 °/s).
+    bias_clip : float
+        Bias estimate limit per axis in rad/s (default 0.087 ≈ 5 °/s).
+    tilt_init, heading_init : float
+        Initial tilt and heading standard deviations in rad (defaults 0.1 and 0.2).
+    acc_tau : float
+        Time constant in s of the inertial-frame accelerometer low-pass (default 3, as VQF).
+    acc_noise : float
+        Equivalent white noise density of the low-passed gravity direction in rad/√Hz
+        (default 0.015 ≈ 0.5° correlated over 3 s).
+    acc_reject : float
+        |‖f_lp‖ − g| in m/s² above which the tilt update is skipped: a sustained acceleration
+        the low-pass did not average out (default 0.5; a vertical one, or ≈ 3 m/s² horizontally).
+    acc_min_norm : float
+        ‖a‖ in m/s² below which a sample is invalid (zero or free fall; default 1.0).
+    acc_range : float
+        Saturation: a component with magnitude ≥ this (m/s²) makes the sample invalid
+        (default inf: no check; set it to the sensor's full scale).
+    gravity : float
+        Local gravity in m/s² (default :data:`poise.conventions.GRAVITY`).
+    mag_noise : float
+        Equivalent white noise density of the field's heading in rad/√Hz, including field
+        inhomogeneity and calibration residue (default 0.128 ≈ 3° correlated over 3 s).
+    declination : float
+        Heading of the field's horizontal part, rad east of the frame's north (default 0:
+        the output refers to magnetic north).
+    mag_norm_th : float
+        Relative field-norm deviation that marks a disturbance (default 0.1).
+    mag_dip_th : float
+        Dip-angle deviation in rad that marks a disturbance (default 0.175 ≈ 10°).
+    mag_cur_tau, mag_ref_tau : float
+        Time constants in s of the current and the reference field statistics (defaults
+        0.05 and 20).
+    mag_new_time : float
+        Time in s a disturbed but consistent field must persist (while turning) to become the
+        new reference (default 20).
+    mag_new_min_gyr : float
+        Rate in rad/s above which that time counts (default 0.35 ≈ 20 °/s).
+    mag_max_reject : float
+        Longest magnetic disturbance rejection in s; then the field becomes the new
+        reference (default 60).
+    rest_gyr_th, rest_acc_th : float
+        Rest thresholds on the gyro (rad/s) and accelerometer (m/s²) deviations (defaults
+        0.035 ≈ 2 °/s and 0.5).
+    rest_time : float
+        Time in s the rest conditions must hold (default 1.5).
+    rest_tau : float
+        Time constant in s of the rest low-pass filters (default 0.5).
+    rest_noise : float
+        Noise density in rad/s/√Hz of the zero-rate pseudo-measurement (default 0.002).
+    """
+
+    gyr_noise: float = 0.001
+    gyr_rate_noise: float = 0.01
+    bias_rw: float = 1e-4
+    bias_init: float = 0.01
+    bias_clip: float = 0.087
+    tilt_init: float = 0.1
+    heading_init: float = 0.2
+    acc_tau: float = 3.0
+    acc_noise: float = 0.015
+    acc_reject: float = 0.5
+    acc_min_norm: float = 1.0
+    acc_range: float = math.inf
+    gravity: float = GRAVITY
+    mag_noise: float = 0.128
+    declination: float = 0.0
+    mag_norm_th: float = 0.1
+    mag_dip_th: float = 0.175
+    mag_cur_tau: float = 0.05
+    mag_ref_tau: float = 20.0
+    mag_new_time: float = 20.0
+    mag_new_min_gyr: float = 0.35
+    mag_max_reject: float = 60.0
+    rest_gyr_th: float = 0.035
+    rest_acc_th: float = 0.5
+    rest_time: float = 1.5
+    rest_tau: float = 0.5
+    rest_noise: float = 0.002
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not isinstance(v, (int, float)) or math.isnan(v):
+                raise ValueError(f"MekfParams.{f.name} must be a number; got {v!r}")
+            if f.name == "declination":
+                if not math.isfinite(v):
+                    raise ValueError(f"MekfParams.declination must be finite; got {v!r}")
+            elif f.name in ("gyr_rate_noise",):
+                if v < 0:
+                    raise ValueError(f"MekfParams.{f.name} must be ≥ 0; got {v!r}")
+            elif not v > 0:
+                raise ValueError(f"MekfParams.{f.name} must be > 0; got {v!r}")
+
+    def packed(self) -> Array:
+        """The parameters as the kernel's float64 vector (order of the fields)."""
+        return np.array(astuple(self), dtype=np.float64)
+
+
+# layout guard: the packed vector's order is the kernel's index constants (not an input check)
+assert [getattr(K, f.name.upper()) for f in fields(MekfParams)] == list(range(K.N_PRM))  # noqa: S101
+
+
+@dataclass
+class MekfState:
+    """Mutable state of :class:`Mekf`.
+
+    Attributes
+    ----------
+    q : ndarray, shape (4,)
+        Orientation, body → ENU.
+    bias : ndarray, shape (3,)
+        Gyro bias estimate in rad/s, body frame.
+    P : ndarray, shape (6, 6)
+        Error covariance of ``[δθ_E (rad), δb (rad/s)]``.
+    aux : ndarray, shape (26,)
+        Low-pass, detector and initialisation state (layout in
+        :mod:`poise.fusion._mekf_kernels`).
+    """
+
+    q: Array = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
+    bias: Array = field(default_factory=lambda: np.zeros(3))
+    P: Array = field(default_factory=lambda: np.zeros((6, 6)))
+    aux: Array = field(default_factory=lambda: np.zeros(K.N_AUX))
+
+    @property
+    def initialised(self) -> bool:
+        """True once an accelerometer sample has set the tilt."""
+        return bool(self.aux[K.A_INIT])
+
+
+_BITS = {
+    "invalid_gyr": K.F_INVALID_GYR,
+    "invalid_acc": K.F_INVALID_ACC,
+    "invalid_mag": K.F_INVALID_MAG,
+    "acc_rejected": K.F_ACC_REJECTED,
+    "mag_disturbed": K.F_MAG_DISTURBED,
+    "rest": K.F_REST,
+}
+assert tuple(_BITS) == FLAG_NAMES  # noqa: S101 - layout guard
+
+
+def flags_from_bits(bits: NDArray[np.uint8]) -> dict[str, NDArray[np.bool_]]:
+    """Per-sample flag dictionary (keys :data:`~poise.fusion.base.FLAG_NAMES`) from bits."""
+    return {name: (bits & bit) != 0 for name, bit in _BITS.items()}
+
+
+@register("mekf")
+class Mekf(AttitudeFilter[MekfParams, MekfState]):
+    """Multiplicative Kalman filter with gyro bias, heading-only magnetometer, rest detection.
+
+    See the module docstring for the algorithm.
+
+    Parameters
+    ----------
+    params : MekfParams, optional
+        Tuning (defaults: ``MekfParams()``).
+    dt : float
+        Sample period in s.
+    frame : Frame, default Frame.ENU
+        Earth frame of the reported orientation (the filter runs in ENU).
+    """
+
+    params_type = MekfParams
+
+    def __init__(
+        self, params: MekfParams | None = None, dt: float = 0.01, *, frame: Frame = Frame.ENU
+    ) -> None:
+        super().__init__(params, dt, frame=frame)
+        self._prm = self.params.packed()
+
+    def _initial_state(self) -> MekfState:
+        s = MekfState()
+        K.initial_covariance_impl(self.params.packed(), True, s.P)
+        return s
+
+    @property
+    def quat_enu(self) -> Array:
+        return self._state.q.copy()
+
+    @property
+    def bias(self) -> Array:
+        """Current gyro bias estimate in rad/s, body frame, shape (3,)."""
+        return self._state.bias.copy()
+
+    def _kernel(
+        self, gyr: Array, acc: Array, mag: Array | None, *, pdiag: bool, store: bool
+    ) -> tuple[Array, Array, NDArray[np.uint8], Array, tuple[Array, Array, Array, Array]]:
+        n = len(gyr)
+        use_mag = mag is not None
+        m = mag if use_mag else np.zeros((0, 3))
+        out_q = np.empty((n, 4))
+        out_b = np.empty((n, 3))
+        bits = np.empty(n, dtype=np.uint8)
+        pd = np.empty((n if pdiag else 0, 6))
+        ns = n if store else 0
+        st = (np.empty(ns), np.empty((ns, 4)), np.empty((ns, 6, 6)), np.empty((ns, 6, 6)))
+        s = self._state
+        K.mekf_batch_impl(
+            gyr, acc, m, use_mag, self.dt, self._prm, s.q, s.bias, s.P, s.aux,
+            out_q, out_b, bits, pd, *st,
+        )  # fmt: skip
+        return out_q, out_b, bits, pd, st
+
+    def _update_one(self, gyr: Array, acc: Array, mag: Array | None) -> None:
+        self._kernel(
+            gyr[None, :], acc[None, :], None if mag is None else mag[None, :],
+            pdiag=False, store=False,
+        )  # fmt: skip
+
+    def _run_batch(self, gyr: Array, acc: Array, mag: Array | None) -> FilterResult:
+        q, b, bits, pd, _ = self._kernel(gyr, acc, mag, pdiag=True, store=False)
+        return FilterResult(q, b, flags_from_bits(bits), extra={"p_diag": pd})
+
+
+@register("mekf-smooth")
+class MekfSmoother(Mekf):
+    """Offline forward–backward (Rauch–Tung–Striebel) smoother of :class:`Mekf`.
+
+    :meth:`run` runs the forward filter over the batch, storing the prior orientation and the
+    prior and posterior error covariances of every sample, then the RTS backward pass
+    (:func:`poise.fusion._mekf_rts.rts_backward_impl`) combines them: each output sample uses
+    the whole batch. The filter state afterwards is the forward filter's (the last sample's
+    smoothed and filtered estimates agree), so a later batch continues from it; smoothing does
+    not reach back across batches. :meth:`update` (one sample, no future) returns the forward
+    estimate. Memory: about 600 bytes per sample.
+    """
+
+    def _run_batch(self, gyr: Array, acc: Array, mag: Array | None) -> FilterResult:
+        q, b, bits, _, (h, q_prior, p_prior, p_post) = self._kernel(
+            gyr, acc, mag, pdiag=False, store=True
+        )
+        n = len(q)
+        q_s = np.empty((n, 4))
+        b_s = np.empty((n, 3))
+        pd_s = np.empty((n, 6))
+        rts_backward_impl(h, q, b, q_prior, p_prior, p_post, q_s, b_s, pd_s)
+        return FilterResult(
+            q_s, b_s, flags_from_bits(bits), extra={"p_diag": pd_s, "quat_forward": q}
+        )

@@ -1,0 +1,180 @@
+"""Orientation CSV: one row per sample, ``t, qw, qx, qy, qz, roll_deg, pitch_deg, yaw_deg``.
+
+The quaternion is the orientation of the body in the chosen Earth frame (body → Earth,
+``[w, x, y, z]``); the Euler angles are poise's default intrinsic Z-Y-X
+(``R = Rz(yaw) Ry(pitch) Rx(roll)``), in degrees. Writing is atomic: the rows go to a temporary
+file in the same directory that is renamed over the target only when complete, so a failure
+never leaves a half-written file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from poise.errors import InputShapeError, PoiseError
+
+__all__ = [
+    "ORIENTATION_COLUMNS",
+    "OrientationTable",
+    "OrientationCsvError",
+    "write_orientation_csv",
+    "read_orientation_csv",
+]
+
+Array = NDArray[np.float64]
+
+#: The header of an orientation CSV, in order.
+ORIENTATION_COLUMNS = ("t", "qw", "qx", "qy", "qz", "roll_deg", "pitch_deg", "yaw_deg")
+
+
+class OrientationCsvError(PoiseError):
+    """An orientation CSV cannot be read (wrong header or a corrupt row)."""
+
+
+@dataclass(frozen=True)
+class OrientationTable:
+    """The contents of an orientation CSV.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Sample times in s.
+    quat : ndarray, shape (N, 4)
+        Orientation ``[w, x, y, z]``, body → Earth frame.
+    rpy_deg : ndarray, shape (N, 3)
+        ``[roll, pitch, yaw]`` in degrees (intrinsic Z-Y-X).
+    """
+
+    t: Array
+    quat: Array
+    rpy_deg: Array
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+def _euler_rpy_deg(quat: Array) -> Array:
+    """[roll, pitch, yaw] in degrees; NaN rows (no estimate) stay NaN."""
+    from poise.rotation import euler_from_quaternion
+
+    out = np.full((len(quat), 3), np.nan)
+    ok = np.all(np.isfinite(quat), axis=1)
+    norms = np.linalg.norm(quat[ok], axis=1)
+    ok_idx = np.flatnonzero(ok)[norms > 0]
+    if ok_idx.size:
+        q = quat[ok_idx] / np.linalg.norm(quat[ok_idx], axis=1, keepdims=True)
+        ypr, _gimbal = euler_from_quaternion(q, "ZYX", return_flags=True)
+        out[ok_idx] = np.degrees(ypr[:, ::-1])
+    return out
+
+
+def write_orientation_csv(
+    path: str | Path,
+    t: ArrayLike,
+    quat: ArrayLike,
+    *,
+    precision: int = 9,
+) -> Path:
+    """Write orientations as CSV (``t, qw, qx, qy, qz, roll_deg, pitch_deg, yaw_deg``), atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file; its directory must exist. Replaced only once the new file is complete.
+    t : array_like, shape (N,)
+        Sample times in s.
+    quat : array_like, shape (N, 4)
+        Orientations ``[w, x, y, z]``, body → Earth frame (the frame is the caller's choice);
+        non-finite rows are written as ``nan`` (with ``nan`` angles).
+    precision : int, default 9
+        Decimal places of the quaternion components and of ``t``; angles get
+        ``max(precision - 3, 3)``.
+
+    Returns
+    -------
+    Path
+        The written file.
+
+    Raises
+    ------
+    InputShapeError
+        ``t`` is not (N,) or ``quat`` not (N, 4).
+    FileNotFoundError
+        The output directory does not exist.
+    """
+    tt = np.asarray(t, dtype=np.float64)
+    q = np.asarray(quat, dtype=np.float64)
+    if q.ndim != 2 or q.shape[1] != 4:
+        raise InputShapeError(f"quat must have shape (N, 4); got {q.shape}")
+    if tt.shape != (len(q),):
+        raise InputShapeError(f"t must have shape ({len(q)},) to match quat; got {tt.shape}")
+    p = Path(path)
+    if not p.parent.is_dir():
+        raise FileNotFoundError(f"output directory does not exist: {p.parent}")
+    rpy = _euler_rpy_deg(q)
+    table = np.column_stack([tt, q, rpy])
+    qd, ad = int(precision), max(int(precision) - 3, 3)
+    fmt = [f"%.{qd}f"] * 5 + [f"%.{ad}f"] * 3
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+    try:
+        with os.fdopen(fd, "w", newline="") as f:
+            np.savetxt(
+                f, table, fmt=fmt, delimiter=",", header=",".join(ORIENTATION_COLUMNS), comments=""
+            )
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, p)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    return p
+
+
+def read_orientation_csv(path: str | Path) -> OrientationTable:
+    """Read an orientation CSV written by :func:`write_orientation_csv`.
+
+    Raises
+    ------
+    FileNotFoundError
+        The file does not exist.
+    OrientationCsvError
+        The header is not ``t, qw, qx, qy, qz, roll_deg, pitch_deg, yaw_deg`` or a row is
+        corrupt (naming its line).
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"orientation CSV not found: {p}")
+    lines = p.read_text().splitlines()
+    if not lines:
+        raise OrientationCsvError(f"{p.name}: empty file")
+    header = tuple(c.strip() for c in lines[0].split(","))
+    if header != ORIENTATION_COLUMNS:
+        raise OrientationCsvError(
+            f"{p.name} line 1: header {', '.join(header)!r}; "
+            f"expected {', '.join(ORIENTATION_COLUMNS)}"
+        )
+    rows = []
+    for i, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        cells = line.split(",")
+        if len(cells) != len(ORIENTATION_COLUMNS):
+            raise OrientationCsvError(f"{p.name} line {i}: {len(cells)} fields, expected 8")
+        try:
+            rows.append([float(c) for c in cells])
+        except ValueError:
+            raise OrientationCsvError(f"{p.name} line {i}: a field is not a number") from None
+    data = np.asarray(rows, dtype=np.float64).reshape(-1, 8)
+    return OrientationTable(
+        t=data[:, 0].copy(),
+        quat=np.ascontiguousarray(data[:, 1:5]),
+        rpy_deg=np.ascontiguousarray(data[:, 5:8]),
+    )

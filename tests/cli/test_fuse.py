@@ -1,0 +1,199 @@
+"""``poise fuse``: every filter on a known motion, frames, inputs, bad input, progress."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import poise.cli.fuse as fuse_mod
+from poise.cli import main
+from poise.fusion.metrics import broad_rmse
+from poise.fusion.registry import available_filters
+from poise.io.broad import load_broad_trial
+from poise.io.imu_csv import write_imu_csv
+from poise.io.orientation_csv import read_orientation_csv
+from poise.rotation.frames import Frame, convert_orientation
+from poise.sim.motion import MotionSpec, synthetic_motion
+from tests.fusion.synthetic_broad import write_synthetic_trial
+
+SETTLE_S = 3.0  # initial convergence excluded from the accuracy check
+
+
+@pytest.fixture(scope="module")
+def motion():  # noqa: ANN201
+    return synthetic_motion(MotionSpec(duration=20.0, rate_hz=100.0, declination=0.0), seed=7)
+
+
+@pytest.fixture
+def log_csv(tmp_path: Path, motion) -> Path:  # noqa: ANN001
+    rng = np.random.default_rng(11)
+    n = len(motion.t)
+    return write_imu_csv(
+        tmp_path / "log.csv",
+        motion.t,
+        gyr=motion.gyr + rng.normal(0, 0.004, (n, 3)),
+        acc=motion.acc + rng.normal(0, 0.05, (n, 3)),
+        mag=motion.mag + rng.normal(0, 0.4, (n, 3)),
+        units={"gyr": "deg_s", "acc": "g", "t": "ms"},
+    )
+
+
+def _run(*args: str) -> object:
+    return CliRunner().invoke(main, ["fuse", *map(str, args)], catch_exceptions=False)
+
+
+@pytest.mark.parametrize("name", available_filters())
+def test_every_filter_tracks_a_known_motion(
+    name: str, log_csv: Path, tmp_path: Path, motion
+) -> None:  # noqa: ANN001
+    out = tmp_path / "o.csv"
+    r = _run(log_csv, "--filter", name, "-o", out)
+    assert r.exit_code == 0, r.output
+    assert f"wrote {out} ({len(motion.t)} rows, frame ENU)" in r.stdout
+    tab = read_orientation_csv(out)
+    np.testing.assert_allclose(tab.t, motion.t, atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(tab.quat, axis=1), 1.0, atol=1e-8)
+    err = broad_rmse(tab.quat, motion.q, motion.t >= SETTLE_S)
+    assert err.total_rmse_deg < 5.0, err  # a broken filter or frame is tens of degrees off
+
+
+def test_frames_are_conversions_of_enu(log_csv: Path, tmp_path: Path) -> None:
+    enu = tmp_path / "enu.csv"
+    assert _run(log_csv, "--filter", "mahony", "-o", enu).exit_code == 0
+    q_enu = read_orientation_csv(enu).quat
+    for fr in ("ned", "NWU"):
+        out = tmp_path / f"{fr}.csv"
+        r = _run(log_csv, "--filter", "mahony", "--frame", fr, "-o", out)
+        assert r.exit_code == 0 and f"frame {fr.upper()}" in r.stdout
+        q = read_orientation_csv(out).quat
+        want = convert_orientation(q_enu, Frame.ENU, Frame(fr.lower()))
+        # same rotation (q and -q are the same orientation), to the CSV's 9 decimals
+        np.testing.assert_allclose(np.abs(np.sum(q * want, axis=1)), 1.0, atol=1e-8)
+
+
+def test_params_change_the_result_and_no_mag(log_csv: Path, tmp_path: Path) -> None:
+    a, b, c = tmp_path / "a.csv", tmp_path / "b.csv", tmp_path / "c.csv"
+    assert _run(log_csv, "--filter", "mahony", "-o", a).exit_code == 0
+    assert _run(log_csv, "--filter", "mahony", "-p", "kp=3", "-o", b).exit_code == 0
+    r = _run(log_csv, "--filter", "mahony", "--no-mag", "-o", c)
+    assert r.exit_code == 0 and "(6-D)" in r.stderr
+    qa, qb, qc = (read_orientation_csv(p).quat for p in (a, b, c))
+    assert not np.allclose(qa, qb) and not np.allclose(qa, qc)
+
+
+def test_broad_trial_input(tmp_path: Path) -> None:
+    trial = write_synthetic_trial(tmp_path / "01_x.hdf5", seed=3, duration=6.0)
+    out = tmp_path / "o.csv"
+    r = _run(trial, "--filter", "madgwick", "-o", out)
+    assert r.exit_code == 0, r.output
+    tab = read_orientation_csv(out)
+    tr = load_broad_trial(trial)
+    assert len(tab) == len(tr)
+    np.testing.assert_allclose(tab.t, np.arange(len(tr)) / tr.rate_hz, atol=1e-9)
+    assert broad_rmse(tab.quat, tr.quat_ref, tr.movement).total_rmse_deg < 5.0
+
+
+def test_log_without_time_or_mag(tmp_path: Path, motion) -> None:  # noqa: ANN001
+    p = write_imu_csv(tmp_path / "nt.csv", None, gyr=motion.gyr, acc=motion.acc)
+    r = _run(p, "--filter", "mahony", "-o", tmp_path / "o.csv")
+    assert r.exit_code == 1 and "no time column" in r.output and "--rate" in r.output
+    r = _run(p, "--filter", "mahony", "--rate", "100", "-o", tmp_path / "o.csv")
+    assert r.exit_code == 0 and "6-D fusion" in r.stderr
+    tab = read_orientation_csv(tmp_path / "o.csv")
+    np.testing.assert_allclose(tab.t, motion.t, atol=1e-9)
+    # without a magnetometer only the tilt is observable
+    err = broad_rmse(tab.quat, motion.q, motion.t >= SETTLE_S)
+    assert err.inclination_rmse_deg < 3.0
+
+
+def test_nan_samples_keep_their_rows_and_are_flagged(tmp_path: Path, motion) -> None:  # noqa: ANN001
+    acc = motion.acc.copy()
+    acc[500:520] = np.nan
+    mag = motion.mag.copy()
+    mag[1::2] = np.nan  # magnetometer at half the rate
+    p = write_imu_csv(tmp_path / "nan.csv", motion.t, gyr=motion.gyr, acc=acc, mag=mag)
+    out = tmp_path / "o.csv"
+    r = _run(p, "--filter", "mekf", "-o", out)
+    assert r.exit_code == 0, r.output
+    assert "invalid_acc 20" in r.stderr and f"invalid_mag {len(mag) // 2}" in r.stderr
+    tab = read_orientation_csv(out)
+    assert len(tab) == len(motion.t) and np.isfinite(tab.quat).all()
+    assert broad_rmse(tab.quat, motion.q, motion.t >= SETTLE_S).total_rmse_deg < 5.0
+
+
+def test_gaps_and_unit_slips_are_reported(tmp_path: Path, motion) -> None:  # noqa: ANN001
+    t = motion.t.copy()
+    t[1000:] += 0.5
+    p = write_imu_csv(
+        tmp_path / "g.csv", t, gyr=np.degrees(motion.gyr) * 50, acc=motion.acc, mag=motion.mag
+    )  # °/s (and large) written as rad/s
+    r = _run(p, "--filter", "mahony", "-o", tmp_path / "o.csv")
+    assert r.exit_code == 0
+    assert "warning: g.csv: 1 timestamp gap(s)" in r.stderr and "line 1002" in r.stderr
+    assert "median period 10 ms" in r.stderr
+    assert "is it in °/s?" in r.stderr
+    np.testing.assert_allclose(read_orientation_csv(tmp_path / "o.csv").t, t, atol=1e-9)
+
+
+def test_bad_input_gets_clear_errors(log_csv: Path, tmp_path: Path) -> None:
+    out = tmp_path / "o.csv"
+    r = _run(tmp_path / "none.csv", "--filter", "mahony", "-o", out)
+    assert r.exit_code == 1 and "input not found" in r.output
+    lines = log_csv.read_text().splitlines()
+    lines[40] = lines[40].replace(",", ";", 1)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("\n".join(lines) + "\n")
+    r = _run(bad, "--filter", "mahony", "-o", out)
+    assert r.exit_code == 1 and "bad.csv line 41:" in r.output
+    r = _run(bad, "--filter", "mahony", "--skip-bad-rows", "-o", out)
+    assert r.exit_code == 0 and "skipped 1 corrupt row(s) at line(s) 41" in r.stderr
+    assert len(read_orientation_csv(out)) == len(lines) - 2
+    r = _run(log_csv, "--filter", "kalman9000", "-o", out)
+    assert r.exit_code == 2 and "unknown filter 'kalman9000'; available: " in r.output
+    r = _run(log_csv, "--filter", "mahony", "-p", "kq=1", "-o", out)
+    assert r.exit_code == 2 and "unknown parameter 'kq'" in r.output and "kp (float" in r.output
+    r = _run(log_csv, "--filter", "mahony", "-p", "kp=fast", "-o", out)
+    assert r.exit_code == 2 and "kp='fast': expected a number" in r.output
+    r = _run(log_csv, "--filter", "mahony")
+    assert r.exit_code == 2 and "-o/--output" in r.output
+    r = _run(log_csv, "-o", out)
+    assert r.exit_code == 2 and "--filter NAME is required" in r.output
+    r = _run(log_csv, "--filter", "mahony", "--rate", "-5", "-o", out)
+    assert r.exit_code == 2 and "positive rate" in r.output
+    r = _run(log_csv, "--filter", "mahony", "-o", tmp_path / "no" / "o.csv")
+    assert r.exit_code == 1 and "directory does not exist" in r.output
+
+
+def test_help_lists_filters_and_parameters() -> None:
+    r = _run("--help")
+    assert r.exit_code == 0 and "Filters:" in r.stdout
+    for n in available_filters():
+        assert n in r.stdout
+    r = _run("--filter", "mekf", "--help")
+    assert "Parameters of mekf (--param KEY=VALUE)" in r.stdout and "acc_noise (float" in r.stdout
+    r = _run("x.csv", "--filter", "madgwick", "--list-params")
+    assert r.exit_code == 0 and "beta (float, default 0.04)" in r.stdout
+
+
+def test_progress_in_chunks_equals_one_run(
+    log_csv: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    one, chunked = tmp_path / "one.csv", tmp_path / "chunked.csv"
+    assert _run(log_csv, "--filter", "mekf", "-q", "-o", one).exit_code == 0
+    monkeypatch.setattr(fuse_mod, "PROGRESS_MIN", 100)
+    monkeypatch.setattr(fuse_mod, "CHUNK", 700)
+    r = _run(log_csv, "--filter", "mekf", "-o", chunked)
+    assert r.exit_code == 0
+    assert "fuse: 700/2000 samples (35 %" in r.stderr and "fuse: 2000/2000" in r.stderr
+    np.testing.assert_array_equal(
+        read_orientation_csv(one).quat, read_orientation_csv(chunked).quat
+    )
+    # an offline filter (a smoother: outputs use later samples) is never chunked
+    from poise.fusion.registry import get_filter
+
+    monkeypatch.setattr(get_filter("mahony"), "offline", True, raising=False)
+    r = _run(log_csv, "--filter", "mahony", "-o", chunked)
+    assert r.exit_code == 0 and "one offline pass" in r.stderr and "fuse: 700/" not in r.stderr

@@ -1,0 +1,217 @@
+"""Plain NumPy reference of the MEKF (``poise.fusion.mekf``), written in matrix form.
+
+Independent of the numba kernel's unrolled loops: the prediction is ``F P Fᵀ + Q`` with full
+matrices, each update the textbook Joseph form ``(I − K H) P (I − K H)ᵀ + K r Kᵀ``, the low-pass
+coefficients come from :func:`scipy.signal.butter`, rotations from scipy's ``Rotation``. The
+detector logic follows the algorithm described in the module docstring of
+:mod:`poise.fusion.mekf`. Slow (pure Python per sample): for short test sequences only.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.signal import butter
+from scipy.spatial.transform import Rotation
+
+F_INVALID_GYR, F_INVALID_ACC, F_INVALID_MAG = 1, 2, 4
+F_ACC_REJECTED, F_MAG_DISTURBED, F_REST = 8, 16, 32
+
+
+def _rot(q: np.ndarray) -> np.ndarray:
+    """R(q) of a scalar-first quaternion via scipy (scalar-last)."""
+    return Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix()
+
+
+def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    w1, v1 = a[0], a[1:]
+    w2, v2 = b[0], b[1:]
+    return np.concatenate([[w1 * w2 - v1 @ v2], w1 * v2 + w2 * v1 + np.cross(v1, v2)])
+
+
+def _qexp(r: np.ndarray) -> np.ndarray:
+    x, y, z, w = Rotation.from_rotvec(r).as_quat()
+    return np.array([w, x, y, z])
+
+
+class ReferenceMekf:
+    """One-sample-at-a-time MEKF on NumPy matrices (same algorithm as the kernel)."""
+
+    def __init__(self, p, dt: float, use_mag: bool) -> None:  # noqa: ANN001
+        self.p, self.dt, self.use_mag = p, dt, use_mag
+        self.q = np.array([1.0, 0.0, 0.0, 0.0])
+        self.b = np.zeros(3)
+        self.P = self._p0()
+        self.init = False
+        self.head_init = False
+        fc = math.sqrt(2.0) / (2.0 * math.pi * p.acc_tau)
+        bb, aa = butter(2, fc, btype="low", fs=1.0 / dt)
+        self.lp_b, self.lp_a = bb / aa[0], aa / aa[0]
+        self.s1 = np.zeros(3)
+        self.s2 = np.zeros(3)
+        self.glp = self.alp = None
+        self.rest_t = 0.0
+        self.mag_init = False
+        self.cur = self.ref = self.cand = None  # (norm, dip)
+        self.cand_t = self.dist_t = self.ref_t = 0.0
+
+    def _p0(self) -> np.ndarray:
+        p = self.p
+        h2 = p.heading_init**2 if self.use_mag else p.tilt_init**2
+        return np.diag([p.tilt_init**2, p.tilt_init**2, h2] + [p.bias_init**2] * 3)
+
+    @staticmethod
+    def _update(P, dx, i, innov, r, first_row):  # noqa: ANN001, ANN205
+        h = np.zeros(6)
+        h[i] = 1.0
+        k = P @ h / (h @ P @ h + r)
+        k[:first_row] = 0.0
+        ikh = np.eye(6) - np.outer(k, h)
+        return ikh @ P @ ikh.T + r * np.outer(k, k), dx + k * innov
+
+    def step(self, gyr, acc, mag):  # noqa: ANN001, ANN201, PLR0912, PLR0915
+        """One sample; returns (q, b, flags, P diagonal)."""
+        p, dt = self.p, self.dt
+        flags = 0
+        gyr_ok = bool(np.all(np.isfinite(gyr)))
+        if not gyr_ok:
+            flags |= F_INVALID_GYR
+        if self.init:
+            qa = p.gyr_noise**2 * dt
+            if gyr_ok:
+                w = gyr - self.b
+                self.q = _qmul(self.q, _qexp(w * dt))
+                self.q /= np.linalg.norm(self.q)
+                qa += p.gyr_rate_noise**2 * dt * (w @ w)
+                f = np.eye(6)
+                f[:3, 3:] = -_rot(self.q) * dt
+                self.P = f @ self.P @ f.T
+            self.P += np.diag([qa] * 3 + [p.bias_rw**2 * dt] * 3)
+        # accelerometer validity, rest detection
+        an = float(np.linalg.norm(acc))
+        acc_ok = bool(
+            np.isfinite(an) and an >= p.acc_min_norm and np.all(np.abs(acc) < p.acc_range)
+        )
+        if not acc_ok:
+            flags |= F_INVALID_ACC
+        rest = False
+        if gyr_ok and acc_ok:
+            kr = 1.0 - math.exp(-dt / p.rest_tau)
+            if self.glp is None:
+                self.glp, self.alp = gyr.copy(), acc.copy()
+            self.glp = self.glp + kr * (gyr - self.glp)
+            self.alp = self.alp + kr * (acc - self.alp)
+            still = (
+                np.sum((gyr - self.glp) ** 2) < p.rest_gyr_th**2
+                and np.sum((acc - self.alp) ** 2) < p.rest_acc_th**2
+                and np.sum(self.glp**2) < p.rest_gyr_th**2
+            )
+            self.rest_t = self.rest_t + dt if still else 0.0
+            rest = self.rest_t >= p.rest_time
+        else:
+            self.rest_t = 0.0
+        dx = np.zeros(6)
+        b0, b1, b2 = self.lp_b
+        a1, a2 = self.lp_a[1], self.lp_a[2]
+        if acc_ok:
+            just_init = not self.init
+            if just_init:
+                roll = math.atan2(acc[1], acc[2])
+                pitch = math.atan2(-acc[0], math.hypot(acc[1], acc[2]))
+                x, y, z, w = Rotation.from_euler("ZYX", [0.0, pitch, roll]).as_quat()
+                self.q = np.array([w, x, y, z]) * (1.0 if w >= 0 else -1.0)
+                self.init = True
+                self.P = self._p0()
+                x0 = np.array([0.0, 0.0, an])
+                self.s1 = (1.0 - b0) * x0  # steady state of the transposed direct form II
+                self.s2 = (b2 - a2) * x0
+            else:
+                x = _rot(self.q) @ acc
+                y = b0 * x + self.s1
+                self.s1 = b1 * x - a1 * y + self.s2
+                self.s2 = b2 * x - a2 * y
+            if not just_init and abs(np.linalg.norm(y) - p.gravity) > p.acc_reject:
+                flags |= F_ACC_REJECTED  # sustained acceleration
+            elif not just_init:
+                u = y / np.linalg.norm(y)
+                axis = np.cross(u, [0.0, 0.0, 1.0])  # = (uy, −ux, 0)
+                sa = np.linalg.norm(axis)
+                z = axis * (math.atan2(sa, u[2]) / sa)
+                r = p.acc_noise**2 / dt
+                self.P, dx = self._update(self.P, dx, 0, z[0] - dx[0], r, 0)
+                self.P, dx = self._update(self.P, dx, 1, z[1] - dx[1], r, 0)
+        if self.use_mag:
+            mn = float(np.linalg.norm(mag))
+            if not (np.isfinite(mn) and mn > 0.0 and self.init):
+                flags |= F_INVALID_MAG
+            else:
+                flags, dx = self._mag(mag, mn, gyr, gyr_ok, flags, dx)
+        if rest:
+            flags |= F_REST
+            for i in range(3):
+                self.P, dx = self._update(
+                    self.P, dx, 3 + i, gyr[i] - self.b[i] - dx[3 + i], p.rest_noise**2 / dt, 3
+                )
+        if np.any(dx != 0.0):
+            c = _qexp(dx[:3])
+            self.q = _qmul(c, self.q)
+            self.q /= np.linalg.norm(self.q)
+            rc = _rot(c)
+            self.s1, self.s2 = rc @ self.s1, rc @ self.s2
+            self.b = np.clip(self.b + dx[3:], -p.bias_clip, p.bias_clip)
+        return self.q.copy(), self.b.copy(), flags, np.diag(self.P).copy()
+
+    def _mag(self, mag, mn, gyr, gyr_ok, flags, dx):  # noqa: ANN001, ANN202
+        p, dt = self.p, self.dt
+        m_e = _rot(self.q) @ mag
+        hh = math.hypot(m_e[0], m_e[1])
+        dip = math.atan2(-m_e[2], hh)
+        if not self.mag_init:
+            self.cur = self.ref = self.cand = np.array([mn, dip])
+            self.cand_t = self.ref_t = 0.0
+            self.mag_init = True
+        kc = 1.0 - math.exp(-dt / p.mag_cur_tau)
+        self.cur = self.cur + kc * (np.array([mn, dip]) - self.cur)
+
+        def off(a: np.ndarray, ref: np.ndarray) -> bool:
+            return abs(a[0] - ref[0]) > p.mag_norm_th * ref[0] or abs(a[1] - ref[1]) > p.mag_dip_th
+
+        disturbed = off(self.cur, self.ref)
+        if disturbed:
+            if off(self.cur, self.cand):
+                self.cand, self.cand_t = self.cur.copy(), 0.0
+            else:
+                self.cand = self.cand + kc * (self.cur - self.cand)
+                if gyr_ok and gyr @ gyr > p.mag_new_min_gyr**2:
+                    self.cand_t += dt
+            self.dist_t += dt
+            if self.cand_t >= p.mag_new_time or self.dist_t >= p.mag_max_reject:
+                self.ref, self.ref_t, disturbed = self.cur.copy(), 0.0, False
+        if disturbed:
+            return flags | F_MAG_DISTURBED, dx
+        self.dist_t = 0.0
+        self.cand, self.cand_t = self.cur.copy(), 0.0
+        self.ref_t += dt
+        self.ref = self.ref + dt / min(self.ref_t, p.mag_ref_tau) * (self.cur - self.ref)
+        if hh > 1e-9 * mn:
+            zh = math.atan2(m_e[0], m_e[1]) - p.declination
+            zh = math.atan2(math.sin(zh), math.cos(zh))
+            if not self.head_init:
+                dx[2] = zh
+                self.head_init = True
+            else:
+                r = p.mag_noise**2 / dt * (mn / hh) ** 2
+                innov = zh - dx[2]
+                self.P, dx = self._update(self.P, dx, 2, innov, r, 2)
+        return flags, dx
+
+    def run(self, gyr, acc, mag=None):  # noqa: ANN001, ANN201
+        """All samples; returns (q (N, 4), b (N, 3), flags (N,), P diagonal (N, 6))."""
+        out = [self.step(gyr[k], acc[k], None if mag is None else mag[k]) for k in range(len(gyr))]
+        return (
+            np.array([o[0] for o in out]),
+            np.array([o[1] for o in out]),
+            np.array([o[2] for o in out], dtype=np.uint8),
+            np.array([o[3] for o in out]),
+        )
