@@ -20,6 +20,10 @@ from numba import njit
 from poise.fusion._ahrs_common import tilt_quat
 from poise.rotation.kernels import qexp_rotvec, qmul, qnormalize
 
+#: LLVM fast-math flags of the batch kernel: contraction (FMA), reassociation, reciprocal and
+#: approximate-function use — not ``nnan``/``ninf``, so the NaN/Inf input checks stay exact.
+_FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+
 # -- packed parameters (index into prm; order of the MekfParams fields) ----------------------
 GYR_NOISE = 0
 GYR_RATE_NOISE = 1
@@ -200,7 +204,7 @@ def _inject(q, b, dx, clip, aux):  # noqa: ANN001, ANN201
         dx[j] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FASTMATH)
 def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
     gyr,  # noqa: ANN001
     acc,  # noqa: ANN001
