@@ -10,13 +10,15 @@ from click.testing import CliRunner
 
 import poise.cli.fuse as fuse_mod
 from poise.cli import main
+from poise.fusion.base import sample_periods
 from poise.fusion.metrics import broad_rmse
-from poise.fusion.registry import available_filters
+from poise.fusion.registry import available_filters, get_filter
 from poise.io.broad import load_broad_trial
 from poise.io.imu_csv import write_imu_csv
 from poise.io.orientation_csv import read_orientation_csv
 from poise.rotation.frames import Frame, convert_orientation
 from poise.sim.motion import MotionSpec, synthetic_motion
+from tests.fusion._imu_data import jittered_imu
 from tests.fusion.synthetic_broad import write_synthetic_trial
 
 SETTLE_S = 3.0  # initial convergence excluded from the accuracy check
@@ -133,9 +135,34 @@ def test_gaps_and_unit_slips_are_reported(tmp_path: Path, motion) -> None:  # no
     r = _run(p, "--filter", "mahony", "-o", tmp_path / "o.csv")
     assert r.exit_code == 0
     assert "warning: g.csv: 1 timestamp gap(s)" in r.stderr and "line 1002" in r.stderr
-    assert "median period 10 ms" in r.stderr
+    assert "integrated over its own period" in r.stderr
+    assert "1 period(s) longer than 50 ms (5× the median 10 ms)" in r.stderr
+    assert "flagged samples: gap 1" in r.stderr and "per-sample periods" in r.stderr
     assert "is it in °/s?" in r.stderr
     np.testing.assert_allclose(read_orientation_csv(tmp_path / "o.csv").t, t, atol=1e-9)
+    r = _run(p, "--filter", "mahony", "--rate", "100", "-o", tmp_path / "o.csv")
+    assert r.exit_code == 0 and "fixed period 10 ms" in r.stderr and "gap 1" not in r.stderr
+
+
+@pytest.mark.parametrize("name", ["mahony", "mekf"])
+def test_jittered_timestamps_are_integrated_per_sample(tmp_path: Path, name: str) -> None:
+    """Periods uniform in [0.5, 1.5] × 10 ms: fuse integrates each sample over its own period
+    (as ``run(..., dt=sample_periods(t))``); ``--rate`` (a fixed period) is markedly worse."""
+    t, truth, gyr, acc, mag, d, _ = jittered_imu(seed=7, duration=20.0)
+    p = write_imu_csv(tmp_path / "j.csv", t, gyr=gyr, acc=acc, mag=mag)
+    out, fixed = tmp_path / "o.csv", tmp_path / "f.csv"
+    r = _run(p, "--filter", name, "-o", out)
+    assert r.exit_code == 0, r.output
+    assert "jitters by" in r.stderr and "integrates each sample over its own period" in r.stderr
+    assert "0 period(s) longer than 50 ms" in r.stderr  # jitter is no filter gap
+    assert not [ln for ln in r.stderr.splitlines() if ln.startswith("flagged") and "gap" in ln]
+    assert _run(p, "--filter", name, "--rate", "100", "-o", fixed).exit_code == 0
+    q, qf = read_orientation_csv(out).quat, read_orientation_csv(fixed).quat
+    want = get_filter(name)(None, 0.01).run(gyr, acc, mag, dt=sample_periods(t)).quat
+    np.testing.assert_allclose(np.abs(np.sum(q * want, axis=1)), 1.0, atol=1e-8)
+    ok = t >= 8.0  # the heading settles slowly (τ ≈ 9 s for some filters)
+    e, e_fixed = broad_rmse(q, truth, ok).total_rmse_deg, broad_rmse(qf, truth, ok).total_rmse_deg
+    assert e < 2.0 and e < 0.4 * e_fixed
 
 
 def test_bad_input_gets_clear_errors(log_csv: Path, tmp_path: Path) -> None:

@@ -74,3 +74,54 @@ def align_sign(q, ref):
     s = np.sign(np.sum(q * ref, axis=-1))
     s[s == 0] = 1.0
     return q * s[:, None]
+
+
+def irregular_periods(rng, n, dt, gaps=((300, 12.0), (500, 80.0))):
+    """Sample periods (N,) jittered uniformly in [0.5, 1.5] × ``dt``, with gaps: at each
+    ``(index, factor)`` a period of ``factor × dt``."""
+    d = dt * rng.uniform(0.5, 1.5, n)
+    for k, factor in gaps:
+        if k < n:
+            d[k] = factor * dt
+    return d
+
+
+def with_dropouts(gyr, runs=((200, 4), (400, 30))):
+    """A copy of ``gyr`` with NaN runs ``(start, length)`` (whole samples): gyro dropouts."""
+    g = gyr.copy()
+    for k, m in runs:
+        g[k : k + m] = np.nan
+    return g
+
+
+def jittered_imu(seed=0, duration=20.0, rate_hz=100.0, spread=0.5, gyr_std=0.002, acc_std=0.03,
+                 mag_std=0.3, translation=0.01, fine=20):  # fmt: skip
+    """Synthetic motion sampled at jittered instants: periods uniform in
+    ``[1 - spread, 1 + spread] / rate_hz`` (multiples of ``1 / (fine · rate_hz)``).
+
+    Returns (t (N,), truth q (N, 4), gyr, acc, mag, periods dt (N,), nominal period). The gyro
+    sample k is the mean rate over ``(t[k-1], t[k]]`` (the rotation vector of
+    ``q[k-1]⁻¹ q[k]`` over the period), plus white noise; the first period is nominal.
+    """
+    from scipy.spatial.transform import Rotation
+
+    spec = MotionSpec(duration=duration + 1.0, rate_hz=rate_hz * fine,
+                      translation_amplitude=translation, declination=0.0)  # fmt: skip
+    m = synthetic_motion(spec, seed=seed)
+    rng = np.random.default_rng(seed + 2000)
+    steps = rng.integers(round(fine * (1 - spread)), round(fine * (1 + spread)) + 1, 10 * int(
+        duration * rate_hz))  # fmt: skip
+    idx = np.concatenate(([fine], fine + np.cumsum(steps)))
+    idx = idx[idx < round(duration * rate_hz * fine)]
+    t = m.t[idx]
+    q = m.q[idx]
+    d = np.diff(t)
+    rot = Rotation.from_quat(q[:, [1, 2, 3, 0]])
+    rate = (rot[:-1].inv() * rot[1:]).as_rotvec() / d[:, None]
+    gyr0 = m.gyr[idx[:1]]
+    n = len(t)
+    gyr = np.vstack([gyr0, rate]) + rng.normal(0, gyr_std, (n, 3))
+    acc = m.acc[idx] + rng.normal(0, acc_std, (n, 3))
+    mag = m.mag[idx] + rng.normal(0, mag_std, (n, 3))
+    periods = np.concatenate(([1.0 / rate_hz], d))
+    return t, q, gyr, acc, mag, periods, 1.0 / rate_hz

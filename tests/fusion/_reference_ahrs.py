@@ -4,7 +4,7 @@ Written from the equations in the modules' docstrings, with rotation matrices (n
 quaternion kernels), scipy's matrix → quaternion conversion for TRIAD, and, for Madgwick, the
 gradient of the objective by complex-step differentiation (exact to rounding) instead of the
 hand-derived Jacobian. One sample at a time, slow, for comparing the numba kernels sample by
-sample (including the bad-input rules and the flags).
+sample (including the bad-input rules, per-sample periods, gaps, gyro dropouts and the flags).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 G = 9.80665
 ACC_MIN = 0.05 * G
 MAG_MIN_H = 0.01
-BITS = {"invalid_gyr": 1, "invalid_acc": 2, "invalid_mag": 4, "acc_rejected": 8}
+BITS = {"invalid_gyr": 1, "invalid_acc": 2, "invalid_mag": 4, "acc_rejected": 8, "gap": 64}
 
 
 def qmul(a, b):
@@ -122,21 +122,37 @@ def objective_gradient(q, d, s):
 
 
 class Reference:
-    """One of "complementary", "mahony", "madgwick" with the kernels' parameters."""
+    """One of "complementary", "mahony", "madgwick" with the kernels' parameters.
 
-    def __init__(self, kind, dt, **p):
+    Timing rules (poise.fusion.base): sample k acts over its period ``dt``; the rate is
+    integrated over ``h = min(dt, max_gap)`` (a longer period is flagged "gap"); a non-finite
+    gyro sample is replaced by the last finite one while the time since it is ≤ ``hold_max``.
+    """
+
+    def __init__(self, kind, dt, max_gap=None, hold_max=0.1, **p):
         self.kind, self.dt, self.p = kind, dt, p
+        self.max_gap = 5.0 * dt if max_gap is None else max_gap
+        self.hold_max = hold_max
         self.q = np.array([1.0, 0.0, 0.0, 0.0])
         self.xi = np.zeros(3)  # Mahony integral
         self.init = False
         self.hinit = False
+        self.last_g = np.zeros(3)
+        self.age = math.inf  # time since the last finite gyro sample
 
-    def step(self, g, a, m):
+    def step(self, g, a, m, dt=None):
         p = self.p
-        fl = 0
+        self.dt_k = self.dt if dt is None else dt  # this sample's period
+        self.h = min(self.dt_k, self.max_gap)  # its integration step
+        fl = BITS["gap"] if self.dt_k > self.max_gap else 0
         g_ok = bool(np.isfinite(g).all())
-        if not g_ok:
+        if g_ok:
+            self.last_g, self.age = np.array(g, dtype=float), 0.0
+            self.rate = self.last_g
+        else:
             fl |= BITS["invalid_gyr"]
+            self.age += self.dt_k
+            self.rate = self.last_g if self.age <= self.hold_max else None
         ast, an = acc_status(a, p["acc_max"], p["acc_reject"])
         fl |= ast
         mok = False
@@ -159,12 +175,12 @@ class Reference:
         return self.q.copy(), fl
 
     def _complementary(self, g, g_ok, a, ast, an, mok, mu, fl):
-        p, dt = self.p, self.dt
+        p, dt = self.p, self.dt_k  # the fractions use the full period
         ka = 0.0 if math.isinf(p["tau_acc"]) else dt / (p["tau_acc"] + dt)
         km = 0.0 if math.isinf(p["tau_mag"]) else dt / (p["tau_mag"] + dt)
         q = self.q
-        if g_ok:
-            q = unit(qmul(q, qexp(g * dt)))
+        if self.rate is not None:
+            q = unit(qmul(q, qexp(self.rate * self.h)))
         if ast == 0 and ka > 0:
             e = rmat(q) @ (a / an)
             axis = np.cross(e, [0.0, 0.0, 1.0])
@@ -186,7 +202,7 @@ class Reference:
         return fl
 
     def _mahony(self, g, g_ok, a, ast, an, mok, mu, fl):
-        p, dt = self.p, self.dt
+        p, dt = self.p, self.h
         q = self.q
         if mok and not self.hinit:
             self.hinit, q = heading_rotate(q, mu, 1.0)
@@ -201,12 +217,9 @@ class Reference:
                 e += p["mag_weight"] * np.cross(mu, R.T @ [0.0, bh, h[2]])
             else:
                 fl |= BITS["invalid_mag"]
-        if g_ok:
-            if p["ki"] > 0:
-                self.xi = self.xi + p["ki"] * e * dt
-            w = g + p["kp"] * e + self.xi
-        else:
-            w = p["kp"] * e
+        if g_ok and p["ki"] > 0:
+            self.xi = self.xi + p["ki"] * e * dt
+        w = p["kp"] * e if self.rate is None else self.rate + p["kp"] * e + self.xi
         if p.get("euler"):  # ahrs' first-order step q + ½ q ⊗ ω Δt, for comparisons
             self.q = unit(q + 0.5 * qmul(q, [0.0, *w]) * dt)
         else:
@@ -214,11 +227,11 @@ class Reference:
         return fl
 
     def _madgwick(self, g, g_ok, a, ast, an, mok, mu, fl):
-        p, dt = self.p, self.dt
+        p, dt = self.p, self.h
         q = self.q
         if mok and not self.hinit:
             self.hinit, q = heading_rotate(q, mu, 1.0)
-        qdot = 0.5 * qmul(q, [0.0, *g]) if g_ok else np.zeros(4)
+        qdot = 0.5 * qmul(q, [0.0, *self.rate]) if self.rate is not None else np.zeros(4)
         grad = np.zeros(4)
         if ast == 0:
             grad += objective_gradient(q, [0.0, 0.0, 1.0], a / an)
@@ -238,10 +251,11 @@ class Reference:
         self.q = unit(q + qdot * dt)
         return fl
 
-    def run(self, gyr, acc, mag=None):
+    def run(self, gyr, acc, mag=None, dt=None):
         qs, fs = [], []
         for k in range(len(gyr)):
-            q, f = self.step(gyr[k], acc[k], None if mag is None else mag[k])
+            dtk = None if dt is None else float(dt[k])
+            q, f = self.step(gyr[k], acc[k], None if mag is None else mag[k], dtk)
             qs.append(q)
             fs.append(f)
         return np.array(qs), np.array(fs, dtype=np.uint8)

@@ -4,7 +4,11 @@ Independent of the numba kernel's unrolled loops: the prediction is ``F P Fᵀ +
 matrices, each update the textbook Joseph form ``(I − K H) P (I − K H)ᵀ + K r Kᵀ``, the low-pass
 coefficients come from :func:`scipy.signal.butter`, rotations from scipy's ``Rotation``. The
 detector logic follows the algorithm described in the module docstring of
-:mod:`poise.fusion.mekf`. Slow (pure Python per sample): for short test sequences only.
+:mod:`poise.fusion.mekf`, including per-sample periods (everything over the step uses
+``h = min(dt, max_gap)``, the process noise the full ``dt`` plus the unintegrated rotation,
+the accelerometer low-pass the nominal period's coefficients)
+and gyro dropouts bridged with the last valid rate. Slow (pure Python per sample): for short
+test sequences only.
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ from scipy.signal import butter
 from scipy.spatial.transform import Rotation
 
 F_INVALID_GYR, F_INVALID_ACC, F_INVALID_MAG = 1, 2, 4
-F_ACC_REJECTED, F_MAG_DISTURBED, F_REST = 8, 16, 32
+F_ACC_REJECTED, F_MAG_DISTURBED, F_REST, F_GAP = 8, 16, 32, 64
 
 
 def _rot(q: np.ndarray) -> np.ndarray:
@@ -38,14 +42,17 @@ def _qexp(r: np.ndarray) -> np.ndarray:
 class ReferenceMekf:
     """One-sample-at-a-time MEKF on NumPy matrices (same algorithm as the kernel)."""
 
-    def __init__(self, p, dt: float, use_mag: bool) -> None:  # noqa: ANN001
+    def __init__(self, p, dt: float, use_mag: bool, max_gap=None, hold_max=0.1) -> None:  # noqa: ANN001
         self.p, self.dt, self.use_mag = p, dt, use_mag
+        self.max_gap = 5.0 * dt if max_gap is None else max_gap
+        self.hold_max = hold_max
+        self.last_g, self.age = np.zeros(3), math.inf
         self.q = np.array([1.0, 0.0, 0.0, 0.0])
         self.b = np.zeros(3)
         self.P = self._p0()
         self.init = False
         self.head_init = False
-        fc = math.sqrt(2.0) / (2.0 * math.pi * p.acc_tau)
+        fc = math.sqrt(2.0) / (2.0 * math.pi * p.acc_tau)  # low-pass at the nominal period
         bb, aa = butter(2, fc, btype="low", fs=1.0 / dt)
         self.lp_b, self.lp_a = bb / aa[0], aa / aa[0]
         self.s1 = np.zeros(3)
@@ -70,24 +77,33 @@ class ReferenceMekf:
         ikh = np.eye(6) - np.outer(k, h)
         return ikh @ P @ ikh.T + r * np.outer(k, k), dx + k * innov
 
-    def step(self, gyr, acc, mag):  # noqa: ANN001, ANN201, PLR0912, PLR0915
-        """One sample; returns (q, b, flags, P diagonal)."""
-        p, dt = self.p, self.dt
-        flags = 0
+    def step(self, gyr, acc, mag, dt=None):  # noqa: ANN001, ANN201, PLR0912, PLR0915
+        """One sample (period ``dt``, default the fixed one); returns (q, b, flags, P diag)."""
+        p = self.p
+        t_full = self.dt if dt is None else dt
+        dt = min(t_full, self.max_gap)  # the step everything but the process noise uses
+        self.h = dt
+        flags = F_GAP if t_full > self.max_gap else 0
         gyr_ok = bool(np.all(np.isfinite(gyr)))
-        if not gyr_ok:
+        if gyr_ok:
+            self.last_g, self.age = np.array(gyr, dtype=float), 0.0
+            rate = self.last_g
+        else:
             flags |= F_INVALID_GYR
+            self.age += t_full
+            rate = self.last_g if self.age <= self.hold_max else None
         if self.init:
-            qa = p.gyr_noise**2 * dt
-            if gyr_ok:
-                w = gyr - self.b
+            qa = p.gyr_noise**2 * t_full
+            if rate is not None:
+                w = rate - self.b
                 self.q = _qmul(self.q, _qexp(w * dt))
                 self.q /= np.linalg.norm(self.q)
-                qa += p.gyr_rate_noise**2 * dt * (w @ w)
+                qa += p.gyr_rate_noise**2 * t_full * (w @ w)
+                qa += (w @ w) * (t_full - dt) ** 2 / 3.0  # the rotation not integrated
                 f = np.eye(6)
                 f[:3, 3:] = -_rot(self.q) * dt
                 self.P = f @ self.P @ f.T
-            self.P += np.diag([qa] * 3 + [p.bias_rw**2 * dt] * 3)
+            self.P += np.diag([qa] * 3 + [p.bias_rw**2 * t_full] * 3)
         # accelerometer validity, rest detection
         an = float(np.linalg.norm(acc))
         acc_ok = bool(
@@ -128,6 +144,8 @@ class ReferenceMekf:
                 self.s2 = (b2 - a2) * x0
             else:
                 x = _rot(self.q) @ acc
+                if flags & F_GAP:  # restart the low-pass in steady state on this sample
+                    self.s1, self.s2 = (1.0 - b0) * x, (b2 - a2) * x
                 y = b0 * x + self.s1
                 self.s1 = b1 * x - a1 * y + self.s2
                 self.s2 = b2 * x - a2 * y
@@ -163,7 +181,7 @@ class ReferenceMekf:
         return self.q.copy(), self.b.copy(), flags, np.diag(self.P).copy()
 
     def _mag(self, mag, mn, gyr, gyr_ok, flags, dx):  # noqa: ANN001, ANN202
-        p, dt = self.p, self.dt
+        p, dt = self.p, self.h
         m_e = _rot(self.q) @ mag
         hh = math.hypot(m_e[0], m_e[1])
         dip = math.atan2(-m_e[2], hh)
@@ -206,9 +224,15 @@ class ReferenceMekf:
                 self.P, dx = self._update(self.P, dx, 2, innov, r, 2)
         return flags, dx
 
-    def run(self, gyr, acc, mag=None):  # noqa: ANN001, ANN201
-        """All samples; returns (q (N, 4), b (N, 3), flags (N,), P diagonal (N, 6))."""
-        out = [self.step(gyr[k], acc[k], None if mag is None else mag[k]) for k in range(len(gyr))]
+    def run(self, gyr, acc, mag=None, dt=None):  # noqa: ANN001, ANN201
+        """All samples (periods ``dt`` (N,) or the fixed one); returns (q (N, 4), b (N, 3),
+        flags (N,), P diagonal (N, 6))."""
+        out = [
+            self.step(
+                gyr[k], acc[k], None if mag is None else mag[k], None if dt is None else dt[k]
+            )
+            for k in range(len(gyr))
+        ]
         return (
             np.array([o[0] for o in out]),
             np.array([o[1] for o in out]),

@@ -16,26 +16,42 @@ from poise.fusion.complementary3d import (
     correction_fraction,
 )
 from poise.rotation.euler import euler_from_quaternion, quaternion_from_euler
-from tests.fusion._imu_data import align_sign, inclination_deg, noisy_imu, with_bad_samples
+from tests.fusion._imu_data import (
+    align_sign,
+    inclination_deg,
+    irregular_periods,
+    noisy_imu,
+    with_bad_samples,
+    with_dropouts,
+)
 from tests.fusion._reference_ahrs import BITS, Reference
 
-FLAGS = ("invalid_gyr", "invalid_acc", "invalid_mag", "acc_rejected")
+FLAGS = ("invalid_gyr", "invalid_acc", "invalid_mag", "acc_rejected", "gap")
 
 
+@pytest.mark.parametrize("timed", [False, True], ids=["fixed-dt", "periods-gaps-dropouts"])
 @pytest.mark.parametrize("use_mag", [False, True])
 @pytest.mark.parametrize("acc_reject", [math.inf, 2.0])
-def test_kernel_matches_numpy_reference_sample_by_sample(rng, use_mag, acc_reject):
+def test_kernel_matches_numpy_reference_sample_by_sample(rng, use_mag, acc_reject, timed):
     _, gyr, acc, mag, dt = noisy_imu(seed=3, duration=8.0)
     gyr, acc, mag = with_bad_samples(rng, gyr, acc, mag)
     m = mag if use_mag else None
+    d, timing = None, {}
+    if timed:  # jittered periods, gaps (flag "gap"), a short and a long gyro dropout
+        d = irregular_periods(rng, len(gyr), dt, gaps=((300, 12.0), (500, 80.0), (600, 3.5)))
+        gyr = with_dropouts(gyr, runs=((200, 4), (400, 30)))
+        timing = {"max_gap": 4 * dt, "gyr_hold_max": 0.08}
     p = ComplementaryParams(tau_acc=0.7, tau_mag=2.0, acc_reject=acc_reject)
-    res = Complementary3D(p, dt).run(gyr, acc, m)
-    ref = Reference("complementary", dt, tau_acc=0.7, tau_mag=2.0, acc_max=p.acc_max,
-                    acc_reject=acc_reject)  # fmt: skip
-    q_ref, f_ref = ref.run(gyr, acc, m)
+    res = Complementary3D(p, dt, **timing).run(gyr, acc, m, dt=d)
+    ref = Reference("complementary", dt, max_gap=timing.get("max_gap"),
+                    hold_max=timing.get("gyr_hold_max", 0.1), tau_acc=0.7, tau_mag=2.0,
+                    acc_max=p.acc_max, acc_reject=acc_reject)  # fmt: skip
+    q_ref, f_ref = ref.run(gyr, acc, m, d)
     np.testing.assert_allclose(align_sign(res.quat, q_ref), q_ref, rtol=0, atol=1e-12)
     for name in FLAGS:
         np.testing.assert_array_equal(res.flags[name], (f_ref & BITS[name]) != 0, err_msg=name)
+    if timed:
+        np.testing.assert_array_equal(np.flatnonzero(res.flags["gap"]), [300, 500])
     assert res.bias is None
 
 

@@ -11,29 +11,45 @@ import pytest
 
 from poise.fusion.mahony import Mahony, MahonyParams, MahonyState
 from poise.rotation.quaternion import quat_rotate_inverse
-from tests.fusion._imu_data import align_sign, angle_deg, noisy_imu, with_bad_samples
+from tests.fusion._imu_data import (
+    align_sign,
+    angle_deg,
+    irregular_periods,
+    noisy_imu,
+    with_bad_samples,
+    with_dropouts,
+)
 from tests.fusion._reference_ahrs import BITS, Reference
 
-FLAGS = ("invalid_gyr", "invalid_acc", "invalid_mag", "acc_rejected")
+FLAGS = ("invalid_gyr", "invalid_acc", "invalid_mag", "acc_rejected", "gap")
 
 
+@pytest.mark.parametrize("timed", [False, True], ids=["fixed-dt", "periods-gaps-dropouts"])
 @pytest.mark.parametrize("use_mag", [False, True])
 @pytest.mark.parametrize("acc_reject", [math.inf, 2.0])
-def test_kernel_matches_numpy_reference_sample_by_sample(rng, use_mag, acc_reject):
+def test_kernel_matches_numpy_reference_sample_by_sample(rng, use_mag, acc_reject, timed):
     _, gyr, acc, mag, dt = noisy_imu(seed=4, duration=8.0)
     gyr, acc, mag = with_bad_samples(rng, gyr, acc, mag)
     m = mag if use_mag else None
+    d, timing = None, {}
+    if timed:  # jittered periods, gaps (flag "gap"), a short and a long gyro dropout
+        d = irregular_periods(rng, len(gyr), dt, gaps=((300, 12.0), (500, 80.0), (600, 3.5)))
+        gyr = with_dropouts(gyr, runs=((200, 4), (400, 30)))
+        timing = {"max_gap": 4 * dt, "gyr_hold_max": 0.08}
     p = MahonyParams(kp=1.5, ki=0.05, mag_weight=0.8, acc_reject=acc_reject)
-    f = Mahony(p, dt)
-    res = f.run(gyr, acc, m)
-    ref = Reference("mahony", dt, kp=1.5, ki=0.05, mag_weight=0.8, acc_max=p.acc_max,
-                    acc_reject=acc_reject)  # fmt: skip
-    q_ref, f_ref = ref.run(gyr, acc, m)
+    f = Mahony(p, dt, **timing)
+    res = f.run(gyr, acc, m, dt=d)
+    ref = Reference("mahony", dt, max_gap=timing.get("max_gap"),
+                    hold_max=timing.get("gyr_hold_max", 0.1), kp=1.5, ki=0.05, mag_weight=0.8,
+                    acc_max=p.acc_max, acc_reject=acc_reject)  # fmt: skip
+    q_ref, f_ref = ref.run(gyr, acc, m, d)
     np.testing.assert_allclose(align_sign(res.quat, q_ref), q_ref, rtol=0, atol=1e-12)
     np.testing.assert_allclose(res.bias[-1], ref.bias, rtol=0, atol=1e-14)
     np.testing.assert_allclose(f.bias, ref.bias, rtol=0, atol=1e-14)
     for name in FLAGS:
         np.testing.assert_array_equal(res.flags[name], (f_ref & BITS[name]) != 0, err_msg=name)
+    if timed:
+        np.testing.assert_array_equal(np.flatnonzero(res.flags["gap"]), [300, 500])
 
 
 @pytest.mark.parametrize("use_mag", [False, True])

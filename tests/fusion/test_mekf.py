@@ -23,6 +23,7 @@ from poise.sensors.imu import motion_from_synthetic, simulate_imu
 from poise.sensors.presets import consumer_mems_imu
 from poise.sim.motion import MotionSpec
 from tests.conftest import BROAD_DIR
+from tests.fusion._imu_data import irregular_periods, with_dropouts
 from tests.fusion.mekf_reference import ReferenceMekf
 
 DT = 0.01
@@ -120,7 +121,7 @@ def test_kernel_matches_numpy_reference_sample_by_sample(use_mag):
     np.testing.assert_allclose(res.quat, q_ref, atol=1e-9)
     np.testing.assert_allclose(res.bias, b_ref, atol=1e-11)
     np.testing.assert_allclose(res.extra["p_diag"], pd_ref, rtol=1e-8, atol=1e-16)
-    bits = {name: bit for name, bit in zip(res.flags, (1, 2, 4, 8, 16, 32), strict=True)}
+    bits = {name: bit for name, bit in zip(res.flags, (1, 2, 4, 8, 16, 32, 64), strict=True)}
     for name, arr in res.flags.items():
         np.testing.assert_array_equal(arr, (fl_ref & bits[name]) != 0, err_msg=name)
     # every branch was exercised
@@ -131,6 +132,48 @@ def test_kernel_matches_numpy_reference_sample_by_sample(use_mag):
     if use_mag:
         assert fl["invalid_mag"][:30].all() and fl["invalid_mag"][730]
         assert fl["mag_disturbed"][800:900].any() and not fl["mag_disturbed"][1000:1100].any()
+
+
+@pytest.mark.parametrize("use_mag", [True, False])
+def test_kernel_matches_numpy_reference_with_periods_gaps_and_dropouts(use_mag):
+    gyr, acc, mag, _ = _events()
+    rng = np.random.default_rng(8)
+    gaps = ((300, 12.0), (560, 80.0), (900, 3.5), (950, 6.0))  # 3.5 periods: no gap
+    d = irregular_periods(rng, len(gyr), DT, gaps=gaps)
+    g = with_dropouts(gyr, runs=((320, 5), (600, 25), (1000, 12)))
+    p = _params(acc_range=150.0, mag_max_reject=1.5)
+    m = mag if use_mag else None
+    res = Mekf(p, DT, max_gap=4 * DT, gyr_hold_max=0.08).run(g, acc, m, dt=d)
+    ref = ReferenceMekf(p, DT, use_mag, max_gap=4 * DT, hold_max=0.08)
+    q_ref, b_ref, fl_ref, pd_ref = ref.run(g, acc, m, dt=d)
+    np.testing.assert_allclose(res.quat, q_ref, atol=1e-9)
+    np.testing.assert_allclose(res.bias, b_ref, atol=1e-11)
+    np.testing.assert_allclose(res.extra["p_diag"], pd_ref, rtol=1e-8, atol=1e-16)
+    bits = {name: bit for name, bit in zip(res.flags, (1, 2, 4, 8, 16, 32, 64), strict=True)}
+    for name, arr in res.flags.items():
+        np.testing.assert_array_equal(arr, (fl_ref & bits[name]) != 0, err_msg=name)
+    np.testing.assert_array_equal(np.flatnonzero(res.flags["gap"]), [300, 560, 950])
+    assert res.flags["rest"].any() and res.flags["invalid_gyr"][600:625].all()
+
+
+def test_gap_covariance_grows_with_the_unintegrated_rotation():
+    """6-D (no heading update): at a gap the heading variance grows by |ω − b|² (Δt − h)² / 3
+    (the rotation the rate would have produced over the time not integrated); the smoother
+    uses the same step as the filter."""
+    gyr, acc, _, _ = _events(900)
+    d = np.full(len(gyr), DT)
+    k = 800
+    d[k] = 0.5
+    f = Mekf(_params(), DT)
+    res = f.run(gyr, acc, dt=d)
+    pd = res.extra["p_diag"][:, 2]
+    w = gyr[k] - res.bias[k - 1]
+    expect = (w @ w) * (0.5 - 5 * DT) ** 2 / 3.0
+    assert 0.95 * expect < pd[k] - pd[k - 1] < 1.05 * expect + 1e-6
+    assert res.flags["gap"][k] and res.flags["gap"].sum() == 1
+    sm = MekfSmoother(_params(), DT).run(gyr, acc, dt=d)
+    np.testing.assert_allclose(sm.extra["quat_forward"], res.quat, atol=1e-15)
+    np.testing.assert_array_equal(sm.flags["gap"], res.flags["gap"])
 
 
 # ----------------------------------------------------------------------- state and interface
@@ -266,8 +309,8 @@ def test_bad_samples_are_flagged_and_the_output_stays_valid():
     assert not res.flags["invalid_gyr"].any()
     # skipped corrections cost (almost) nothing
     assert _scored(res.quat, q).total_rmse_deg < _scored(clean.quat, q).total_rmse_deg + 0.1
-    # gyro dropouts: the attitude is held for those samples (an error of |ω| Δt each), the
-    # output stays finite and the corrections bring it back
+    # gyro dropouts: isolated samples, predicted with the last valid rate; the output stays
+    # finite and the corrections bring it back
     g[idx[:60], 0] = np.nan
     g[idx[:5]] = np.inf
     res = Mekf(p, DT).run(g, a, m)

@@ -2,10 +2,14 @@
 
 INPUT is a CSV IMU log (``docs/imu-csv.md``) or a BROAD trial (``.mat``/``.hdf5``). The output
 has one row per input sample: ``t, qw, qx, qy, qz, roll_deg, pitch_deg, yaw_deg``, the body →
-Earth orientation in ``--frame`` (ENU by default). The filters run with a fixed sample period,
-the median of the timestamps (or ``--rate``); jitter is ignored, gaps are reported on stderr and
-bridged by one period (no sample is invented or dropped). Samples with NaN/Inf are kept: the
-filter skips their correction and flags them (counts on stderr). Long inputs show progress on
+Earth orientation in ``--frame`` (ENU by default). With per-sample timestamps the filters
+integrate every sample over its own period ``t[k] - t[k-1]`` (the first over the median), so
+jitter costs no accuracy; a period above ``max_gap`` (5 median periods) is a gap: it is
+reported on stderr, the sample's rate is integrated over ``max_gap`` only and the sample is
+flagged ``gap`` (no sample is invented or dropped). Without timestamps, or with ``--rate``,
+the period is fixed (``1 / rate``). Samples with NaN/Inf are kept: the filter skips their
+correction and flags them (counts on stderr); a gyro dropout is bridged with the last valid
+rate for up to 0.1 s. Long inputs show progress on
 stderr; online filters run in chunks with the state handed over (identical to one run).
 """
 
@@ -48,12 +52,18 @@ class FuseInput:
     mag: Array | None
     dt: float
     kind: str
+    periods: Array | None = None  # per-sample periods in s (from timestamps), else fixed dt
 
 
 def load_fuse_input(
     path: Path, *, rate_hz: float | None = None, skip_bad_rows: bool = False
 ) -> FuseInput:
-    """Read a CSV IMU log or a BROAD trial; the period is ``1 / rate_hz`` or the median."""
+    """Read a CSV IMU log or a BROAD trial.
+
+    The nominal period is ``1 / rate_hz`` or the median of the timestamps; a CSV log with
+    timestamps (and no ``rate_hz``) also gives the per-sample periods (``periods``).
+    """
+    from poise.fusion.base import DEFAULT_GAP_PERIODS
     from poise.io.broad import load_broad_trial
     from poise.io.imu_csv import read_imu_csv
 
@@ -64,12 +74,25 @@ def load_fuse_input(
         return FuseInput(t, tr.gyr, tr.acc, tr.mag, 1.0 / rate, "BROAD trial")
     log = read_imu_csv(path, rate_hz=rate_hz, skip_bad_rows=skip_bad_rows)
     dt = 1.0 / rate_hz if rate_hz is not None else 1.0 / log.rate_hz
+    periods = log.dt if log.source["timestamps"] and rate_hz is None else None
     if log.source["gaps"]:
-        progress(
-            f"note: the filter uses the median period {dt * 1e3:.4g} ms for every sample; "
-            "across a gap it predicts one period and the corrections pull it back"
-        )
-    return FuseInput(log.t, log.get("gyr"), log.get("acc"), log.mag, dt, "CSV IMU log")
+        if periods is None:
+            progress(
+                f"note: --rate: the filter uses the fixed period {dt * 1e3:.4g} ms for every "
+                "sample, also across the gaps; the corrections pull the estimate back"
+            )
+        else:
+            max_gap = DEFAULT_GAP_PERIODS * dt
+            long = int(np.count_nonzero(periods > max_gap))
+            progress(
+                "note: each sample is integrated over its own period from the timestamps; "
+                f"{long} period(s) longer than {max_gap * 1e3:.4g} ms ({DEFAULT_GAP_PERIODS:g}× "
+                f"the median {dt * 1e3:.4g} ms) are integrated over {max_gap * 1e3:.4g} ms only "
+                "and flagged 'gap'; the corrections pull the estimate back"
+            )
+    return FuseInput(
+        log.t, log.get("gyr"), log.get("acc"), log.mag, dt, "CSV IMU log", periods=periods
+    )
 
 
 def is_offline(cls: type) -> bool:
@@ -91,19 +114,21 @@ def run_filter(
 ) -> tuple[Array, dict[str, NDArray[np.bool_]]]:
     """Run filter class ``cls``; returns quaternions (N, 4) in ``frame`` and the flags.
 
+    The filter integrates each sample over ``data.periods`` when given (else ``data.dt``).
     Online filters are run in chunks (state carried) when the input is long, printing
     progress; an offline filter (class attribute ``offline = True``, e.g. a smoother) runs in
     one call (:func:`is_offline`).
     """
     f = cls(params, data.dt, frame=frame)
     mag = data.mag if use_mag else None
+    per = data.periods
     n = len(data.gyr)
     show = n > PROGRESS_MIN if show_progress is None else show_progress
     offline = is_offline(cls)
     if offline or not show:
         if show:
             progress(f"fuse: {n} samples in one offline pass …")
-        res = f.run(data.gyr, data.acc, mag)
+        res = f.run(data.gyr, data.acc, mag, dt=per)
         return res.quat, dict(res.flags)
     quats: list[Array] = []
     flags: dict[str, list[NDArray[np.bool_]]] = {}
@@ -111,7 +136,10 @@ def run_filter(
     for start in range(0, n, CHUNK):
         stop = min(start + CHUNK, n)
         res = f.run(
-            data.gyr[start:stop], data.acc[start:stop], None if mag is None else mag[start:stop]
+            data.gyr[start:stop],
+            data.acc[start:stop],
+            None if mag is None else mag[start:stop],
+            dt=None if per is None else per[start:stop],
         )
         quats.append(res.quat)
         for k, v in res.flags.items():
@@ -242,8 +270,9 @@ def fuse(
         ]
         if counts:
             progress("flagged samples: " + ", ".join(counts))
+        timing = "per-sample periods, median" if data.periods is not None else "fixed period,"
         progress(
-            f"{filter_name} ({'9-D' if use_mag else '6-D'}) on {n} samples at "
-            f"{1.0 / data.dt:.6g} Hz in {secs:.3g} s"
+            f"{filter_name} ({'9-D' if use_mag else '6-D'}) on {n} samples ({timing} "
+            f"{1.0 / data.dt:.6g} Hz) in {secs:.3g} s"
         )
     click.echo(f"wrote {output} ({len(data.t)} rows, frame {frame.upper()})")

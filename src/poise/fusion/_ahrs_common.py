@@ -5,8 +5,10 @@ up axis at rest) and share:
 
 - **input checks inside the kernels** (one rule for all three, see :func:`acc_status`):
 
-  - gyroscope sample with a NaN/Inf component → no propagation for that sample (the attitude is
-    held; corrections still apply) and flag ``invalid_gyr``;
+  - gyroscope sample with a NaN/Inf component → flag ``invalid_gyr``; the prediction uses the
+    last valid rate while the time since that sample is at most ``gyr_hold_max`` (s), after
+    that the attitude is held (no propagation); corrections still apply (see
+    :func:`gyro_rate`);
   - accelerometer sample NaN/Inf, with norm below :data:`ACC_MIN_NORM` (zero, free fall) or
     above the filter's ``acc_max`` (saturation) → no accelerometer correction, flag
     ``invalid_acc``;
@@ -24,9 +26,17 @@ up axis at rest) and share:
   sample only initialises (no propagation, no correction). Until then the output is the
   identity.
 
+- **time steps**: the kernels take an array of periods, one (the fixed ``dt``, used for every
+  sample at no extra cost) or one per sample. A period above ``max_gap`` is a gap (flag
+  ``gap``): the gyro rate, and the rate-like corrections of Mahony and Madgwick, are
+  integrated over ``max_gap`` only (:func:`step_length`); the complementary filter's
+  correction fraction :math:`\Delta t / (\tau + \Delta t)` uses the full period (it stays
+  below 1 for any step, so the first correction after a gap pulls harder).
+
 - **state** (:class:`AhrsState`) packed into one float64 vector for the kernels,
-  ``[w, x, y, z, b_x, b_y, b_z, initialised, heading_initialised]``, so a state handed over
-  between two runs reproduces one full run bit for bit.
+  ``[w, x, y, z, b_x, b_y, b_z, initialised, heading_initialised, g_x, g_y, g_z, age]``
+  (``g``: last valid gyro sample, rad/s; ``age``: time since it in s, ``inf`` before the
+  first), so a state handed over between two runs reproduces one full run bit for bit.
 """
 
 from __future__ import annotations
@@ -51,6 +61,8 @@ __all__ = [
     "FLAG_BITS",
     "flags_from_bits",
     "check_gain",
+    "step_length",
+    "gyro_rate",
 ]
 
 Array = NDArray[np.float64]
@@ -63,13 +75,14 @@ DEFAULT_ACC_MAX = 4.0 * GRAVITY
 #: estimate) for a usable heading (0.01 ⇔ a dip steeper than 89.4°).
 MAG_MIN_HORIZONTAL = 0.01
 
-#: Bits of the per-sample flag word written by the kernels.
-FLAG_BITS = {"invalid_gyr": 1, "invalid_acc": 2, "invalid_mag": 4, "acc_rejected": 8}
+#: Bits of the per-sample flag word written by the kernels (``gap`` has the MEKF's bit).
+FLAG_BITS = {"invalid_gyr": 1, "invalid_acc": 2, "invalid_mag": 4, "acc_rejected": 8, "gap": 64}
 _INVALID_GYR = 1
 _INVALID_ACC = 2
 _INVALID_MAG = 4
 _ACC_REJECTED = 8
-_STATE_LEN = 9
+_GAP = 64
+_STATE_LEN = 13
 
 
 # ------------------------------------------------------------------------------- kernels
@@ -77,6 +90,31 @@ _STATE_LEN = 9
 def finite3(x, y, z):  # noqa: ANN001, ANN201
     """True when all three components are finite."""
     return math.isfinite(x) and math.isfinite(y) and math.isfinite(z)
+
+
+@njit(cache=True, inline="always")
+def step_length(dts, i, dt, max_gap):  # noqa: ANN001, ANN201
+    """(period, integration step, gap bit) of sample ``i``: ``dts`` holds one period (fixed,
+    then ``dt`` is returned unchanged) or one per sample; the step is capped at ``max_gap``."""
+    if dts.shape[0] > 1:
+        dt = dts[i]
+    if dt > max_gap:
+        return dt, max_gap, _GAP
+    return dt, dt, 0
+
+
+@njit(cache=True, inline="always")
+def gyro_rate(gx, gy, gz, lx, ly, lz, age, dt, hold_max):  # noqa: ANN001, ANN201
+    """Rate to predict with and the updated last-valid memory of a gyro sample.
+
+    Returns ``(ok, use, rx, ry, rz, lx, ly, lz, age)``: ``ok`` the sample is finite; ``use`` a
+    rate is available — the sample itself, or (dropout) the last valid one ``l`` while the
+    time ``age`` since it, advanced by this sample's period ``dt``, is at most ``hold_max``.
+    """
+    if finite3(gx, gy, gz):
+        return True, True, gx, gy, gz, gx, gy, gz, 0.0
+    age += dt
+    return False, age <= hold_max, lx, ly, lz, lx, ly, lz, age
 
 
 @njit(cache=True, inline="always")
@@ -184,6 +222,10 @@ class AhrsState:
         True once a valid accelerometer sample has set the attitude.
     heading_initialised : bool
         True once a valid magnetometer sample has set the heading (9-D).
+    last_gyr : ndarray, shape (3,)
+        Last valid gyroscope sample in rad/s (raw; bridges dropouts).
+    gyr_age : float
+        Time in s since that sample (``inf`` before the first valid one).
     n_samples : int
         Samples processed so far.
     """
@@ -192,15 +234,19 @@ class AhrsState:
     bias: Array = field(default_factory=lambda: np.zeros(3))
     initialised: bool = False
     heading_initialised: bool = False
+    last_gyr: Array = field(default_factory=lambda: np.zeros(3))
+    gyr_age: float = math.inf
     n_samples: int = 0
 
     def pack(self) -> Array:
-        """The kernels' state vector (9,)."""
+        """The kernels' state vector (13,)."""
         s = np.empty(_STATE_LEN)
         s[0:4] = self.quat
         s[4:7] = self.bias
         s[7] = 1.0 if self.initialised else 0.0
         s[8] = 1.0 if self.heading_initialised else 0.0
+        s[9:12] = self.last_gyr
+        s[12] = self.gyr_age
         return s
 
     def unpack(self, s: Array, n_new: int) -> None:
@@ -209,6 +255,8 @@ class AhrsState:
         self.bias = s[4:7].copy()
         self.initialised = bool(s[7] != 0.0)
         self.heading_initialised = bool(s[8] != 0.0)
+        self.last_gyr = s[9:12].copy()
+        self.gyr_age = float(s[12])
         self.n_samples += int(n_new)
 
 
@@ -239,8 +287,17 @@ class KernelFilter(AttitudeFilter):
     has_bias: bool = False
 
     def _kernel(
-        self, gyr: Array, acc: Array, mag: Array, s: Array, q: Array, b: Array, f: NDArray
+        self,
+        gyr: Array,
+        acc: Array,
+        mag: Array,
+        dt: Array,
+        s: Array,
+        q: Array,
+        b: Array,
+        f: NDArray,
     ) -> None:  # pragma: no cover - abstract
+        """One kernel call; ``dt`` holds one period (fixed) or one per sample."""
         raise NotImplementedError
 
     def _initial_state(self) -> AhrsState:
@@ -261,25 +318,27 @@ class KernelFilter(AttitudeFilter):
         """Flags of the most recent sample (all False before any sample)."""
         return dict(getattr(self, "_last_flags", dict.fromkeys(FLAG_BITS, False)))
 
-    def _call(self, gyr: Array, acc: Array, mag: Array | None) -> tuple[Array, Array, NDArray]:
+    def _call(
+        self, gyr: Array, acc: Array, mag: Array | None, dt: Array
+    ) -> tuple[Array, Array, NDArray]:
         n = len(gyr)
         q = np.empty((n, 4))
         b = np.empty((n, 3))
         f = np.zeros(n, dtype=np.uint8)
         s = self._state.pack()
         m = _NO_MAG if mag is None else mag
-        self._kernel(gyr, acc, m, s, q, b, f)
+        self._kernel(gyr, acc, m, dt, s, q, b, f)
         self._state.unpack(s, n)
         if n:
             self._last_flags = {k: bool(v[-1]) for k, v in flags_from_bits(f[-1:]).items()}
         return q, b, f
 
-    def _update_one(self, gyr: Array, acc: Array, mag: Array | None) -> None:
+    def _update_one(self, gyr: Array, acc: Array, mag: Array | None, dt: float) -> None:
         g = np.ascontiguousarray(gyr, dtype=np.float64).reshape(1, 3)
         a = np.ascontiguousarray(acc, dtype=np.float64).reshape(1, 3)
         m = None if mag is None else np.ascontiguousarray(mag, dtype=np.float64).reshape(1, 3)
-        self._call(g, a, m)
+        self._call(g, a, m, np.array([dt]))
 
-    def _run_batch(self, gyr: Array, acc: Array, mag: Array | None) -> FilterResult:
-        q, b, f = self._call(gyr, acc, mag)
+    def _run_batch(self, gyr: Array, acc: Array, mag: Array | None, dt: Array) -> FilterResult:
+        q, b, f = self._call(gyr, acc, mag, dt)
         return FilterResult(quat=q, bias=b if self.has_bias else None, flags=flags_from_bits(f))

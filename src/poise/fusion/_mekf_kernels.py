@@ -73,7 +73,9 @@ A_MDIST_T = 18  # time the field has been judged disturbed without a break, s
 A_S1 = 19  # 19..21 first state of the Earth-frame accelerometer low-pass (m/s²)
 A_S2 = 22  # 22..24 second state of that low-pass
 A_MREF_T = 25  # time the reference field has been learned while undisturbed, s
-N_AUX = 26
+A_LAST_G = 26  # 26..28 last valid gyro sample (raw), rad/s: bridges dropouts
+A_GYR_AGE = 29  # time since that sample, s (inf before the first)
+N_AUX = 30
 
 # -- flag bits (out_flags) -------------------------------------------------------------------
 F_INVALID_GYR = 1
@@ -82,6 +84,7 @@ F_INVALID_MAG = 4
 F_ACC_REJECTED = 8
 F_MAG_DISTURBED = 16
 F_REST = 32
+F_GAP = 64
 
 
 @njit(cache=True)
@@ -210,7 +213,10 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
     acc,  # noqa: ANN001
     mag,  # noqa: ANN001
     use_mag,  # noqa: ANN001
-    dt,  # noqa: ANN001
+    dts,  # noqa: ANN001
+    dt_nom,  # noqa: ANN001
+    max_gap,  # noqa: ANN001
+    hold_max,  # noqa: ANN001
     prm,  # noqa: ANN001
     q,  # noqa: ANN001
     b,  # noqa: ANN001
@@ -225,68 +231,105 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
     st_p_prior,  # noqa: ANN001
     st_p_post,  # noqa: ANN001
 ):
-    """Run the MEKF over ``N`` samples, updating ``q, b, p, aux`` in place.
+    r"""Run the MEKF over ``N`` samples, updating ``q, b, p, aux`` in place.
 
-    ``out_pdiag`` may have 0 rows (not written); ``st_*`` have ``N`` rows when the smoother
-    needs the propagation step used (``st_h``: Δt, or 0 when the attitude was not propagated),
-    the prior orientation and the prior/posterior covariances, else 0 rows.
+    ``dts`` holds one sample period (used for every sample) or ``N``. A period above
+    ``max_gap`` is a gap (flag ``F_GAP``): everything that acts over the step uses
+    ``h = min(dt, max_gap)`` (rotation, ``F``, detector coefficients, timers, measurement
+    variances), the process noise the full period, plus
+    :math:`|\omega|^2 (dt - h)^2 / 3` per attitude axis for the rotation not integrated, and
+    the Earth-frame accelerometer low-pass restarts on the gap sample. That low-pass runs with
+    the coefficients of the nominal period ``dt_nom`` for every sample.
+    An invalid gyro sample is predicted with the last valid one (minus the current bias)
+    while its age is at most ``hold_max`` s. ``out_pdiag`` may have 0 rows (not written);
+    ``st_*`` have ``N`` rows when the smoother needs the propagation step used (``st_h``: h,
+    or 0 when the attitude was not propagated), the prior orientation and the prior/posterior
+    covariances, else 0 rows.
     """
     n = gyr.shape[0]
     want_pdiag = out_pdiag.shape[0] == n
     store = st_q_prior.shape[0] == n
+    vary = dts.shape[0] > 1
     pcol = np.empty(6)
     kcol = np.empty(6)
     dx = np.zeros(6)
     mm = np.empty((3, 3))
     am = np.empty((3, 3))
 
-    q_att = (prm[GYR_NOISE] ** 2) * dt
-    kr2 = prm[GYR_RATE_NOISE] ** 2 * dt
-    q_bias = (prm[BIAS_RW] ** 2) * dt
     clip = prm[BIAS_CLIP]
-    lb0, lb1, la1, la2 = butter2_coefficients(prm[ACC_TAU], dt)
-    r_acc = prm[ACC_NOISE] ** 2 / dt
     acc_reject = prm[ACC_REJECT]
     g0 = prm[GRAVITY]
     acc_min = prm[ACC_MIN_NORM]
     acc_range = prm[ACC_RANGE]
-    r_mag0 = prm[MAG_NOISE] ** 2 / dt
-    r_rest = prm[REST_NOISE] ** 2 / dt
-    k_rest = 1.0 - math.exp(-dt / prm[REST_TAU])
-    k_cur = 1.0 - math.exp(-dt / prm[MAG_CUR_TAU])
     ref_tau = prm[MAG_REF_TAU]
     rg2 = prm[REST_GYR_TH] ** 2
     ra2 = prm[REST_ACC_TH] ** 2
     new_gyr2 = prm[MAG_NEW_MIN_GYR] ** 2
+    vgx, vgy, vgz = aux[A_LAST_G], aux[A_LAST_G + 1], aux[A_LAST_G + 2]  # last valid gyro
+    age = aux[A_GYR_AGE]
+
+    # coefficients of the period dt (recomputed only when the period changes)
+    dt = dts[0]
+    dt_c = -1.0
+    q_att = kr2 = q_bias = gap_var = h = 0.0
+    r_acc = r_mag0 = r_rest = k_rest = k_cur = 0.0
+    # the Earth-frame low-pass keeps the nominal period's coefficients: its direct-form states
+    # belong to one set of coefficients (changed per sample they would inject transients)
+    lb0, lb1, la1, la2 = butter2_coefficients(prm[ACC_TAU], dt_nom)
 
     for k in range(n):
+        if vary:
+            dt = dts[k]
+        if dt != dt_c:
+            dt_c = dt
+            h = min(dt, max_gap)
+            q_att = (prm[GYR_NOISE] ** 2) * dt
+            kr2 = prm[GYR_RATE_NOISE] ** 2 * dt
+            q_bias = (prm[BIAS_RW] ** 2) * dt
+            gap_var = (dt - h) * (dt - h) / 3.0
+            r_acc = prm[ACC_NOISE] ** 2 / h
+            r_mag0 = prm[MAG_NOISE] ** 2 / h
+            r_rest = prm[REST_NOISE] ** 2 / h
+            k_rest = 1.0 - math.exp(-h / prm[REST_TAU])
+            k_cur = 1.0 - math.exp(-h / prm[MAG_CUR_TAU])
         flags = 0
+        if dt > max_gap:
+            flags |= F_GAP
         gx, gy, gz = gyr[k, 0], gyr[k, 1], gyr[k, 2]
         ax, ay, az = acc[k, 0], acc[k, 1], acc[k, 2]
         gyr_ok = math.isfinite(gx) and math.isfinite(gy) and math.isfinite(gz)
-        if not gyr_ok:
+        if gyr_ok:
+            vgx, vgy, vgz = gx, gy, gz
+            age = 0.0
+            use = True
+        else:
             flags |= F_INVALID_GYR
+            age += dt
+            use = age <= hold_max
         initialised = aux[A_INIT] != 0.0
-        h = 0.0
-        # ---- prediction: q ← q ⊗ exp((ω − b) dt); P ← F P Fᵀ + Q -------------------------
+        hk = 0.0
+        # ---- prediction: q ← q ⊗ exp((ω − b) h); P ← F P Fᵀ + Q -------------------------
         if initialised:
             qa = q_att
-            if gyr_ok:
-                h = dt
-                wx, wy, wz = gx - b[0], gy - b[1], gz - b[2]
-                ew, ex, ey, ez = _qexp(wx * dt, wy * dt, wz * dt)
+            if use:
+                hk = h
+                wx, wy, wz = vgx - b[0], vgy - b[1], vgz - b[2]
+                ew, ex, ey, ez = _qexp(wx * h, wy * h, wz * h)
                 w, x, y, z = qmul(q[0], q[1], q[2], q[3], ew, ex, ey, ez)
                 w, x, y, z = qnormalize(w, x, y, z)
                 q[0] = w
                 q[1] = x
                 q[2] = y
                 q[3] = z
-                qa += kr2 * (wx * wx + wy * wy + wz * wz)
+                w2 = wx * wx + wy * wy + wz * wz
+                qa += kr2 * w2
+                if gap_var > 0.0:
+                    qa += gap_var * w2
                 r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(q)
-                am[0, 0], am[0, 1], am[0, 2] = r00 * dt, r01 * dt, r02 * dt
-                am[1, 0], am[1, 1], am[1, 2] = r10 * dt, r11 * dt, r12 * dt
-                am[2, 0], am[2, 1], am[2, 2] = r20 * dt, r21 * dt, r22 * dt
-                # A = R dt;  M = P_θb − A P_bb (new P_θb);  P_θθ ← P_θθ − A P_bθ − M Aᵀ
+                am[0, 0], am[0, 1], am[0, 2] = r00 * h, r01 * h, r02 * h
+                am[1, 0], am[1, 1], am[1, 2] = r10 * h, r11 * h, r12 * h
+                am[2, 0], am[2, 1], am[2, 2] = r20 * h, r21 * h, r22 * h
+                # A = R h;  M = P_θb − A P_bb (new P_θb);  P_θθ ← P_θθ − A P_bθ − M Aᵀ
                 for i in range(3):
                     a0, a1, a2 = am[i, 0], am[i, 1], am[i, 2]
                     for j in range(3):
@@ -308,10 +351,10 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
             for i in range(3):
                 p[i, i] += qa
                 p[3 + i, 3 + i] += q_bias
-        if h == 0.0:  # not propagated: R(q) still to compute (else done above)
+        if hk == 0.0:  # not propagated: R(q) still to compute (else done above)
             r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(q)
         if store:
-            st_h[k] = h
+            st_h[k] = hk
             for i in range(4):
                 st_q_prior[k, i] = q[i]
             for i in range(6):
@@ -349,7 +392,7 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                 and dax * dax + day * day + daz * daz < ra2
                 and lgx * lgx + lgy * lgy + lgz * lgz < rg2
             ):
-                aux[A_REST_T] += dt
+                aux[A_REST_T] += h
             else:
                 aux[A_REST_T] = 0.0
             rest = aux[A_REST_T] >= prm[REST_TIME]
@@ -374,6 +417,12 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                 ex_ = r00 * ax + r01 * ay + r02 * az
                 ey_ = r10 * ax + r11 * ay + r12 * az
                 ez_ = r20 * ax + r21 * ay + r22 * az
+                if flags & F_GAP:
+                    # the frame the low-pass lives in was not followed over the gap: restart
+                    # it in steady state on this sample (output = input, b2 = b0)
+                    aux[A_S1], aux[A_S2] = (1.0 - lb0) * ex_, (lb0 - la2) * ex_
+                    aux[A_S1 + 1], aux[A_S2 + 1] = (1.0 - lb0) * ey_, (lb0 - la2) * ey_
+                    aux[A_S1 + 2], aux[A_S2 + 2] = (1.0 - lb0) * ez_, (lb0 - la2) * ez_
                 lx = lb0 * ex_ + aux[A_S1]
                 ly = lb0 * ey_ + aux[A_S1 + 1]
                 lz = lb0 * ez_ + aux[A_S1 + 2]
@@ -444,8 +493,8 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                         aux[A_MCAND_N] += k_cur * (cn - aux[A_MCAND_N])
                         aux[A_MCAND_D] += k_cur * (cd - aux[A_MCAND_D])
                         if gyr_ok and gx * gx + gy * gy + gz * gz > new_gyr2:
-                            aux[A_MCAND_T] += dt
-                    aux[A_MDIST_T] += dt
+                            aux[A_MCAND_T] += h
+                    aux[A_MDIST_T] += h
                     if aux[A_MCAND_T] >= prm[MAG_NEW_TIME] or aux[A_MDIST_T] >= prm[MAG_MAX_REJECT]:
                         # the disturbance has become the field: adopt it as the reference
                         aux[A_MREF_N] = cn
@@ -460,8 +509,8 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                     aux[A_MCAND_D] = cd
                     aux[A_MCAND_T] = 0.0
                     # reference: running mean at first, then an exponential one (ref_tau)
-                    aux[A_MREF_T] += dt
-                    k_ref = dt / min(aux[A_MREF_T], ref_tau)
+                    aux[A_MREF_T] += h
+                    k_ref = h / min(aux[A_MREF_T], ref_tau)
                     aux[A_MREF_N] += k_ref * (cn - aux[A_MREF_N])
                     aux[A_MREF_D] += k_ref * (cd - aux[A_MREF_D])
                     if hh > 1e-9 * mn:
@@ -505,3 +554,5 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
             for i in range(6):
                 for j in range(6):
                     st_p_post[k, i, j] = p[i, j]
+    aux[A_LAST_G], aux[A_LAST_G + 1], aux[A_LAST_G + 2] = vgx, vgy, vgz
+    aux[A_GYR_AGE] = age

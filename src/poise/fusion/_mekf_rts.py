@@ -2,9 +2,9 @@ r"""numba backward pass of the MEKF's Rauch–Tung–Striebel smoother (private)
 
 Used by :class:`poise.fusion.mekf.MekfSmoother` on what the forward kernel
 (:func:`poise.fusion._mekf_kernels.mekf_batch_impl`) stores per sample: the propagation step
-``h`` (Δt, or 0 when the attitude was not propagated), the prior orientation
-:math:`\hat q^-_k` and the prior and posterior error covariances
-:math:`P_{k|k-1}, P_{k|k}` of :math:`\delta x = [\delta\theta_E, \delta b]`.
+``h`` (the integrated step :math:`\min(\Delta t_k, \text{max\_gap})`, or 0 when the attitude
+was not propagated), the prior orientation :math:`\hat q^-_k` and the prior and posterior
+error covariances :math:`P_{k|k-1}, P_{k|k}` of :math:`\delta x = [\delta\theta_E, \delta b]`.
 """
 
 from __future__ import annotations

@@ -11,6 +11,25 @@ sample period; it keeps its state in a state dataclass that can be saved and res
 Two half runs with the state handed over equal one full run (tests check this for every
 filter). Conventions are poise's: quaternions ``[w, x, y, z]``, body → Earth, Earth frame ENU
 internally; ``frame`` converts only the output.
+
+**Time steps.** ``dt`` given to the constructor is the nominal sample period. A log with
+per-sample timestamps passes the periods to :meth:`AttitudeFilter.run` (``dt=`` an (N,) array,
+``dt[k] = t[k] - t[k-1]``, the time over which sample ``k``'s rate acts; see
+:func:`sample_periods`) or to :meth:`AttitudeFilter.update` (``dt=`` a float); without it the
+constructor's period is used for every sample (at unchanged speed). Every period must be
+finite and > 0 s. Over a **gap**, a period longer than ``max_gap`` (default
+:data:`DEFAULT_GAP_PERIODS` nominal periods), the gyro sample still gives the rate at its end
+but not the rotation over the whole gap: the filters integrate it (and any rate-like
+correction) over ``max_gap`` only and flag the sample ``gap``; time-based quantities that
+stay bounded for any step (the MEKF's process noise, the complementary filter's correction
+fraction) use the full period, so the covariance grows over the gap and the next corrections
+pull harder.
+
+**Gyroscope dropouts.** A gyro sample with a NaN/Inf component is flagged ``invalid_gyr``;
+the filters then keep predicting with the last valid rate (bias-corrected with the current
+bias estimate) as long as the time since that valid sample is at most ``gyr_hold_max``
+(default 0.1 s), and hold the attitude after that. The last valid rate and its age are part
+of the saved state.
 """
 
 from __future__ import annotations
@@ -24,24 +43,40 @@ from typing import Any, ClassVar, Generic, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from poise.errors import InputShapeError, UnitsWarning
+from poise.errors import InputShapeError, NonFiniteInputError, PoiseError, UnitsWarning
 from poise.rotation.frames import Frame, convert_orientation
 
-__all__ = ["FilterResult", "AttitudeFilter", "FLAG_NAMES", "warn_if_degrees"]
+__all__ = [
+    "FilterResult",
+    "AttitudeFilter",
+    "FLAG_NAMES",
+    "DEFAULT_GAP_PERIODS",
+    "DEFAULT_GYR_HOLD_MAX",
+    "sample_periods",
+    "warn_if_degrees",
+]
 
 Array = NDArray[np.float64]
 P = TypeVar("P")
 S = TypeVar("S")
 
-#: Per-sample flags an estimator may report (each a bool array of shape (N,)).
+#: Per-sample flags an estimator may report (each a bool array of shape (N,)); new names are
+#: appended, so the kernels' bit positions (1, 2, 4, ... in this order) stay unchanged.
 FLAG_NAMES = (
-    "invalid_gyr",  # gyroscope sample NaN/Inf: propagation skipped (held), flagged
+    "invalid_gyr",  # gyroscope sample NaN/Inf: predicted with the last valid rate for up to
+    # gyr_hold_max s, held after that; corrections still apply
     "invalid_acc",  # accelerometer sample NaN/Inf/zero/saturated: correction skipped
     "invalid_mag",  # magnetometer missing/NaN/zero: heading correction skipped
     "acc_rejected",  # accelerometer judged dynamic (|a| far from g): correction reduced/skipped
     "mag_disturbed",  # magnetic disturbance detected (field norm or dip off): heading held
     "rest",  # rest detected (bias estimation active where the filter has it)
+    "gap",  # period longer than max_gap: the rate was integrated over max_gap only
 )
+
+#: Default ``max_gap`` in nominal sample periods: a longer step is a gap.
+DEFAULT_GAP_PERIODS = 5.0
+#: Default ``gyr_hold_max`` in s: how long a gyro dropout is bridged with the last valid rate.
+DEFAULT_GYR_HOLD_MAX = 0.1
 
 
 @dataclass
@@ -81,15 +116,30 @@ class AttitudeFilter(ABC, Generic[P, S]):
     params : params dataclass, optional
         Tuning; defaults to ``params_type()``.
     dt : float
-        Sample period in s, > 0.
+        Nominal sample period in s, > 0 (used for every sample unless :meth:`run` or
+        :meth:`update` is given per-sample periods).
     frame : Frame, default Frame.ENU
         Earth frame of the reported orientation.
+    max_gap : float, optional
+        Longest period in s over which a gyro sample is integrated; a longer one is a gap
+        (flag ``gap``, module docstring). Default :data:`DEFAULT_GAP_PERIODS` × ``dt``.
+    gyr_hold_max : float, default :data:`DEFAULT_GYR_HOLD_MAX`
+        Longest time in s (since the last valid gyro sample) over which NaN/Inf gyro samples
+        are bridged with the last valid rate; 0 holds the attitude at once.
     """
 
     name: ClassVar[str] = "filter"
     params_type: ClassVar[type]
 
-    def __init__(self, params: P | None = None, dt: float = 0.01, *, frame: Frame = Frame.ENU):
+    def __init__(
+        self,
+        params: P | None = None,
+        dt: float = 0.01,
+        *,
+        frame: Frame = Frame.ENU,
+        max_gap: float | None = None,
+        gyr_hold_max: float = DEFAULT_GYR_HOLD_MAX,
+    ):
         if params is None:
             params = self.params_type()
         if not isinstance(params, self.params_type):
@@ -102,9 +152,21 @@ class AttitudeFilter(ABC, Generic[P, S]):
             raise ValueError(f"dt must be a positive sample period in s; got {dt!r}")
         if not isinstance(frame, Frame):
             raise TypeError(f"frame must be a poise.rotation.Frame; got {frame!r}")
+        max_gap = DEFAULT_GAP_PERIODS * dt if max_gap is None else float(max_gap)
+        if not (max_gap >= dt and np.isfinite(max_gap)):
+            raise ValueError(
+                f"max_gap must be a finite time in s, at least the sample period {dt!r}; "
+                f"got {max_gap!r}"
+            )
+        gyr_hold_max = float(gyr_hold_max)
+        if not gyr_hold_max >= 0.0:
+            raise ValueError(f"gyr_hold_max must be a time in s, ≥ 0; got {gyr_hold_max!r}")
         self.params: P = params
         self.dt = dt
         self.frame = frame
+        self.max_gap = max_gap
+        self.gyr_hold_max = gyr_hold_max
+        self._dt_fixed = np.array([dt])
         self._state: S = self._initial_state()
 
     # -- to implement -------------------------------------------------------------------------
@@ -113,15 +175,17 @@ class AttitudeFilter(ABC, Generic[P, S]):
         """A fresh state (not yet initialised from data)."""
 
     @abstractmethod
-    def _update_one(self, gyr: Array, acc: Array, mag: Array | None) -> None:
-        """One sample on validated float64 (3,) arrays (NaN allowed: skip that correction)."""
+    def _update_one(self, gyr: Array, acc: Array, mag: Array | None, dt: float) -> None:
+        """One sample on validated float64 (3,) arrays (NaN allowed: skip that correction)
+        with its validated period ``dt`` in s."""
 
-    def _run_batch(self, gyr: Array, acc: Array, mag: Array | None) -> FilterResult:
-        """Batch on validated (N, 3) arrays; override with a numba kernel for speed."""
+    def _run_batch(self, gyr: Array, acc: Array, mag: Array | None, dt: Array) -> FilterResult:
+        """Batch on validated (N, 3) arrays; ``dt`` holds one period (the fixed one, for every
+        sample) or N. Override with a numba kernel for speed."""
         n = len(gyr)
         q = np.empty((n, 4))
         for k in range(n):
-            self._update_one(gyr[k], acc[k], None if mag is None else mag[k])
+            self._update_one(gyr[k], acc[k], None if mag is None else mag[k], dt[k % len(dt)])
             q[k] = self.quat_enu
         return FilterResult(q)
 
@@ -137,7 +201,14 @@ class AttitudeFilter(ABC, Generic[P, S]):
         q = self.quat_enu
         return q if self.frame is Frame.ENU else convert_orientation(q, Frame.ENU, self.frame)
 
-    def update(self, gyr: ArrayLike, acc: ArrayLike, mag: ArrayLike | None = None) -> Array:
+    def update(
+        self,
+        gyr: ArrayLike,
+        acc: ArrayLike,
+        mag: ArrayLike | None = None,
+        *,
+        dt: float | None = None,
+    ) -> Array:
         """Process one sample; returns the new orientation (4,) in :attr:`frame`.
 
         Parameters
@@ -148,14 +219,25 @@ class AttitudeFilter(ABC, Generic[P, S]):
             Specific force in m/s², body frame.
         mag : array_like, shape (3,), optional
             Magnetic field (any consistent unit, e.g. µT), body frame; None for 6-D.
+        dt : float, optional
+            Time in s since the previous sample (finite, > 0); default the constructor's
+            period.
         """
         g = _one(gyr, "gyr")
         a = _one(acc, "acc")
         m = None if mag is None else _one(mag, "mag")
-        self._update_one(g, a, m)
+        h = self.dt if dt is None else float(_periods(dt, 1, self.dt)[0])
+        self._update_one(g, a, m, h)
         return self.quat
 
-    def run(self, gyr: ArrayLike, acc: ArrayLike, mag: ArrayLike | None = None) -> FilterResult:
+    def run(
+        self,
+        gyr: ArrayLike,
+        acc: ArrayLike,
+        mag: ArrayLike | None = None,
+        *,
+        dt: ArrayLike | None = None,
+    ) -> FilterResult:
         """Process a batch of samples from the current state; the state advances.
 
         Parameters
@@ -165,6 +247,12 @@ class AttitudeFilter(ABC, Generic[P, S]):
             allowed: they are flagged and that sample's correction (or propagation) skipped.
         mag : array_like, shape (N, 3), optional
             Magnetic field, body frame; None for 6-D; NaN rows mark missing samples.
+        dt : float or array_like, shape (N,), optional
+            Sample periods in s, ``dt[k] = t[k] - t[k-1]`` (e.g. from :func:`sample_periods`),
+            or one period for all samples; default the constructor's ``dt``. Each must be
+            finite and > 0 (:class:`~poise.errors.NonFiniteInputError` or
+            :class:`~poise.errors.PoiseError` naming the first bad index); a period above
+            :attr:`max_gap` is a gap (module docstring).
 
         Returns
         -------
@@ -179,8 +267,9 @@ class AttitudeFilter(ABC, Generic[P, S]):
             m = _many(mag, "mag")
             if len(m) != len(g):
                 raise InputShapeError(f"gyr and mag lengths differ: {len(g)} and {len(m)}")
+        d = self._dt_fixed if dt is None else _periods(dt, len(g), self.dt)
         warn_if_degrees(g)
-        res = self._run_batch(g, a, m)
+        res = self._run_batch(g, a, m, d)
         if self.frame is not Frame.ENU:
             res.quat = convert_orientation(res.quat, Frame.ENU, self.frame)
         res.frame = self.frame
@@ -206,7 +295,13 @@ class AttitudeFilter(ABC, Generic[P, S]):
         """Name, sample period and parameters, for logs and reports."""
         from dataclasses import asdict
 
-        return {"filter": self.name, "dt": self.dt, "params": asdict(self.params)}  # type: ignore[call-overload]
+        return {
+            "filter": self.name,
+            "dt": self.dt,
+            "max_gap": self.max_gap,
+            "gyr_hold_max": self.gyr_hold_max,
+            "params": asdict(self.params),  # type: ignore[call-overload]
+        }
 
 
 #: |ω| above this (rad/s, ≈ 2000 °/s, the largest MEMS range) suggests a gyro logged in °/s.
@@ -230,6 +325,70 @@ def warn_if_degrees(gyr: Array, name: str = "gyr") -> bool:
         )
         return True
     return False
+
+
+def sample_periods(t: ArrayLike, first: float | None = None) -> Array:
+    """Per-sample periods in s from timestamps, for ``run(..., dt=...)``.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Sample times in s, strictly increasing.
+    first : float, optional
+        Period of the first sample (its predecessor is unknown); default the median period.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        ``dt[k] = t[k] - t[k-1]`` for ``k ≥ 1``, ``dt[0] = first``.
+    """
+    tt = np.asarray(t, dtype=np.float64)
+    if tt.ndim != 1 or tt.size < 1:
+        raise InputShapeError(f"t must have shape (N,) with N ≥ 1; got {tt.shape}")
+    bad = np.flatnonzero(~np.isfinite(tt))
+    if bad.size:
+        raise NonFiniteInputError(f"t[{bad[0]}] = {float(tt[bad[0]])!r} is not finite")
+    d = np.diff(tt)
+    back = np.flatnonzero(d <= 0.0)
+    if back.size:
+        k = int(back[0]) + 1
+        raise PoiseError(
+            f"timestamps must increase strictly: t[{k}] = {float(tt[k])!r} s after "
+            f"t[{k - 1}] = {float(tt[k - 1])!r} s"
+        )
+    if first is None:
+        if d.size == 0:
+            raise PoiseError("one timestamp only: give the first sample's period (first=)")
+        first = float(np.median(d))
+    return np.concatenate(([float(first)], d))
+
+
+def _periods(dt: ArrayLike, n: int, nominal: float) -> Array:
+    """Validated sample periods: an (n,) array, or a 1-element array for one fixed period."""
+    arr = np.asarray(dt, dtype=np.float64)
+    if arr.ndim == 0:
+        arr = arr.reshape(1)
+    elif arr.shape != (n,):
+        raise InputShapeError(
+            f"dt must be one period or one per sample, shape ({n},); got shape {arr.shape}"
+        )
+    if arr.size == 0:
+        return np.array([nominal])
+    ok = np.isfinite(arr)
+    if not ok.all():
+        k = int(np.argmin(ok))
+        raise NonFiniteInputError(
+            f"dt[{k}] = {float(arr[k])!r}: sample periods must be finite and > 0 s "
+            f"({np.count_nonzero(~ok)} non-finite)"
+        )
+    pos = arr > 0.0
+    if not pos.all():
+        k = int(np.argmin(pos))
+        raise PoiseError(
+            f"dt[{k}] = {float(arr[k])!r}: sample periods must be finite and > 0 s "
+            f"({np.count_nonzero(~pos)} not > 0; repeated or backward timestamps?)"
+        )
+    return np.ascontiguousarray(arr)
 
 
 def _one(x: ArrayLike, name: str) -> Array:

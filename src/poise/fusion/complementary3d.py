@@ -41,10 +41,11 @@ from poise.fusion._ahrs_common import (
     KernelFilter,
     acc_status,
     check_gain,
-    finite3,
+    gyro_rate,
     heading_rotate,
     initialise,
     mag_norm,
+    step_length,
 )
 from poise.fusion.registry import register
 from poise.rotation.kernels import qexp_rotvec, qmul, qnormalize, qrot
@@ -106,17 +107,45 @@ def correction_fraction(tau: float, dt: float) -> float:
     return 0.0 if math.isinf(tau) else dt / (tau + dt)
 
 
+_fraction = njit(cache=True, inline="always")(correction_fraction)
+
+
 @njit(cache=True)
-def _complementary_impl(gyr, acc, mag, s, dt, ka, km, acc_max, acc_reject, out_q, out_b, out_f):  # noqa: ANN001, ANN201
+def _complementary_impl(  # noqa: ANN201
+    gyr,
+    acc,
+    mag,
+    dts,
+    s,
+    tau_a,
+    tau_m,
+    acc_max,
+    acc_reject,
+    max_gap,
+    hold_max,
+    out_q,
+    out_b,
+    out_f,  # noqa: ANN001
+):
     n = gyr.shape[0]
     has_mag = mag.shape[0] > 0
     w, x, y, z = s[0], s[1], s[2], s[3]
     init = s[7] != 0.0
     hinit = s[8] != 0.0
+    lx, ly, lz, age = s[9], s[10], s[11], s[12]
+    dt = dts[0]
+    dt_k = dt  # the fractions' period
+    ka = _fraction(tau_a, dt)
+    km = _fraction(tau_m, dt)
     for i in range(n):
-        fl = 0
-        gx, gy, gz = gyr[i, 0], gyr[i, 1], gyr[i, 2]
-        gyr_ok = finite3(gx, gy, gz)
+        dt, h, fl = step_length(dts, i, dt, max_gap)
+        if dt != dt_k:
+            dt_k = dt
+            ka = _fraction(tau_a, dt)
+            km = _fraction(tau_m, dt)
+        gyr_ok, use, gx, gy, gz, lx, ly, lz, age = gyro_rate(
+            gyr[i, 0], gyr[i, 1], gyr[i, 2], lx, ly, lz, age, dt, hold_max
+        )
         if not gyr_ok:
             fl |= _INVALID_GYR
         ax, ay, az = acc[i, 0], acc[i, 1], acc[i, 2]
@@ -140,8 +169,8 @@ def _complementary_impl(gyr, acc, mag, s, dt, ka, km, acc_max, acc_reject, out_q
                 init = True
                 hinit = hset
         else:
-            if gyr_ok:
-                dw, dx, dy, dz = qexp_rotvec(gx * dt, gy * dt, gz * dt)
+            if use:
+                dw, dx, dy, dz = qexp_rotvec(gx * h, gy * h, gz * h)
                 w, x, y, z = qmul(w, x, y, z, dw, dx, dy, dz)
                 w, x, y, z = qnormalize(w, x, y, z)
             if ast == 0 and ka > 0.0:
@@ -171,6 +200,7 @@ def _complementary_impl(gyr, acc, mag, s, dt, ka, km, acc_max, acc_reject, out_q
     s[0], s[1], s[2], s[3] = w, x, y, z
     s[7] = 1.0 if init else 0.0
     s[8] = 1.0 if hinit else 0.0
+    s[9], s[10], s[11], s[12] = lx, ly, lz, age
 
 
 @register("complementary")
@@ -189,7 +219,8 @@ class Complementary3D(KernelFilter):
     Notes
     -----
     ``run`` returns ``bias=None`` and the flags ``invalid_gyr``, ``invalid_acc``,
-    ``invalid_mag``, ``acc_rejected``.
+    ``invalid_mag``, ``acc_rejected``, ``gap``. With per-sample periods the correction
+    fractions follow each period (:func:`correction_fraction`).
     """
 
     params_type = ComplementaryParams
@@ -197,8 +228,9 @@ class Complementary3D(KernelFilter):
     has_bias = False
     params: ComplementaryParams
 
-    def _kernel(self, gyr, acc, mag, s, q, b, f) -> None:  # noqa: ANN001
+    def _kernel(self, gyr, acc, mag, dt, s, q, b, f) -> None:  # noqa: ANN001
         p = self.params
-        ka = correction_fraction(p.tau_acc, self.dt)
-        km = correction_fraction(p.tau_mag, self.dt)
-        _complementary_impl(gyr, acc, mag, s, self.dt, ka, km, p.acc_max, p.acc_reject, q, b, f)
+        _complementary_impl(
+            gyr, acc, mag, dt, s, p.tau_acc, p.tau_mag, p.acc_max, p.acc_reject,
+            self.max_gap, self.gyr_hold_max, q, b, f,
+        )  # fmt: skip

@@ -47,7 +47,9 @@ magnetometer against the accelerometer. Here the reference has the measurement's
 the objective and shows that the ported form does not match it.
 
 Bad input, initialisation and 6-D steps follow :mod:`poise.fusion._ahrs_common`. An invalid
-gyroscope sample contributes no rate (the attitude is held), the gradient step still acts.
+gyroscope sample contributes the last valid rate for up to ``gyr_hold_max`` s, then no rate
+(the attitude is held); the gradient step still acts. Over a gap, :math:`\dot q` is integrated
+over ``max_gap`` only.
 """
 
 from __future__ import annotations
@@ -70,10 +72,11 @@ from poise.fusion._ahrs_common import (
     KernelFilter,
     acc_status,
     check_gain,
-    finite3,
+    gyro_rate,
     heading_rotate,
     initialise,
     mag_norm,
+    step_length,
 )
 from poise.fusion.registry import register
 from poise.rotation.kernels import qmul, qnormalize, qrot
@@ -162,16 +165,34 @@ def _gradient_impl(q, d, s, out):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True)
-def _madgwick_impl(gyr, acc, mag, s, dt, beta, kmag, acc_max, acc_reject, out_q, out_b, out_f):  # noqa: ANN001, ANN201
+def _madgwick_impl(  # noqa: ANN201
+    gyr,
+    acc,
+    mag,
+    dts,
+    s,
+    beta,
+    kmag,
+    acc_max,
+    acc_reject,
+    max_gap,
+    hold_max,
+    out_q,
+    out_b,
+    out_f,  # noqa: ANN001
+):
     n = gyr.shape[0]
     has_mag = mag.shape[0] > 0
     w, x, y, z = s[0], s[1], s[2], s[3]
     init = s[7] != 0.0
     hinit = s[8] != 0.0
+    lx, ly, lz, age = s[9], s[10], s[11], s[12]
+    dt = dts[0]
     for i in range(n):
-        fl = 0
-        gx, gy, gz = gyr[i, 0], gyr[i, 1], gyr[i, 2]
-        gyr_ok = finite3(gx, gy, gz)
+        dt, h, fl = step_length(dts, i, dt, max_gap)
+        gyr_ok, use, gx, gy, gz, lx, ly, lz, age = gyro_rate(
+            gyr[i, 0], gyr[i, 1], gyr[i, 2], lx, ly, lz, age, dt, hold_max
+        )
         if not gyr_ok:
             fl |= _INVALID_GYR
         ax, ay, az = acc[i, 0], acc[i, 1], acc[i, 2]
@@ -198,7 +219,7 @@ def _madgwick_impl(gyr, acc, mag, s, dt, beta, kmag, acc_max, acc_reject, out_q,
             if mok and not hinit:
                 ok, w, x, y, z = heading_rotate(w, x, y, z, mx, my, mz, 1.0)
                 hinit = ok
-            if gyr_ok:
+            if use:
                 qw, qx, qy, qz = qmul(w, x, y, z, 0.0, 0.5 * gx, 0.5 * gy, 0.5 * gz)
             else:
                 qw, qx, qy, qz = 0.0, 0.0, 0.0, 0.0
@@ -227,13 +248,14 @@ def _madgwick_impl(gyr, acc, mag, s, dt, beta, kmag, acc_max, acc_reject, out_q,
                 qx -= k * sx
                 qy -= k * sy
                 qz -= k * sz
-            w, x, y, z = qnormalize(w + qw * dt, x + qx * dt, y + qy * dt, z + qz * dt)
+            w, x, y, z = qnormalize(w + qw * h, x + qx * h, y + qy * h, z + qz * h)
         out_q[i, 0], out_q[i, 1], out_q[i, 2], out_q[i, 3] = w, x, y, z
         out_b[i, 0], out_b[i, 1], out_b[i, 2] = 0.0, 0.0, 0.0
         out_f[i] = fl
     s[0], s[1], s[2], s[3] = w, x, y, z
     s[7] = 1.0 if init else 0.0
     s[8] = 1.0 if hinit else 0.0
+    s[9], s[10], s[11], s[12] = lx, ly, lz, age
 
 
 # ------------------------------------------------------------------------------ public API
@@ -288,7 +310,7 @@ class Madgwick(KernelFilter):
     Notes
     -----
     ``run`` returns ``bias=None`` (no bias estimation) and the flags ``invalid_gyr``,
-    ``invalid_acc``, ``invalid_mag``, ``acc_rejected``.
+    ``invalid_acc``, ``invalid_mag``, ``acc_rejected``, ``gap``.
     """
 
     params_type = MadgwickParams
@@ -296,8 +318,9 @@ class Madgwick(KernelFilter):
     has_bias = False
     params: MadgwickParams
 
-    def _kernel(self, gyr, acc, mag, s, q, b, f) -> None:  # noqa: ANN001
+    def _kernel(self, gyr, acc, mag, dt, s, q, b, f) -> None:  # noqa: ANN001
         p = self.params
         _madgwick_impl(
-            gyr, acc, mag, s, self.dt, p.beta, p.mag_weight, p.acc_max, p.acc_reject, q, b, f
-        )
+            gyr, acc, mag, dt, s, p.beta, p.mag_weight, p.acc_max, p.acc_reject,
+            self.max_gap, self.gyr_hold_max, q, b, f,
+        )  # fmt: skip

@@ -26,7 +26,9 @@ with the exact exponential of the corrected rate (a constant rate over the sampl
 
 Bad input, initialisation and 6-D steps follow :mod:`poise.fusion._ahrs_common`: each of the
 two error terms enters only when its vector passes the checks; an invalid gyroscope sample is
-not propagated (nor integrated into :math:`\xi`), but the proportional correction still acts.
+not integrated into :math:`\xi`; it is propagated with the last valid rate for up to
+``gyr_hold_max`` s (then the gyro term is dropped), and the proportional correction still acts.
+Over a gap the corrected rate :math:`\omega` is integrated over ``max_gap`` only.
 """
 
 from __future__ import annotations
@@ -46,10 +48,11 @@ from poise.fusion._ahrs_common import (
     KernelFilter,
     acc_status,
     check_gain,
-    finite3,
+    gyro_rate,
     heading_rotate,
     initialise,
     mag_norm,
+    step_length,
 )
 from poise.fusion.registry import register
 from poise.rotation.kernels import qexp_rotvec, qmul, qnormalize, qrot, qrot_inv
@@ -99,17 +102,36 @@ class MahonyState(AhrsState):
 
 
 @njit(cache=True)
-def _mahony_impl(gyr, acc, mag, s, dt, kp, ki, kmag, acc_max, acc_reject, out_q, out_b, out_f):  # noqa: ANN001, ANN201
+def _mahony_impl(  # noqa: ANN201
+    gyr,
+    acc,
+    mag,
+    dts,
+    s,
+    kp,
+    ki,
+    kmag,
+    acc_max,
+    acc_reject,
+    max_gap,
+    hold_max,
+    out_q,
+    out_b,
+    out_f,  # noqa: ANN001
+):
     n = gyr.shape[0]
     has_mag = mag.shape[0] > 0
     w, x, y, z = s[0], s[1], s[2], s[3]
     ix, iy, iz = -s[4], -s[5], -s[6]
     init = s[7] != 0.0
     hinit = s[8] != 0.0
+    lx, ly, lz, age = s[9], s[10], s[11], s[12]
+    dt = dts[0]
     for i in range(n):
-        fl = 0
-        gx, gy, gz = gyr[i, 0], gyr[i, 1], gyr[i, 2]
-        gyr_ok = finite3(gx, gy, gz)
+        dt, h, fl = step_length(dts, i, dt, max_gap)
+        gyr_ok, use, gx, gy, gz, lx, ly, lz, age = gyro_rate(
+            gyr[i, 0], gyr[i, 1], gyr[i, 2], lx, ly, lz, age, dt, hold_max
+        )
         if not gyr_ok:
             fl |= _INVALID_GYR
         ax, ay, az = acc[i, 0], acc[i, 1], acc[i, 2]
@@ -153,17 +175,17 @@ def _mahony_impl(gyr, acc, mag, s, dt, kp, ki, kmag, acc_max, acc_reject, out_q,
                     ez += kmag * (mx * vy - my * vx)
                 else:
                     fl |= _INVALID_MAG
-            if gyr_ok:
-                if ki > 0.0:
-                    ix += ki * ex * dt
-                    iy += ki * ey * dt
-                    iz += ki * ez * dt
+            if gyr_ok and ki > 0.0:
+                ix += ki * ex * h
+                iy += ki * ey * h
+                iz += ki * ez * h
+            if use:
                 wx = gx + kp * ex + ix
                 wy = gy + kp * ey + iy
                 wz = gz + kp * ez + iz
             else:
                 wx, wy, wz = kp * ex, kp * ey, kp * ez
-            dw, dx, dy, dz = qexp_rotvec(wx * dt, wy * dt, wz * dt)
+            dw, dx, dy, dz = qexp_rotvec(wx * h, wy * h, wz * h)
             w, x, y, z = qmul(w, x, y, z, dw, dx, dy, dz)
             w, x, y, z = qnormalize(w, x, y, z)
         out_q[i, 0], out_q[i, 1], out_q[i, 2], out_q[i, 3] = w, x, y, z
@@ -173,6 +195,7 @@ def _mahony_impl(gyr, acc, mag, s, dt, kp, ki, kmag, acc_max, acc_reject, out_q,
     s[4], s[5], s[6] = -ix, -iy, -iz
     s[7] = 1.0 if init else 0.0
     s[8] = 1.0 if hinit else 0.0
+    s[9], s[10], s[11], s[12] = lx, ly, lz, age
 
 
 @register("mahony")
@@ -191,7 +214,7 @@ class Mahony(KernelFilter):
     Notes
     -----
     ``run`` returns ``bias`` (N, 3): the gyro-bias estimate ``-ξ`` in rad/s after each sample,
-    and flags ``invalid_gyr``, ``invalid_acc``, ``invalid_mag``, ``acc_rejected``.
+    and flags ``invalid_gyr``, ``invalid_acc``, ``invalid_mag``, ``acc_rejected``, ``gap``.
     """
 
     params_type = MahonyParams
@@ -199,8 +222,9 @@ class Mahony(KernelFilter):
     has_bias = True
     params: MahonyParams
 
-    def _kernel(self, gyr, acc, mag, s, q, b, f) -> None:  # noqa: ANN001
+    def _kernel(self, gyr, acc, mag, dt, s, q, b, f) -> None:  # noqa: ANN001
         p = self.params
         _mahony_impl(
-            gyr, acc, mag, s, self.dt, p.kp, p.ki, p.mag_weight, p.acc_max, p.acc_reject, q, b, f
-        )
+            gyr, acc, mag, dt, s, p.kp, p.ki, p.mag_weight, p.acc_max, p.acc_reject,
+            self.max_gap, self.gyr_hold_max, q, b, f,
+        )  # fmt: skip

@@ -57,11 +57,28 @@ the tilt (zero Z-Y-X yaw); the first valid, undisturbed magnetometer sample
 then sets the heading in full (together the TRIAD attitude of
 :func:`poise.measure.attitude_from_accel_mag`). 6-D mode (``mag=None``) skips step 4.
 
-Bad input: a gyro sample with a NaN/Inf component is not propagated (attitude held, P still
-grows; ``invalid_gyr``); an accelerometer sample that is non-finite, below ``acc_min_norm``
+Bad input: a gyro sample with a NaN/Inf component (``invalid_gyr``) is propagated with the
+last valid sample minus the current bias while that sample is at most ``gyr_hold_max`` s old
+(a constant-rate extrapolation over a short dropout), after that not propagated (attitude
+held, P still grows by Q); an accelerometer sample that is non-finite, below ``acc_min_norm``
 (zero, free fall) or with a component at or above ``acc_range`` (saturation) gets no
 correction and does not enter the low-pass (``invalid_acc``); a NaN/zero magnetometer row is a
-6-D step (``invalid_mag``). ``dt`` is fixed: timestamp jitter is absorbed by the process noise.
+6-D step (``invalid_mag``).
+
+Time steps: with per-sample periods (``run(..., dt=...)``) every quantity above that depends
+on :math:`\Delta t` follows the sample's period (coefficients recomputed only when it
+changes, so a fixed period costs nothing) — except the Earth-frame accelerometer low-pass,
+which keeps the coefficients of the nominal period (the constructor's ``dt``): the states of
+its direct form belong to one set of coefficients, and changing them per sample would inject
+transients; its time constant then holds on average, locally within the jitter. A period
+longer than ``max_gap`` is a gap (flag ``gap``): the rotation, :math:`F`, the detector
+coefficients, the timers and the measurement variances use
+:math:`h = \min(\Delta t, \text{max\_gap})`, while the process noise uses the full period
+and adds :math:`|\omega - \hat b|^2 (\Delta t - h)^2 / 3` per attitude axis — the rotation
+the rate would have produced over the time not integrated, taken as an isotropic error — so
+the covariance grows with the gap and the next corrections pull harder. The Earth-frame
+accelerometer low-pass restarts (in steady state) on the gap sample: its states live in the
+frame the gyro integrates, which was not followed over the gap.
 
 The RTS smoother (:class:`MekfSmoother`) runs this filter forward, storing the prior
 orientation and the prior/posterior covariances, and combines backwards in the error state
@@ -82,7 +99,7 @@ from numpy.typing import NDArray
 from poise.conventions import GRAVITY
 from poise.fusion import _mekf_kernels as K
 from poise.fusion._mekf_rts import rts_backward_impl
-from poise.fusion.base import FLAG_NAMES, AttitudeFilter, FilterResult
+from poise.fusion.base import DEFAULT_GYR_HOLD_MAX, FLAG_NAMES, AttitudeFilter, FilterResult
 from poise.fusion.registry import register
 from poise.rotation.frames import Frame
 
@@ -225,20 +242,26 @@ class MekfState:
         Gyro bias estimate in rad/s, body frame.
     P : ndarray, shape (6, 6)
         Error covariance of ``[δθ_E (rad), δb (rad/s)]``.
-    aux : ndarray, shape (26,)
-        Low-pass, detector and initialisation state (layout in
-        :mod:`poise.fusion._mekf_kernels`).
+    aux : ndarray, shape (30,)
+        Low-pass, detector and initialisation state, and the last valid gyro sample with its
+        age (layout in :mod:`poise.fusion._mekf_kernels`).
     """
 
     q: Array = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
     bias: Array = field(default_factory=lambda: np.zeros(3))
     P: Array = field(default_factory=lambda: np.zeros((6, 6)))
-    aux: Array = field(default_factory=lambda: np.zeros(K.N_AUX))
+    aux: Array = field(default_factory=lambda: _initial_aux())
 
     @property
     def initialised(self) -> bool:
         """True once an accelerometer sample has set the tilt."""
         return bool(self.aux[K.A_INIT])
+
+
+def _initial_aux() -> Array:
+    aux = np.zeros(K.N_AUX)
+    aux[K.A_GYR_AGE] = math.inf  # no valid gyro sample yet
+    return aux
 
 
 _BITS = {
@@ -248,6 +271,7 @@ _BITS = {
     "acc_rejected": K.F_ACC_REJECTED,
     "mag_disturbed": K.F_MAG_DISTURBED,
     "rest": K.F_REST,
+    "gap": K.F_GAP,
 }
 assert tuple(_BITS) == FLAG_NAMES  # noqa: S101 - layout guard
 
@@ -268,17 +292,25 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
     params : MekfParams, optional
         Tuning (defaults: ``MekfParams()``).
     dt : float
-        Sample period in s.
+        Nominal sample period in s (per-sample periods: ``run(..., dt=...)``).
     frame : Frame, default Frame.ENU
         Earth frame of the reported orientation (the filter runs in ENU).
+    max_gap, gyr_hold_max : float, optional
+        Gap and gyro-dropout limits in s (:class:`~poise.fusion.base.AttitudeFilter`).
     """
 
     params_type = MekfParams
 
     def __init__(
-        self, params: MekfParams | None = None, dt: float = 0.01, *, frame: Frame = Frame.ENU
+        self,
+        params: MekfParams | None = None,
+        dt: float = 0.01,
+        *,
+        frame: Frame = Frame.ENU,
+        max_gap: float | None = None,
+        gyr_hold_max: float = DEFAULT_GYR_HOLD_MAX,
     ) -> None:
-        super().__init__(params, dt, frame=frame)
+        super().__init__(params, dt, frame=frame, max_gap=max_gap, gyr_hold_max=gyr_hold_max)
         self._prm = self.params.packed()
 
     def _initial_state(self) -> MekfState:
@@ -296,7 +328,7 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
         return self._state.bias.copy()
 
     def _kernel(
-        self, gyr: Array, acc: Array, mag: Array | None, *, pdiag: bool, store: bool
+        self, gyr: Array, acc: Array, mag: Array | None, dt: Array, *, pdiag: bool, store: bool
     ) -> tuple[Array, Array, NDArray[np.uint8], Array, tuple[Array, Array, Array, Array]]:
         n = len(gyr)
         use_mag = mag is not None
@@ -309,19 +341,20 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
         st = (np.empty(ns), np.empty((ns, 4)), np.empty((ns, 6, 6)), np.empty((ns, 6, 6)))
         s = self._state
         K.mekf_batch_impl(
-            gyr, acc, m, use_mag, self.dt, self._prm, s.q, s.bias, s.P, s.aux,
+            gyr, acc, m, use_mag, dt, self.dt, self.max_gap, self.gyr_hold_max,
+            self._prm, s.q, s.bias, s.P, s.aux,
             out_q, out_b, bits, pd, *st,
         )  # fmt: skip
         return out_q, out_b, bits, pd, st
 
-    def _update_one(self, gyr: Array, acc: Array, mag: Array | None) -> None:
+    def _update_one(self, gyr: Array, acc: Array, mag: Array | None, dt: float) -> None:
         self._kernel(
             gyr[None, :], acc[None, :], None if mag is None else mag[None, :],
-            pdiag=False, store=False,
+            np.array([dt]), pdiag=False, store=False,
         )  # fmt: skip
 
-    def _run_batch(self, gyr: Array, acc: Array, mag: Array | None) -> FilterResult:
-        q, b, bits, pd, _ = self._kernel(gyr, acc, mag, pdiag=True, store=False)
+    def _run_batch(self, gyr: Array, acc: Array, mag: Array | None, dt: Array) -> FilterResult:
+        q, b, bits, pd, _ = self._kernel(gyr, acc, mag, dt, pdiag=True, store=False)
         return FilterResult(q, b, flags_from_bits(bits), extra={"p_diag": pd})
 
 
@@ -338,9 +371,9 @@ class MekfSmoother(Mekf):
     estimate. Memory: about 600 bytes per sample.
     """
 
-    def _run_batch(self, gyr: Array, acc: Array, mag: Array | None) -> FilterResult:
+    def _run_batch(self, gyr: Array, acc: Array, mag: Array | None, dt: Array) -> FilterResult:
         q, b, bits, _, (h, q_prior, p_prior, p_post) = self._kernel(
-            gyr, acc, mag, pdiag=False, store=True
+            gyr, acc, mag, dt, pdiag=False, store=True
         )
         n = len(q)
         q_s = np.empty((n, 4))

@@ -427,7 +427,8 @@ def read_imu_csv(
             if jitter > JITTER_WARN:
                 warnings.warn(
                     f"{name}: the sample period jitters by {100 * jitter:.3g} % (robust std / "
-                    f"median of {med * 1e3:.4g} ms); the filters use the median period",
+                    f"median of {med * 1e3:.4g} ms); poise fuse integrates each sample over its "
+                    "own period",
                     TimestampGapWarning,
                     stacklevel=2,
                 )
