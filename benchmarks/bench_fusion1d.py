@@ -177,9 +177,10 @@ def main() -> None:
           f"{t['kalman run()'] / t['complementary run()']:.2f}")  # fmt: skip
     print(f"  adaptive / fixed Kalman cost (kernels): "
           f"{t['adaptive kalman kernel'] / t['kalman kernel']:.2f}")  # fmt: skip
+    lf = t["scipy lfilter (same recursion)"]
     print(
-        f"  complementary vs scipy lfilter:         "
-        f"{t['scipy lfilter (same recursion)'] / t['complementary run()']:.2f}x faster"
+        f"  complementary speed / scipy lfilter:    run() {lf / t['complementary run()']:.2f}x, "
+        f"kernel {lf / t['complementary kernel']:.2f}x"
     )
     for k, v in peers.items():
         print(f"  Kalman vs {k + ':':31s} {v / t['kalman run()']:.0f}x faster")
