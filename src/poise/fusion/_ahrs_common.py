@@ -207,6 +207,30 @@ def initialise(ax, ay, az, mx, my, mz, use_mag):  # noqa: ANN001, ANN201
 
 
 # ------------------------------------------------------------------------------ Python side
+@njit(cache=True, inline="always")
+def read_mag(mag, i, has_mag):  # noqa: ANN001, ANN201
+    """``(ok, mx, my, mz, flag)``: magnetometer sample ``i`` normalised, or not usable (missing,
+    NaN/Inf or zero: flag ``_INVALID_MAG``; 6-D mode: no flag) with zeros."""
+    if not has_mag:
+        return False, 0.0, 0.0, 0.0, 0
+    mx, my, mz = mag[i, 0], mag[i, 1], mag[i, 2]
+    mn = mag_norm(mx, my, mz)
+    if mn > 0.0:
+        return True, mx / mn, my / mn, mz / mn, 0
+    return False, 0.0, 0.0, 0.0, _INVALID_MAG
+
+
+@njit(cache=True, inline="always")
+def first_attitude(ast, ax, ay, az, mx, my, mz, mok, w, x, y, z):  # noqa: ANN001, ANN201, PLR0913
+    """``(initialised, heading_set, w, x, y, z, flag)`` before initialisation: the attitude of a
+    valid accelerometer sample (with the heading when ``mok``; ``_INVALID_MAG`` when the field
+    gave none), else the unchanged ``(w, x, y, z)`` and not initialised."""
+    if (ast & _INVALID_ACC) != 0:
+        return False, False, w, x, y, z, 0
+    hset, w, x, y, z = initialise(ax, ay, az, mx, my, mz, mok)
+    return True, hset, w, x, y, z, _INVALID_MAG if (mok and not hset) else 0
+
+
 @dataclass
 class AhrsState:
     """State of a 3-D complementary / Mahony / Madgwick filter.

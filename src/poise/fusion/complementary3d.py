@@ -33,7 +33,6 @@ from dataclasses import dataclass
 from numba import njit
 
 from poise.fusion._ahrs_common import (
-    _INVALID_ACC,
     _INVALID_GYR,
     _INVALID_MAG,
     DEFAULT_ACC_MAX,
@@ -41,10 +40,10 @@ from poise.fusion._ahrs_common import (
     KernelFilter,
     acc_status,
     check_gain,
+    first_attitude,
     gyro_rate,
     heading_rotate,
-    initialise,
-    mag_norm,
+    read_mag,
     step_length,
 )
 from poise.fusion.registry import register
@@ -151,23 +150,13 @@ def _complementary_impl(  # noqa: ANN201
         ax, ay, az = acc[i, 0], acc[i, 1], acc[i, 2]
         ast, an = acc_status(ax, ay, az, acc_max, acc_reject)
         fl |= ast
-        mok = False
-        mx, my, mz = 0.0, 0.0, 0.0
-        if has_mag:
-            mx, my, mz = mag[i, 0], mag[i, 1], mag[i, 2]
-            mn = mag_norm(mx, my, mz)
-            if mn > 0.0:
-                mok = True
-                mx, my, mz = mx / mn, my / mn, mz / mn
-            else:
-                fl |= _INVALID_MAG
+        mok, mx, my, mz, mfl = read_mag(mag, i, has_mag)
+        fl |= mfl
         if not init:
-            if (ast & _INVALID_ACC) == 0:
-                hset, w, x, y, z = initialise(ax, ay, az, mx, my, mz, mok)
-                if mok and not hset:
-                    fl |= _INVALID_MAG
-                init = True
-                hinit = hset
+            ok, hset, w, x, y, z, ifl = first_attitude(ast, ax, ay, az, mx, my, mz, mok, w, x, y, z)
+            fl |= ifl
+            if ok:
+                init, hinit = True, hset
         else:
             if use:
                 dw, dx, dy, dz = qexp_rotvec(gx * h, gy * h, gz * h)
