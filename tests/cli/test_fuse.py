@@ -144,6 +144,32 @@ def test_gaps_and_unit_slips_are_reported(tmp_path: Path, motion) -> None:  # no
     assert r.exit_code == 0 and "fixed period 10 ms" in r.stderr and "gap 1" not in r.stderr
 
 
+def test_max_gap_and_gyro_hold_options(tmp_path: Path, motion) -> None:  # noqa: ANN001
+    t = motion.t.copy()
+    t[1000:] += 0.5
+    gyr = motion.gyr.copy()
+    gyr[1500:1505] = np.nan
+    p = write_imu_csv(tmp_path / "g.csv", t, gyr=gyr, acc=motion.acc, mag=motion.mag)
+    out = {}
+    for name, extra in {
+        "default": [],
+        "long": ["--max-gap", "1.0"],
+        "nohold": ["--gyr-hold-max", "0"],
+    }.items():
+        r = _run(p, "--filter", "mekf", *extra, "-o", tmp_path / f"{name}.csv")
+        assert r.exit_code == 0, r.output
+        out[name] = read_orientation_csv(tmp_path / f"{name}.csv").quat
+    r = _run(p, "--filter", "mekf", "--max-gap", "1.0", "-o", tmp_path / "x.csv")
+    assert "0 period(s) longer than 1000 ms" in r.stderr and "gap 1" not in r.stderr
+    # A gap integrated in full, and dropouts held instead of predicted, change the output there.
+    assert not np.allclose(out["default"][1000:1100], out["long"][1000:1100])
+    np.testing.assert_array_equal(out["default"][:1500], out["nohold"][:1500])
+    assert not np.allclose(out["default"][1500:1510], out["nohold"][1500:1510])
+    for opt in ("--max-gap", "--gyr-hold-max"):
+        r = _run(p, "--filter", "mekf", opt, "-1", "-o", tmp_path / "x.csv")
+        assert r.exit_code == 2 and "must be a time >= 0 in s" in r.output
+
+
 @pytest.mark.parametrize("name", ["mahony", "mekf"])
 def test_jittered_timestamps_are_integrated_per_sample(tmp_path: Path, name: str) -> None:
     """Periods uniform in [0.5, 1.5] × 10 ms: fuse integrates each sample over its own period

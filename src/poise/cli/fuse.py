@@ -56,12 +56,18 @@ class FuseInput:
 
 
 def load_fuse_input(
-    path: Path, *, rate_hz: float | None = None, skip_bad_rows: bool = False
+    path: Path,
+    *,
+    rate_hz: float | None = None,
+    skip_bad_rows: bool = False,
+    max_gap: float | None = None,
 ) -> FuseInput:
     """Read a CSV IMU log or a BROAD trial.
 
     The nominal period is ``1 / rate_hz`` or the median of the timestamps; a CSV log with
     timestamps (and no ``rate_hz``) also gives the per-sample periods (``periods``).
+    ``max_gap`` (s) is only used in the note about gaps (default ``DEFAULT_GAP_PERIODS``
+    nominal periods, as the filters).
     """
     from poise.fusion.base import DEFAULT_GAP_PERIODS
     from poise.io.broad import load_broad_trial
@@ -82,12 +88,12 @@ def load_fuse_input(
                 "sample, also across the gaps; the corrections pull the estimate back"
             )
         else:
-            max_gap = DEFAULT_GAP_PERIODS * dt
-            long = int(np.count_nonzero(periods > max_gap))
+            gap = DEFAULT_GAP_PERIODS * dt if max_gap is None else max_gap
+            long = int(np.count_nonzero(periods > gap))
             progress(
                 "note: each sample is integrated over its own period from the timestamps; "
-                f"{long} period(s) longer than {max_gap * 1e3:.4g} ms ({DEFAULT_GAP_PERIODS:g}× "
-                f"the median {dt * 1e3:.4g} ms) are integrated over {max_gap * 1e3:.4g} ms only "
+                f"{long} period(s) longer than {gap * 1e3:.4g} ms ({gap / dt:.3g}× "
+                f"the median {dt * 1e3:.4g} ms) are integrated over {gap * 1e3:.4g} ms only "
                 "and flagged 'gap'; the corrections pull the estimate back"
             )
     return FuseInput(
@@ -111,15 +117,23 @@ def run_filter(
     frame: Any,
     use_mag: bool,
     show_progress: bool | None = None,
+    max_gap: float | None = None,
+    gyr_hold_max: float | None = None,
 ) -> tuple[Array, dict[str, NDArray[np.bool_]]]:
     """Run filter class ``cls``; returns quaternions (N, 4) in ``frame`` and the flags.
 
     The filter integrates each sample over ``data.periods`` when given (else ``data.dt``).
     Online filters are run in chunks (state carried) when the input is long, printing
     progress; an offline filter (class attribute ``offline = True``, e.g. a smoother) runs in
-    one call (:func:`is_offline`).
+    one call (:func:`is_offline`). ``max_gap`` and ``gyr_hold_max`` (s) go to the filter's
+    constructor (None: its defaults).
     """
-    f = cls(params, data.dt, frame=frame)
+    extra: dict[str, float] = {}
+    if max_gap is not None:
+        extra["max_gap"] = max_gap
+    if gyr_hold_max is not None:
+        extra["gyr_hold_max"] = gyr_hold_max
+    f = cls(params, data.dt, frame=frame, **extra)
     mag = data.mag if use_mag else None
     per = data.periods
     n = len(data.gyr)
@@ -206,6 +220,20 @@ class _FuseCommand(click.Command):
     "-o", "--output", type=click.Path(dir_okay=False, path_type=Path), help="Orientation CSV."
 )
 @click.option("--rate", type=float, default=None, help="Sample rate in Hz [default: from t].")
+@click.option(
+    "--max-gap",
+    type=float,
+    default=None,
+    metavar="SECONDS",
+    help="Longest period integrated in full; longer ones are gaps [default: 5 periods].",
+)
+@click.option(
+    "--gyr-hold-max",
+    type=float,
+    default=None,
+    metavar="SECONDS",
+    help="How long a missing gyro sample is predicted with the last valid rate [default: 0.1].",
+)
 @click.option("--skip-bad-rows", is_flag=True, help="Skip corrupt CSV rows (listed) instead.")
 @click.option("--list-params", is_flag=True, help="Print the filter's parameters and exit.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress or summary on stderr.")
@@ -218,6 +246,8 @@ def fuse(
     no_mag: bool,
     output: Path | None,
     rate: float | None,
+    max_gap: float | None,
+    gyr_hold_max: float | None,
     skip_bad_rows: bool,
     list_params: bool,
     quiet: bool,
@@ -241,12 +271,17 @@ def fuse(
         raise click.ClickException(f"input not found: {input_path}")
     if rate is not None and not (np.isfinite(rate) and rate > 0):
         raise click.BadParameter(f"must be a positive rate in Hz; got {rate}", param_hint="--rate")
+    for value, hint in ((max_gap, "--max-gap"), (gyr_hold_max, "--gyr-hold-max")):
+        if value is not None and not (np.isfinite(value) and value >= 0):
+            raise click.BadParameter(f"must be a time >= 0 in s; got {value}", param_hint=hint)
     try:
         p = params_from_strings(cls.params_type, params)
     except ParameterError as exc:
         raise click.BadParameter(str(exc), param_hint="'--param'") from None
     with warnings_to_stderr():
-        data = load_fuse_input(input_path, rate_hz=rate, skip_bad_rows=skip_bad_rows)
+        data = load_fuse_input(
+            input_path, rate_hz=rate, skip_bad_rows=skip_bad_rows, max_gap=max_gap
+        )
         use_mag = not no_mag and data.mag is not None
         if not no_mag and data.mag is None and not quiet:
             progress("note: no magnetometer columns: 6-D fusion (the heading drifts)")
@@ -258,6 +293,8 @@ def fuse(
             frame=Frame(frame.lower()),
             use_mag=use_mag,
             show_progress=False if quiet else None,
+            max_gap=max_gap,
+            gyr_hold_max=gyr_hold_max,
         )
         secs = time.perf_counter() - t0
     write_orientation_csv(output, data.t, quat)
