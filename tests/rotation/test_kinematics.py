@@ -290,6 +290,20 @@ def test_first_order_steps_are_rotations_by_a_shorter_angle() -> None:
     np.testing.assert_allclose(r, expected_r, atol=1e-12)
 
 
+def test_dcm_closed_form_equals_the_first_order_step_with_newton_polar() -> None:
+    """Every-step re-orthonormalisation runs in closed form; it equals (3.19) + polar factor."""
+    from poise.rotation.kinematics import _dcm_impl
+
+    rng = np.random.default_rng(21)
+    gyr = rng.normal(0.0, 2.0, (3000, 3))
+    r0 = matrix_from_quaternion(random_unit_quaternions(rng, 1)[0])
+    for dt in (0.002, np.full(3000, 0.05), rng.uniform(0.001, 0.2, 3000)):
+        d = np.atleast_1d(np.asarray(dt, dtype=np.float64))
+        fast = integrate_dcm(gyr, dt, r0)
+        slow = _dcm_impl(gyr, d, r0, 1)
+        np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-13)
+
+
 def test_dcm_orthonormality() -> None:
     rng = np.random.default_rng(9)
     gyr = rng.normal(scale=1.5, size=(1000, 3))  # 10 s at 100 Hz

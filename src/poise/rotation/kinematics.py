@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from poise._validate import as_batch, check_finite, check_unit_quaternions, restore
 from poise.errors import GimbalLockWarning, InputShapeError, PoiseError
-from poise.rotation.dcm import check_rotation_matrix, quaternion_from_matrix
+from poise.rotation.dcm import check_rotation_matrix, orthonormalize, quaternion_from_matrix
 from poise.rotation.kernels import qexp_rotvec, qmatrix_into, qmul
 
 __all__ = [
@@ -191,6 +191,65 @@ def _polar_newton(r00, r01, r02, r10, r11, r12, r20, r21, r22):  # noqa: ANN001,
 def _row_step(u0, u1, u2, ax, ay, az):  # noqa: ANN001, ANN201
     """One row ``u`` of ``R`` times ``I + [a×]``: ``u + u [a×] = u + u × a``, as a 3-tuple."""
     return u0 + az * u1 - ay * u2, u1 - az * u0 + ax * u2, u2 + ay * u0 - ax * u1
+
+
+#: With re-orthonormalisation every step, the closed-form step is used and the polar factor
+#: is recomputed only every this many steps, to remove the accumulated rounding (~1e-14).
+_DCM_ROUNDING_PERIOD = 256
+
+
+@njit(cache=True, inline="always")
+def _row_times(u0, u1, u2, m00, m01, m02, m10, m11, m12, m20, m21, m22):  # noqa: ANN001, ANN201, PLR0913
+    """Row ``u`` times the 3×3 matrix ``m``, as a 3-tuple."""
+    return (
+        u0 * m00 + u1 * m10 + u2 * m20,
+        u0 * m01 + u1 * m11 + u2 * m21,
+        u0 * m02 + u1 * m12 + u2 * m22,
+    )
+
+
+@njit(cache=True)
+def _dcm_polar_every_step_impl(gyr: Array, dt: Array, m0: Array) -> Array:
+    """``_dcm_impl`` with ``every = 1`` in closed form.
+
+    For orthogonal ``R``, the polar factor of ``R (I + [a×])`` is ``R U`` with ``U`` the polar
+    factor of ``I + [a×]``: the rotation about ``a`` by ``atan |a|``,
+    ``U = I + c [a×] + k [a×]²`` with ``r = √(1 + |a|²)``, ``c = 1/r``, ``k = 1/(r (r + 1))``
+    (stable at ``a = 0``). Same result as a Newton polar step every step, to rounding.
+    """
+    n = gyr.shape[0]
+    out = np.empty((n, 3, 3))
+    sd = 0 if dt.shape[0] == 1 else 1
+    r00, r01, r02 = m0[0, 0], m0[0, 1], m0[0, 2]
+    r10, r11, r12 = m0[1, 0], m0[1, 1], m0[1, 2]
+    r20, r21, r22 = m0[2, 0], m0[2, 1], m0[2, 2]
+    since = 0
+    for i in range(n):
+        h = dt[i * sd]
+        ax, ay, az = gyr[i, 0] * h, gyr[i, 1] * h, gyr[i, 2] * h
+        xx, yy, zz = ax * ax, ay * ay, az * az
+        r = math.sqrt(1.0 + xx + yy + zz)
+        c = 1.0 / r
+        k = c / (r + 1.0)
+        # U = I + c [a×] + k (a aᵀ − |a|² I)
+        u00, u11, u22 = 1.0 - k * (yy + zz), 1.0 - k * (xx + zz), 1.0 - k * (xx + yy)
+        kxy, kxz, kyz = k * ax * ay, k * ax * az, k * ay * az
+        u01, u10 = kxy - c * az, kxy + c * az
+        u02, u20 = kxz + c * ay, kxz - c * ay
+        u12, u21 = kyz - c * ax, kyz + c * ax
+        r00, r01, r02 = _row_times(r00, r01, r02, u00, u01, u02, u10, u11, u12, u20, u21, u22)
+        r10, r11, r12 = _row_times(r10, r11, r12, u00, u01, u02, u10, u11, u12, u20, u21, u22)
+        r20, r21, r22 = _row_times(r20, r21, r22, u00, u01, u02, u10, u11, u12, u20, u21, u22)
+        since += 1
+        if since == _DCM_ROUNDING_PERIOD:
+            since = 0
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = _polar_newton(
+                r00, r01, r02, r10, r11, r12, r20, r21, r22
+            )
+        out[i, 0, 0], out[i, 0, 1], out[i, 0, 2] = r00, r01, r02
+        out[i, 1, 0], out[i, 1, 1], out[i, 1, 2] = r10, r11, r12
+        out[i, 2, 0], out[i, 2, 1], out[i, 2, 2] = r20, r21, r22
+    return out
 
 
 @njit(cache=True)
@@ -390,7 +449,8 @@ def integrate_dcm(
     its orthogonal polar factor (the nearest rotation, as :func:`~poise.rotation.orthonormalize`)
     by Newton's iteration ``R ← ½(R + R⁻ᵀ)``, 2 iterations typically, to rounding.
     Re-orthonormalising every step makes each update exactly the rotation about ω by
-    ``atan(|ω| dt)``; ``0`` disables it so the drift can be shown.
+    ``atan(|ω| dt)``, which is how that case is computed (closed form, with a Newton polar step
+    every 256 steps against rounding); ``0`` disables it so the drift can be shown.
 
     Parameters
     ----------
@@ -416,6 +476,9 @@ def integrate_dcm(
         raise PoiseError(
             f"reorthonormalize_every must be an integer >= 0; got {reorthonormalize_every!r}"
         )
+    if every == 1:  # the same result in closed form (see _dcm_polar_every_step_impl)
+        m0 = orthonormalize(m0)
+        return restore(_dcm_polar_every_step_impl(g, d, m0), single)
     return restore(_dcm_impl(g, d, m0, every), single)
 
 
