@@ -292,7 +292,7 @@ def test_first_order_steps_are_rotations_by_a_shorter_angle() -> None:
 
 def test_dcm_closed_form_equals_the_first_order_step_with_newton_polar() -> None:
     """Every-step re-orthonormalisation runs in closed form; it equals (3.19) + polar factor."""
-    from poise.rotation.kinematics import _dcm_impl
+    from poise.rotation._kinematics_kernels import _dcm_impl
 
     rng = np.random.default_rng(21)
     gyr = rng.normal(0.0, 2.0, (3000, 3))

@@ -24,13 +24,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from poise._validate import as_batch, check_finite, restore
 from poise.errors import DegenerateInputError, InputShapeError
+from poise.rotation._kinematics_kernels import _quat_from_zyx_impl
 from poise.rotation.axis_angle import quaternion_from_rotvec
-from poise.rotation.kinematics import (
-    _check_inputs,
-    _euler_naive_angles,
-    _initial_angles,
-    _quat_from_zyx_impl,
-)
+from poise.rotation.kinematics import _check_inputs, _euler_naive_angles, _initial_angles
 from poise.rotation.quaternion import quat_conjugate, quat_distance, quat_multiply
 
 __all__ = [
