@@ -250,3 +250,31 @@ def test_progress_in_chunks_equals_one_run(
     monkeypatch.setattr(get_filter("mahony"), "offline", True, raising=False)
     r = _run(log_csv, "--filter", "mahony", "-o", chunked)
     assert r.exit_code == 0 and "one offline pass" in r.stderr and "fuse: 700/" not in r.stderr
+
+
+def test_calibration_file_is_applied_before_fusion(tmp_path: Path, motion) -> None:  # noqa: ANN001
+    from poise.calibrate import ImuCalibration, TriadCalibration
+
+    gyr_bias = np.array([0.02, -0.03, 0.01])  # rad/s
+    acc_bias, acc_gain = np.array([0.2, -0.1, 0.3]), np.diag([1.02, 0.98, 1.01])
+    raw_gyr = motion.gyr + gyr_bias
+    raw_acc = motion.acc @ acc_gain.T + acc_bias  # raw = gain · true + bias
+    clean = write_imu_csv(tmp_path / "clean.csv", motion.t, gyr=motion.gyr, acc=motion.acc)
+    raw = write_imu_csv(tmp_path / "raw.csv", motion.t, gyr=raw_gyr, acc=raw_acc)
+    cal = ImuCalibration(
+        gyr=TriadCalibration(bias=gyr_bias),
+        acc=TriadCalibration(bias=acc_bias, matrix=np.linalg.inv(acc_gain)),
+    )
+    cal_path = cal.save(tmp_path / "calib.json")
+    for name, extra in {"clean": [clean], "raw": [raw], "cal": [raw, "--calib", cal_path]}.items():
+        r = _run(*extra, "--filter", "mekf", "-o", tmp_path / f"out-{name}.csv")
+        assert r.exit_code == 0, r.output
+    q = {k: read_orientation_csv(tmp_path / f"out-{k}.csv").quat for k in ("clean", "raw", "cal")}
+    np.testing.assert_allclose(q["cal"], q["clean"], atol=1e-9)
+    assert np.abs(q["raw"] - q["clean"]).max() > 1e-3
+    assert "calibration calib.json: gyr, acc" in r.stderr
+    r = _run(raw, "--filter", "mekf", "--calib", tmp_path / "nope.json", "-o", tmp_path / "x.csv")
+    assert r.exit_code == 1 and "calibration file not found" in r.output
+    (tmp_path / "bad.json").write_text('{"format": "other"}')
+    r = _run(raw, "--filter", "mekf", "--calib", tmp_path / "bad.json", "-o", tmp_path / "x.csv")
+    assert r.exit_code == 1 and "not a poise calibration file" in r.output

@@ -16,7 +16,7 @@ stderr; online filters run in chunks with the state handed over (identical to on
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +33,14 @@ from poise.cli._fusion_common import (
     warnings_to_stderr,
 )
 
-__all__ = ["fuse", "FuseInput", "load_fuse_input", "run_filter", "is_offline"]
+__all__ = [
+    "fuse",
+    "FuseInput",
+    "load_fuse_input",
+    "apply_calibration",
+    "run_filter",
+    "is_offline",
+]
 
 Array = NDArray[np.float64]
 _BROAD_SUFFIXES = (".mat", ".hdf5", ".h5")
@@ -99,6 +106,45 @@ def load_fuse_input(
     return FuseInput(
         log.t, log.get("gyr"), log.get("acc"), log.mag, dt, "CSV IMU log", periods=periods
     )
+
+
+def apply_calibration(data: FuseInput, path: Path, *, quiet: bool = False) -> FuseInput:
+    """``data`` with the calibration file at ``path`` applied (sensors it lacks unchanged).
+
+    Parameters
+    ----------
+    data : FuseInput
+        Raw samples in SI units.
+    path : Path
+        A calibration file written by ``poise calibrate``
+        (:class:`~poise.calibrate.ImuCalibration`).
+    quiet : bool, default False
+        Do not say on stderr which sensors were calibrated.
+
+    Returns
+    -------
+    FuseInput
+
+    Raises
+    ------
+    click.ClickException
+        The file is missing or is not a calibration file poise can read.
+    """
+    import json
+
+    from poise.calibrate.calibfile import ImuCalibration
+
+    if not path.is_file():
+        raise click.ClickException(f"calibration file not found: {path}")
+    try:
+        cal = ImuCalibration.load(path)
+    except (ValueError, KeyError, TypeError, json.JSONDecodeError) as exc:
+        raise click.ClickException(f"{path.name}: {exc}") from None
+    out = cal.apply(gyr=data.gyr, acc=data.acc, mag=data.mag)
+    done = [k for k in ("gyr", "acc", "mag") if getattr(cal, k) is not None]
+    if not quiet:
+        progress(f"calibration {path.name}: " + (", ".join(done) if done else "no sensors"))
+    return replace(data, gyr=out["gyr"], acc=out["acc"], mag=out.get("mag"))
 
 
 def is_offline(cls: type) -> bool:
@@ -234,6 +280,13 @@ class _FuseCommand(click.Command):
     metavar="SECONDS",
     help="How long a missing gyro sample is predicted with the last valid rate [default: 0.1].",
 )
+@click.option(
+    "--calib",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    metavar="FILE",
+    help="Apply this calibration file (poise calibrate) to the raw samples first.",
+)
 @click.option("--skip-bad-rows", is_flag=True, help="Skip corrupt CSV rows (listed) instead.")
 @click.option("--list-params", is_flag=True, help="Print the filter's parameters and exit.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress or summary on stderr.")
@@ -248,6 +301,7 @@ def fuse(
     rate: float | None,
     max_gap: float | None,
     gyr_hold_max: float | None,
+    calib: Path | None,
     skip_bad_rows: bool,
     list_params: bool,
     quiet: bool,
@@ -282,6 +336,8 @@ def fuse(
         data = load_fuse_input(
             input_path, rate_hz=rate, skip_bad_rows=skip_bad_rows, max_gap=max_gap
         )
+        if calib is not None:
+            data = apply_calibration(data, calib, quiet=quiet)
         use_mag = not no_mag and data.mag is not None
         if not no_mag and data.mag is None and not quiet:
             progress("note: no magnetometer columns: 6-D fusion (the heading drifts)")
