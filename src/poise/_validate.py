@@ -62,7 +62,21 @@ def as_batch(
 
 
 def check_finite(arr: NDArray[np.float64], name: str) -> None:
-    """Raise :class:`NonFiniteInputError` naming the first sample that holds NaN or Inf."""
+    """Raise :class:`NonFiniteInputError` naming the first sample that holds NaN or Inf.
+
+    Parameters
+    ----------
+    arr : ndarray, shape (N,) or (N, ...)
+        Float array to check; axis 0 indexes the samples named in the message.
+    name : str
+        Argument name used in the error message.
+
+    Raises
+    ------
+    NonFiniteInputError
+        If any element of ``arr`` is NaN or ±Inf; the message gives the number of bad samples
+        and the index of the first.
+    """
     with np.errstate(all="ignore"):
         if np.isfinite(arr.sum()):  # fast path: a NaN or Inf makes the sum non-finite
             return
@@ -76,7 +90,23 @@ def check_finite(arr: NDArray[np.float64], name: str) -> None:
 
 
 def check_unit_quaternions(q: NDArray[np.float64], name: str, atol: float = UNIT_NORM_ATOL) -> None:
-    """Raise :class:`NotUnitQuaternionError` if any row of ``q`` (N, 4) is not unit norm."""
+    """Raise :class:`NotUnitQuaternionError` if any row of ``q`` (N, 4) is not unit norm.
+
+    Parameters
+    ----------
+    q : ndarray, shape (N, 4)
+        Quaternions ``[w, x, y, z]``, one per row (as returned by :func:`as_batch`).
+    name : str
+        Argument name used in the error message.
+    atol : float, default ``UNIT_NORM_ATOL`` (1e-6)
+        Largest accepted ``| |q| - 1 |``.
+
+    Raises
+    ------
+    NotUnitQuaternionError
+        If some row's norm differs from 1 by more than ``atol``; the message names the worst
+        row.
+    """
     err = np.abs(np.sqrt(np.einsum("ij,ij->i", q, q)) - 1.0)
     if err.size and err.max() > atol:
         i = int(np.argmax(err))
@@ -87,5 +117,18 @@ def check_unit_quaternions(q: NDArray[np.float64], name: str, atol: float = UNIT
 
 
 def restore(out: NDArray[np.float64], single: bool) -> NDArray[np.float64]:
-    """Undo :func:`as_batch`: return ``out[0]`` for a single input, else ``out``."""
+    """Undo :func:`as_batch`: return ``out[0]`` for a single input, else ``out``.
+
+    Parameters
+    ----------
+    out : ndarray, shape (N, ...)
+        Batched result.
+    single : bool
+        The ``single`` flag returned by :func:`as_batch` for the input.
+
+    Returns
+    -------
+    ndarray, shape (...) or (N, ...)
+        ``out[0]`` if ``single``, else ``out`` itself (not copied).
+    """
     return out[0] if single else out

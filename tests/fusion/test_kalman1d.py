@@ -173,6 +173,8 @@ def test_thesis_preset_is_5_9_with_the_variance():
     assert prm.accel_angle_std**2 == pytest.approx(THESIS_ACC_ANGLE_VAR, rel=1e-14)
     assert pytest.approx(0.1166 * (math.pi / 180) ** 2, rel=1e-15) == THESIS_GYRO_VAR
     assert ThetaBiasKFParams.thesis(DT, wrap=True).wrap
+    with pytest.raises(TypeError, match="no field wrapp; fields: gyro_noise_std"):
+        ThetaBiasKFParams.thesis(DT, wrapp=True)
 
 
 def test_two_halves_equal_one_run_and_update_equals_run(rng):

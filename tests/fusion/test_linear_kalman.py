@@ -187,7 +187,7 @@ def test_predict_then_correct_equals_update(rng):
         b.correct(zs[k])
         np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-12)
         np.testing.assert_allclose(b.P, a.P, rtol=0, atol=1e-12)
-    with pytest.raises(TypeError, match="unexpected"):
+    with pytest.raises(TypeError, match=r"unexpected matrices \['H'\]; it takes A, B, Q"):
         a.predict(u[0], H=prm.H)
 
 

@@ -245,6 +245,8 @@ def test_writer_checks_its_input(tmp_path: Path, rng: np.random.Generator) -> No
         write_imu_csv(tmp_path / "w.csv", np.arange(10), gyr=d["gyr"], acc=d["acc"][:5])
     with pytest.raises(ValueError, match="unknown sensor 'gyro'"):
         write_imu_csv(tmp_path / "w.csv", np.arange(10), gyro=d["gyr"])
+    with pytest.raises(ValueError, match="unknown sensor 'magn'"):  # even when None
+        write_imu_csv(tmp_path / "w.csv", np.arange(10), gyr=d["gyr"], magn=None)
     with pytest.raises(ValueError, match="unknown gyr unit"):
         write_imu_csv(tmp_path / "w.csv", None, gyr=d["gyr"], units={"gyr": "rpm"})
     with pytest.raises(ValueError, match="at least one sensor"):

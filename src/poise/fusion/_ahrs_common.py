@@ -274,7 +274,15 @@ class AhrsState:
         return s
 
     def unpack(self, s: Array, n_new: int) -> None:
-        """Write a kernel state vector back; ``n_new`` samples were processed."""
+        """Write a kernel state vector back; ``n_new`` samples were processed.
+
+        Parameters
+        ----------
+        s : ndarray, shape (13,)
+            Kernel state vector, laid out as :meth:`pack` writes it; copied.
+        n_new : int
+            Samples the kernel processed since :meth:`pack`; added to ``n_samples``.
+        """
         self.quat = s[0:4].copy()
         self.bias = s[4:7].copy()
         self.initialised = bool(s[7] != 0.0)
@@ -285,12 +293,40 @@ class AhrsState:
 
 
 def flags_from_bits(bits: NDArray[np.uint8]) -> dict[str, NDArray[np.bool_]]:
-    """Per-sample flag word → the interface's dict of bool arrays."""
+    """Per-sample flag word → the interface's dict of bool arrays.
+
+    Parameters
+    ----------
+    bits : ndarray of uint8, shape (N,)
+        Flag words written by the kernels, bits as in :data:`FLAG_BITS`.
+
+    Returns
+    -------
+    dict of str to ndarray of bool, shape (N,)
+        One entry per name in :data:`FLAG_BITS`.
+    """
     return {name: (bits & b) != 0 for name, b in FLAG_BITS.items()}
 
 
 def check_gain(value: float, name: str, unit: str, *, allow_inf: bool = False) -> None:
-    """Raise ValueError unless ``value`` is a non-negative number (finite unless allowed)."""
+    """Raise ValueError unless ``value`` is a non-negative number (finite unless allowed).
+
+    Parameters
+    ----------
+    value : float
+        The gain or limit to check (anything ``float()`` accepts).
+    name : str
+        Parameter name used in the error message.
+    unit : str
+        Its unit, for the error message (e.g. ``"rad/s"``).
+    allow_inf : bool, default False
+        Accept ``inf`` (a disabled limit, e.g. ``acc_reject``).
+
+    Raises
+    ------
+    ValueError
+        If ``value`` is negative or NaN, or infinite while ``allow_inf`` is False.
+    """
     v = float(value)
     if not (v >= 0.0 and (allow_inf or math.isfinite(v))):
         lim = "≥ 0" if allow_inf else "finite and ≥ 0"

@@ -312,7 +312,18 @@ class AdaptiveThetaBiasKF(ThetaBiasKF):
         return res
 
     def set_state(self, state: ThetaBiasKFState) -> None:
-        """Restore a state from :meth:`get_state` (an :class:`AdaptiveKFState`)."""
+        """Restore a state from :meth:`get_state` (an :class:`AdaptiveKFState`).
+
+        Parameters
+        ----------
+        state : AdaptiveKFState
+            The state to restore; copied, so the source stays valid.
+
+        Raises
+        ------
+        TypeError
+            If ``state`` is not an :class:`AdaptiveKFState`.
+        """
         if not isinstance(state, AdaptiveKFState):
             raise TypeError(f"state must be AdaptiveKFState; got {type(state).__name__}")
         self._state = state.copy()

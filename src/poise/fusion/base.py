@@ -280,7 +280,18 @@ class AttitudeFilter(ABC, Generic[P, S]):
         return copy.deepcopy(self._state)
 
     def set_state(self, state: S) -> None:
-        """Restore a state from :meth:`get_state` (deep-copied, so the source stays valid)."""
+        """Restore a state from :meth:`get_state` (deep-copied, so the source stays valid).
+
+        Parameters
+        ----------
+        state : state dataclass
+            A state of exactly this filter's state type, e.g. from :meth:`get_state`.
+
+        Raises
+        ------
+        TypeError
+            If ``state`` is of another type.
+        """
         if type(state) is not type(self._state):
             raise TypeError(
                 f"state must be {type(self._state).__name__}; got {type(state).__name__}"
@@ -313,6 +324,18 @@ def warn_if_degrees(gyr: Array, name: str = "gyr") -> bool:
 
     A rate above :data:`DEGREES_SUSPECT_RATE` rad/s exceeds every MEMS gyro's range, while
     the same numbers read as °/s are ordinary; returns True when it warned.
+
+    Parameters
+    ----------
+    gyr : ndarray, shape (N, 3)
+        Gyroscope samples, expected in rad/s; NaN and Inf are ignored.
+    name : str, default "gyr"
+        Argument name used in the warning.
+
+    Returns
+    -------
+    bool
+        True when it warned.
     """
     finite = np.abs(gyr[np.isfinite(gyr)])
     if finite.size and finite.max() > DEGREES_SUSPECT_RATE:

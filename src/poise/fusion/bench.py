@@ -67,7 +67,21 @@ class Estimator:
     def estimate(self, gyr: Array, acc: Array, mag: Array | None, dt: float) -> Array:
         """Orientation after each sample, body → ENU, shape (N, 4).
 
-        ``gyr`` rad/s, ``acc`` m/s², ``mag`` µT (None for 6-D), ``dt`` s.
+        Parameters
+        ----------
+        gyr : ndarray, shape (N, 3)
+            Angular rate in rad/s, body frame.
+        acc : ndarray, shape (N, 3)
+            Specific force in m/s².
+        mag : ndarray, shape (N, 3), or None
+            Magnetic field in µT; None for 6-D.
+        dt : float
+            Sample period in s.
+
+        Returns
+        -------
+        ndarray, shape (N, 4)
+            Orientation after each sample, body → ENU ``[w, x, y, z]``.
         """
         raise NotImplementedError
 
@@ -103,11 +117,39 @@ class FilterEstimator(Estimator):
         self.label = label or (name if use_mag else f"{name}-6d")
 
     def estimate(self, gyr: Array, acc: Array, mag: Array | None, dt: float) -> Array:
+        """Run a fresh filter over the samples (``mag`` is dropped when ``use_mag`` is False).
+
+        Parameters
+        ----------
+        gyr : ndarray, shape (N, 3)
+            Angular rate in rad/s, body frame.
+        acc : ndarray, shape (N, 3)
+            Specific force in m/s².
+        mag : ndarray, shape (N, 3), or None
+            Magnetic field in µT; None for 6-D.
+        dt : float
+            Sample period in s.
+
+        Returns
+        -------
+        ndarray, shape (N, 4)
+            Orientation after each sample, body → ENU ``[w, x, y, z]``.
+        """
         f = self.cls(self.params, dt)
         return f.run(gyr, acc, mag if self.use_mag else None).quat
 
     def warm_up(self, gyr: Array, acc: Array, mag: Array | None, dt: float) -> None:
-        """Run a short prefix once (compiles numba kernels before timing)."""
+        """Run a short prefix once (compiles numba kernels before timing).
+
+        Parameters
+        ----------
+        gyr, acc : ndarray, shape (N, 3)
+            Angular rate (rad/s) and specific force (m/s²); the first 200 samples are used.
+        mag : ndarray, shape (N, 3), or None
+            Magnetic field in µT; None for 6-D.
+        dt : float
+            Sample period in s.
+        """
         self.estimate(gyr[:_WARMUP], acc[:_WARMUP], None if mag is None else mag[:_WARMUP], dt)
 
     def describe(self) -> dict[str, Any]:
@@ -208,6 +250,24 @@ class PeerEstimator(Estimator):
         self.label = name if use_mag else f"{name}-6d"
 
     def estimate(self, gyr: Array, acc: Array, mag: Array | None, dt: float) -> Array:
+        """Run the peer over the samples (``mag`` is dropped when ``use_mag`` is False).
+
+        Parameters
+        ----------
+        gyr : ndarray, shape (N, 3)
+            Angular rate in rad/s, body frame.
+        acc : ndarray, shape (N, 3)
+            Specific force in m/s².
+        mag : ndarray, shape (N, 3), or None
+            Magnetic field in µT; None for 6-D.
+        dt : float
+            Sample period in s.
+
+        Returns
+        -------
+        ndarray, shape (N, 4)
+            Orientation after each sample, body → ENU ``[w, x, y, z]``.
+        """
         m = mag if self.use_mag else None
         if self.name in ("vqf", "vqf-offline"):
             return _vqf(gyr, acc, m, dt, offline=self.name == "vqf-offline")
@@ -229,7 +289,25 @@ def peer_estimators(
 ) -> list[PeerEstimator]:
     """Peer estimators for ``names`` (default: every installed peer).
 
-    ``slow_limit`` caps the samples of the slow (pure-Python ahrs) peers.
+    Parameters
+    ----------
+    names : sequence of str, optional
+        Peers among :data:`PEER_NAMES`; default :func:`available_peers`.
+    use_mag : bool, default True
+        9-D; False runs the peers' 6-D variants.
+    slow_limit : int, optional
+        ``sample_limit`` of the slow (pure-Python ahrs) peers; the others run in full.
+
+    Returns
+    -------
+    list of PeerEstimator
+
+    Raises
+    ------
+    ValueError
+        If a name is not in :data:`PEER_NAMES`.
+    ImportError
+        If a named peer's package is not installed.
     """
     chosen = available_peers() if names is None else list(names)
     return [
@@ -317,7 +395,17 @@ class BenchResult:
         )
 
     def write_json(self, path: str | Path) -> Path:
-        """Write :meth:`as_dict` to ``path``."""
+        """Write :meth:`as_dict` to ``path``.
+
+        Parameters
+        ----------
+        path : str or Path
+            Output JSON file (replaced; its directory must exist).
+
+        Returns
+        -------
+        Path
+        """
         p = Path(path)
         p.write_text(json.dumps(self.as_dict(), indent=2, default=str))
         return p
@@ -369,7 +457,18 @@ class BenchResult:
 
 
 def load_trials(trials: Sequence[BroadTrial | str | Path]) -> list[BroadTrial]:
-    """BROAD trials from paths (loaded) or already loaded trials."""
+    """BROAD trials from paths (loaded) or already loaded trials.
+
+    Parameters
+    ----------
+    trials : sequence of BroadTrial, str or Path
+        Trials, or trial files for :func:`~poise.io.broad.load_broad_trial`.
+
+    Returns
+    -------
+    list of BroadTrial
+        In the given order.
+    """
     return [t if isinstance(t, BroadTrial) else load_broad_trial(t) for t in trials]
 
 

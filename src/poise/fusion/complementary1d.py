@@ -287,14 +287,37 @@ class Complementary1DParams:
             raise ValueError(f"theta0 must be finite; got {self.theta0!r}")
 
     def tau_for(self, dt: float) -> float:
-        """Time constant τ in s: ``tau``, or ``c dt / (1 - c)`` from the gain (3.40)."""
+        """Time constant τ in s: ``tau``, or ``c dt / (1 - c)`` from the gain (3.40).
+
+        Parameters
+        ----------
+        dt : float
+            Sample period in s at which ``gain`` (or the default 0.97) applies; unused when
+            ``tau`` is set.
+
+        Returns
+        -------
+        float
+            τ in s, ≥ 0.
+        """
         if self.tau is not None:
             return float(self.tau)
         c = THESIS_GAIN if self.gain is None else float(self.gain)
         return c * dt / (1.0 - c)
 
     def gain_for(self, dt: float) -> float:
-        """Gain c = τ / (τ + dt) at sample period ``dt`` in s (3.40)."""
+        """Gain c = τ / (τ + dt) at sample period ``dt`` in s (3.40).
+
+        Parameters
+        ----------
+        dt : float
+            Sample period in s, > 0.
+
+        Returns
+        -------
+        float
+            c in [0, 1); equal to ``gain`` when ``gain`` is set.
+        """
         tau = self.tau_for(dt)
         return tau / (tau + dt)
 
@@ -472,7 +495,18 @@ class Complementary1D:
         return replace(self._state)
 
     def set_state(self, state: Complementary1DState) -> None:
-        """Restore a state from :meth:`get_state`."""
+        """Restore a state from :meth:`get_state`.
+
+        Parameters
+        ----------
+        state : Complementary1DState
+            The state to restore; copied, so the source stays valid.
+
+        Raises
+        ------
+        TypeError
+            If ``state`` is not a :class:`Complementary1DState`.
+        """
         if not isinstance(state, Complementary1DState):
             raise TypeError(f"state must be Complementary1DState; got {type(state).__name__}")
         self._state = replace(state)

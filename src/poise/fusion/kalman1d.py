@@ -142,7 +142,18 @@ class ThetaBiasKFParams:
             raise ValueError(f"accel_angle_std must be > 0 rad; got {self.accel_angle_std!r}")
 
     def process_noise(self, dt: float) -> Array:
-        """:math:`Q` (2, 2) for a period ``dt`` in s: diag(σ_ω² dt², σ_b² dt)."""
+        """:math:`Q` (2, 2) for a period ``dt`` in s: diag(σ_ω² dt², σ_b² dt).
+
+        Parameters
+        ----------
+        dt : float
+            Sample period in s.
+
+        Returns
+        -------
+        ndarray, shape (2, 2)
+            Diagonal process noise, rad² and (rad/s)².
+        """
         return np.diag([(self.gyro_noise_std * dt) ** 2, self.bias_rw_std**2 * dt])
 
     @classmethod
@@ -152,9 +163,34 @@ class ThetaBiasKFParams:
 
         (5.9) mixes units (rad² and (rad/s)² entries from one number); it is mapped here onto
         ``gyro_noise_std = sqrt(σ²/dt)`` and ``bias_rw_std = σ``, exact at period ``dt`` (s).
-        ``overrides`` replace other fields by name.
+
+        Parameters
+        ----------
+        dt : float
+            Sample period in s, finite and > 0.
+        **overrides
+            Field values by name (any of the class's attributes, e.g. ``wrap=True`` or
+            ``bias0=0.03``), replacing the preset's or the default; checked as in the
+            constructor.
+
+        Returns
+        -------
+        ThetaBiasKFParams
+
+        Raises
+        ------
+        TypeError
+            If an override names no field (the message lists the fields).
+        ValueError
+            If ``dt`` is not a positive finite period or an override is out of range.
         """
         dt = _check_period(dt)
+        names = [f.name for f in fields(cls)]
+        unknown = sorted(set(overrides) - set(names))
+        if unknown:
+            raise TypeError(
+                f"ThetaBiasKFParams has no field {', '.join(unknown)}; fields: {', '.join(names)}"
+            )
         base = cls(
             gyro_noise_std=math.sqrt(THESIS_GYRO_VAR / dt),
             bias_rw_std=math.sqrt(THESIS_GYRO_VAR),
@@ -188,6 +224,11 @@ class ThetaBiasKFState:
 def theta_bias_model(dt: float) -> tuple[Array, Array, Array]:
     """Matrices of (5.7)–(5.8) for a period ``dt`` in s.
 
+    Parameters
+    ----------
+    dt : float
+        Sample period in s, finite and > 0.
+
     Returns
     -------
     A : ndarray, shape (2, 2)
@@ -205,6 +246,16 @@ def observability_matrix(dt: float) -> Array:
     """Observability matrix ``[H; H A]`` (2, 2) of the [θ, b] model (4.20); rank 2 for dt > 0.
 
     Corrects the thesis's remark before (5.7) that the bias is not observable.
+
+    Parameters
+    ----------
+    dt : float
+        Sample period in s, finite and > 0.
+
+    Returns
+    -------
+    ndarray, shape (2, 2)
+        ``[[1, 0], [1, -dt]]``.
     """
     a, _, h = theta_bias_model(dt)
     return np.vstack([h, h @ a])
@@ -432,7 +483,18 @@ class ThetaBiasKF:
         return self._state.copy()
 
     def set_state(self, state: ThetaBiasKFState) -> None:
-        """Restore a state from :meth:`get_state`."""
+        """Restore a state from :meth:`get_state`.
+
+        Parameters
+        ----------
+        state : ThetaBiasKFState
+            The state to restore; copied, so the source stays valid.
+
+        Raises
+        ------
+        TypeError
+            If ``state`` is not a :class:`ThetaBiasKFState`.
+        """
         if not isinstance(state, ThetaBiasKFState):
             raise TypeError(f"state must be ThetaBiasKFState; got {type(state).__name__}")
         self._state = state.copy()

@@ -261,16 +261,57 @@ class LinearKalmanFilter:
         return self.x
 
     def predict(self, u: ArrayLike | None = None, **matrices: ArrayLike | None) -> Array:
-        """Prediction only (3.32–3.33); returns the prior mean (n,). ``matrices``: A, B, Q."""
+        """Prediction only (3.32–3.33); returns the prior mean (n,).
+
+        Parameters
+        ----------
+        u : array_like, shape (m,), optional
+            Input over this step (needs ``B``); default zero.
+        **matrices : array_like, optional
+            ``A`` (n, n), ``B`` (n, m) and ``Q`` (n, n) for this step only (default, or None:
+            the params'). No other key is accepted.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            The prior mean :math:`x^-_k`; the state advances to :math:`(x^-_k, P^-_k)`.
+
+        Raises
+        ------
+        TypeError
+            If ``matrices`` holds a key other than ``A``, ``B``, ``Q``.
+        """
         unknown = set(matrices) - {"A", "B", "Q"}
         if unknown:
-            raise TypeError(f"predict() got unexpected matrices {sorted(unknown)}")
+            raise TypeError(
+                f"predict() got unexpected matrices {sorted(unknown)}; it takes A, B, Q"
+            )
         return self.update(np.full(self.params.p, np.nan), u, **matrices)
 
     def correct(
         self, z: ArrayLike, *, H: ArrayLike | None = None, R: ArrayLike | None = None
     ) -> Array:
-        """Correction only (3.34–3.36) with measurement ``z`` (p,); returns the mean (n,)."""
+        """Correction only (3.34–3.36) with measurement ``z`` (p,); returns the mean (n,).
+
+        Parameters
+        ----------
+        z : array_like, shape (p,)
+            Measurement; NaN/Inf components are left out, an all-NaN ``z`` changes nothing.
+        H : array_like, shape (p, n), optional
+            Measurement matrix for this step only; default the params'.
+        R : array_like, shape (p, p), optional
+            Measurement noise covariance for this step only; default the params'.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            The posterior mean.
+
+        Raises
+        ------
+        DegenerateInputError
+            If the innovation covariance is not positive definite (state unchanged).
+        """
         n = self.params.n
         B = None if self.params.B is None else np.zeros_like(self.params.B)
         return self.update(z, None, A=np.eye(n), B=B, H=H, Q=np.zeros((n, n)), R=R)
@@ -366,7 +407,17 @@ class LinearKalmanFilter:
         )
 
     def smooth(self, result: LinearKalmanResult) -> SmoothResult:
-        """RTS smoothing of a batch from :meth:`run` (see :func:`rts_smooth`)."""
+        """RTS smoothing of a batch from :meth:`run` (see :func:`rts_smooth`).
+
+        Parameters
+        ----------
+        result : LinearKalmanResult
+            One batch from :meth:`run`; smoothed with the transitions it used.
+
+        Returns
+        -------
+        SmoothResult
+        """
         return rts_smooth(result)
 
     def get_state(self) -> LinearKalmanState:
@@ -374,7 +425,21 @@ class LinearKalmanFilter:
         return self._state.copy()
 
     def set_state(self, state: LinearKalmanState) -> None:
-        """Restore a state from :meth:`get_state`."""
+        """Restore a state from :meth:`get_state`.
+
+        Parameters
+        ----------
+        state : LinearKalmanState
+            The state to restore, with ``x`` of shape (n,) and ``P`` of shape (n, n); copied,
+            so the source stays valid.
+
+        Raises
+        ------
+        TypeError
+            If ``state`` is not a :class:`LinearKalmanState`.
+        InputShapeError
+            If its ``x`` or ``P`` does not match this filter's state dimension ``n``.
+        """
         if not isinstance(state, LinearKalmanState):
             raise TypeError(f"state must be LinearKalmanState; got {type(state).__name__}")
         n = self.params.n

@@ -277,7 +277,17 @@ assert tuple(_BITS) == FLAG_NAMES  # noqa: S101 - layout guard
 
 
 def flags_from_bits(bits: NDArray[np.uint8]) -> dict[str, NDArray[np.bool_]]:
-    """Per-sample flag dictionary (keys :data:`~poise.fusion.base.FLAG_NAMES`) from bits."""
+    """Per-sample flag dictionary (keys :data:`~poise.fusion.base.FLAG_NAMES`) from bits.
+
+    Parameters
+    ----------
+    bits : ndarray of uint8, shape (N,)
+        Flag words written by the MEKF kernels.
+
+    Returns
+    -------
+    dict of str to ndarray of bool, shape (N,)
+    """
     return {name: (bits & bit) != 0 for name, bit in _BITS.items()}
 
 

@@ -106,6 +106,16 @@ def _first_sentence(text: str, limit: int = 110) -> str:
 def param_info(params_type: type) -> list[ParamInfo]:
     """The settable fields of ``params_type`` (a dataclass), in declaration order.
 
+    Parameters
+    ----------
+    params_type : type
+        A dataclass (a filter's ``params_type``).
+
+    Returns
+    -------
+    list of ParamInfo
+        One per ``init`` field, with docs read from the class's Attributes/Parameters section.
+
     Raises
     ------
     TypeError
@@ -143,7 +153,23 @@ def _type_name(t: Any) -> str:
 
 
 def describe_params(params_type: type) -> str:
-    """A text table of the valid keys: ``name (type, default): description``, one per line."""
+    """A text table of the valid keys: ``name (type, default): description``, one per line.
+
+    Parameters
+    ----------
+    params_type : type
+        A dataclass (a filter's ``params_type``).
+
+    Returns
+    -------
+    str
+        Indented lines, or ``"  (no parameters)"``.
+
+    Raises
+    ------
+    TypeError
+        ``params_type`` is not a dataclass.
+    """
     lines = []
     for p in param_info(params_type):
         default = "required" if p.default is dataclasses.MISSING else f"default {p.default!r}"
@@ -154,6 +180,16 @@ def describe_params(params_type: type) -> str:
 
 def parse_assignments(items: Iterable[str]) -> dict[str, str]:
     """Split ``KEY=VALUE`` strings into a dict (the value may contain ``=``).
+
+    Parameters
+    ----------
+    items : iterable of str
+        ``"KEY=VALUE"`` items; whitespace around key and value is stripped.
+
+    Returns
+    -------
+    dict of str to str
+        Key → value text, in the given order.
 
     Raises
     ------
@@ -174,6 +210,23 @@ def parse_assignments(items: Iterable[str]) -> dict[str, str]:
 
 def convert_value(text: str, typ: Any, name: str = "value") -> Any:
     """Convert ``text`` to the type ``typ`` (a resolved annotation).
+
+    Parameters
+    ----------
+    text : str
+        The value text (surrounding whitespace ignored).
+    typ : type or typing annotation
+        ``float``, ``int`` (integral floats such as ``"1e3"`` accepted), ``bool``
+        (true/false, 1/0, yes/no, on/off), ``str``, an ``Enum`` (by name or value,
+        case-insensitive), a ``Literal``, or a union of these (``X | None`` also takes
+        ``none``/``null``).
+    name : str, default "value"
+        Parameter name used in error messages.
+
+    Returns
+    -------
+    Any
+        The converted value.
 
     Raises
     ------
@@ -261,6 +314,24 @@ def params_with(params_type: type, values: Mapping[str, Any], base: Any = None) 
 
     ``base`` (an instance) replaces the defaults when given. The dataclass's own checks
     (``__post_init__``) run; their errors are re-raised as :class:`ParameterError`.
+
+    Parameters
+    ----------
+    params_type : type
+        A dataclass (a filter's ``params_type``).
+    values : mapping of str to Any
+        Field name → value, already of the field's type.
+    base : params_type instance, optional
+        Values for the fields not in ``values``; default the dataclass defaults.
+
+    Returns
+    -------
+    An instance of ``params_type``.
+
+    Raises
+    ------
+    ParameterError
+        An unknown key (the message lists the valid keys), or a value the dataclass rejects.
     """
     names = {p.name for p in param_info(params_type)}
     for k in values:
@@ -301,6 +372,18 @@ def params_from_strings(params_type: type, items: Iterable[str] | Mapping[str, s
 
 def grid_from_strings(params_type: type, items: Iterable[str]) -> dict[str, list[Any]]:
     """A parameter grid from ``KEY=v1,v2,...`` strings, each value converted to the field type.
+
+    Parameters
+    ----------
+    params_type : type
+        A dataclass (a filter's ``params_type``).
+    items : iterable of str
+        ``"KEY=v1,v2,..."`` items; empty entries between commas are dropped.
+
+    Returns
+    -------
+    dict of str to list
+        Key → converted values, in the given order.
 
     Raises
     ------

@@ -24,7 +24,19 @@ _loaded = False
 
 
 def register(name: str):  # noqa: ANN201 - decorator
-    """Class decorator: make the filter available as ``name`` (lower case, e.g. ``"mahony"``)."""
+    """Class decorator: make the filter available as ``name`` (lower case, e.g. ``"mahony"``).
+
+    Parameters
+    ----------
+    name : str
+        Registry name; also set as the class's ``name`` attribute. A later registration
+        under the same name replaces the earlier one.
+
+    Returns
+    -------
+    callable
+        The decorator; it returns the class unchanged apart from ``name``.
+    """
 
     def deco(cls: type) -> type:
         _REGISTRY[name] = cls
@@ -54,7 +66,23 @@ def available_filters() -> list[str]:
 
 
 def get_filter(name: str) -> type:
-    """The filter class registered as ``name``; a clear error lists the valid names."""
+    """The filter class registered as ``name``; a clear error lists the valid names.
+
+    Parameters
+    ----------
+    name : str
+        A name from :func:`available_filters` (exact, case-sensitive).
+
+    Returns
+    -------
+    type
+        The filter class (an :class:`~poise.fusion.base.AttitudeFilter` subclass).
+
+    Raises
+    ------
+    ValueError
+        If no filter is registered as ``name``.
+    """
     _load()
     try:
         return _REGISTRY[name]

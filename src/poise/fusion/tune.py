@@ -70,6 +70,16 @@ def default_grid(filter_name: str) -> dict[str, list[Any]]:
     entry gets its first two float parameters with a finite positive default, each at
     ``default × (0.5, 1, 2)``.
 
+    Parameters
+    ----------
+    filter_name : str
+        Registered filter name (:func:`poise.fusion.registry.available_filters`).
+
+    Returns
+    -------
+    dict of str to list
+        Parameter → values, each rounded to 6 significant digits.
+
     Raises
     ------
     ValueError
@@ -101,6 +111,16 @@ def default_grid(filter_name: str) -> dict[str, list[Any]]:
 def expand_grid(grid: Mapping[str, Sequence[Any]]) -> list[dict[str, Any]]:
     """All combinations of a grid, the last key varying fastest.
 
+    Parameters
+    ----------
+    grid : mapping of str to sequence
+        Parameter → candidate values (as from :func:`default_grid`).
+
+    Returns
+    -------
+    list of dict
+        One ``{parameter: value}`` per combination; ``[{}]`` for an empty grid.
+
     Raises
     ------
     ValueError
@@ -125,6 +145,19 @@ def evaluate(
     path: str, filter_name: str, values: Mapping[str, Any], use_mag: bool = True, base: Any = None
 ) -> dict[str, Any]:
     """Score one candidate on one trial (the task a worker runs).
+
+    Parameters
+    ----------
+    path : str or Path
+        BROAD trial file (loaded once per process and cached).
+    filter_name : str
+        Registered filter name.
+    values : mapping of str to Any
+        The candidate's parameter values (typed), set on ``base`` or the defaults.
+    use_mag : bool, default True
+        9-D; False runs 6-D.
+    base : params dataclass, optional
+        Values of the parameters not in ``values``; default the filter's defaults.
 
     Returns
     -------
@@ -171,7 +204,19 @@ class TuneRow:
     per_trial: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def mean(self, metric: str = "total_rmse_deg") -> float:
-        """Mean over the trials (NaN if a trial failed or is missing)."""
+        """Mean of one metric over the trials (NaN if a trial failed or there are none).
+
+        Parameters
+        ----------
+        metric : str, default "total_rmse_deg"
+            ``"total_rmse_deg"``, ``"heading_rmse_deg"`` or ``"inclination_rmse_deg"`` (a key
+            of :func:`evaluate`'s result; another raises ``KeyError``).
+
+        Returns
+        -------
+        float
+            In degrees.
+        """
         xs = [r[metric] for r in self.per_trial.values()]
         return float(np.mean(xs)) if xs else math.nan
 
@@ -221,7 +266,18 @@ class TuneResult:
         return r
 
     def table(self, top: int | None = 10) -> str:
-        """Candidates ranked by mean total RMSE (degrees), with heading/inclination."""
+        """Candidates ranked by mean total RMSE (degrees), with heading/inclination.
+
+        Parameters
+        ----------
+        top : int or None, default 10
+            Show the ``top`` best candidates; None or 0 shows all.
+
+        Returns
+        -------
+        str
+            The text table.
+        """
         keys = list(self.grid)
         rows = self.ranked()[: top if top else None]
         kw = [max(len(k), 8) + 2 for k in keys]
@@ -270,7 +326,17 @@ class TuneResult:
         )
 
     def write_json(self, path: str | Path) -> Path:
-        """Write :meth:`as_dict` to ``path``."""
+        """Write :meth:`as_dict` to ``path``.
+
+        Parameters
+        ----------
+        path : str or Path
+            Output JSON file (replaced; its directory must exist).
+
+        Returns
+        -------
+        Path
+        """
         p = Path(path)
         p.write_text(json.dumps(self.as_dict(), indent=2, default=str))
         return p

@@ -93,6 +93,18 @@ def _read_hdf5(path: Path) -> dict[str, np.ndarray]:
 def load_broad_trial(path: str | Path) -> BroadTrial:
     """Load one BROAD trial from a ``.mat`` or ``.hdf5`` file.
 
+    Parameters
+    ----------
+    path : str or Path
+        A trial file: ``.mat``, ``.hdf5`` or ``.h5`` (case-insensitive), holding ``imu_gyr``,
+        ``imu_acc``, ``imu_mag`` (N, 3), ``opt_quat`` (N, 4), ``movement`` (N,), a positive
+        ``sampling_rate`` (Hz) and optionally ``opt_pos``.
+
+    Returns
+    -------
+    BroadTrial
+        Named after the file stem.
+
     Raises
     ------
     FileNotFoundError
@@ -147,6 +159,17 @@ def load_broad_trial(path: str | Path) -> BroadTrial:
 
 def list_broad_trials(directory: str | Path) -> list[Path]:
     """BROAD trial files in ``directory``, sorted by name; ``.hdf5`` preferred over ``.mat``.
+
+    Parameters
+    ----------
+    directory : str or Path
+        Directory holding the trials; a trial is a ``.mat``, ``.hdf5`` or ``.h5`` file whose
+        name starts with two digits (``NN_name``). Subdirectories are not searched.
+
+    Returns
+    -------
+    list of Path
+        One file per trial name.
 
     Raises
     ------

@@ -121,8 +121,21 @@ class ImuLog:
     def get(self, name: str) -> Array:
         """Sensor ``name``'s samples (N, 3), with a clear error if the log has none.
 
+        Parameters
+        ----------
+        name : str
+            One of :data:`SENSORS` (``"gyr"``, ``"acc"``, ``"mag"``, ``"gyr2"``, ``"acc2"``,
+            ``"mag2"``).
+
+        Returns
+        -------
+        ndarray, shape (N, 3)
+            The samples in SI (rad/s, m/s², µT); the stored array, not a copy.
+
         Raises
         ------
+        ValueError
+            ``name`` is not in :data:`SENSORS`.
         InputShapeError
             The log has no ``name`` columns (the message lists the sensors it has).
         """
@@ -490,8 +503,9 @@ def write_imu_csv(
     precision : int, default 9
         Significant digits of the sensor values (the time column gets at least 12).
     **sensors : array_like, shape (N, 3), or None
-        Any of :data:`SENSORS` in SI (rad/s, m/s², µT); None entries are left out. NaN is
-        written as ``nan``.
+        Keyword arguments named after :data:`SENSORS` (``gyr``, ``acc``, ``mag``, ``gyr2``,
+        ``acc2``, ``mag2``), in SI (rad/s, m/s², µT); None entries are left out. NaN is
+        written as ``nan``. Any other name raises ``ValueError``, even with a None value.
 
     Returns
     -------
@@ -505,10 +519,10 @@ def write_imu_csv(
         An unknown sensor or unit, or no sensor at all.
     """
     units = dict(units or {})
-    arrays = {k: v for k, v in sensors.items() if v is not None}
-    for k in arrays:
+    for k in sensors:  # before dropping None entries: a misspelt name is an error either way
         if k not in SENSORS:
             raise ValueError(f"unknown sensor {k!r}; use {', '.join(SENSORS)}")
+    arrays = {k: v for k, v in sensors.items() if v is not None}
     if not arrays:
         raise ValueError("write_imu_csv needs at least one sensor array")
     n = len(np.asarray(next(iter(arrays.values()))))

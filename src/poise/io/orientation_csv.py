@@ -141,6 +141,16 @@ def write_orientation_csv(
 def read_orientation_csv(path: str | Path) -> OrientationTable:
     """Read an orientation CSV written by :func:`write_orientation_csv`.
 
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file; blank lines are skipped.
+
+    Returns
+    -------
+    OrientationTable
+        Times, quaternions and roll/pitch/yaw as stored (nothing is recomputed).
+
     Raises
     ------
     FileNotFoundError

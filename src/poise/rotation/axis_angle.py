@@ -70,7 +70,23 @@ def quaternion_from_rotvec(r: ArrayLike) -> Array:
 
 
 def rotvec_from_quaternion(q: ArrayLike) -> Array:
-    """Rotation vector (rad, angle in [0, π]) of unit quaternions; ``q`` and ``-q`` agree."""
+    """Rotation vector (rad, angle in [0, π]) of unit quaternions; ``q`` and ``-q`` agree.
+
+    Parameters
+    ----------
+    q : array_like, shape (4,) or (N, 4)
+        Unit quaternions ``[w, x, y, z]``.
+
+    Returns
+    -------
+    ndarray, shape (3,) or (N, 3)
+        Rotation vectors ``α â`` in rad, ``0 ≤ α ≤ π``.
+
+    Raises
+    ------
+    NotUnitQuaternionError
+        If ``q`` is not unit norm.
+    """
     b, single = as_batch(q, "q", (4,))
     check_unit_quaternions(b, "q")
     return restore(_to_rotvec_impl(b), single)
@@ -103,6 +119,23 @@ def axis_angle_from_quaternion(q: ArrayLike) -> tuple[Array, Array | float]:
     """Unit axis (3,)/(N, 3) and angle (rad, in [0, π]) of unit quaternions.
 
     For the identity the axis is undefined; ``[1, 0, 0]`` is returned with angle 0.
+
+    Parameters
+    ----------
+    q : array_like, shape (4,) or (N, 4)
+        Unit quaternions ``[w, x, y, z]``.
+
+    Returns
+    -------
+    axis : ndarray, shape (3,) or (N, 3)
+        Unit rotation axes.
+    angle : float or ndarray, shape (N,)
+        Rotation angles in rad, in [0, π]; a float for a single quaternion.
+
+    Raises
+    ------
+    NotUnitQuaternionError
+        If ``q`` is not unit norm.
     """
     b, single = as_batch(q, "q", (4,))
     check_unit_quaternions(b, "q")
@@ -117,19 +150,57 @@ def axis_angle_from_quaternion(q: ArrayLike) -> tuple[Array, Array | float]:
 
 
 def xyzw_from_wxyz(q: ArrayLike) -> Array:
-    """Reorder scalar-first ``[w, x, y, z]`` to scalar-last ``[x, y, z, w]`` (scipy's order)."""
+    """Reorder scalar-first ``[w, x, y, z]`` to scalar-last ``[x, y, z, w]`` (scipy's order).
+
+    Parameters
+    ----------
+    q : array_like, shape (4,) or (N, 4)
+        Quaternions ``[w, x, y, z]``; any norm, NaN passes through.
+
+    Returns
+    -------
+    ndarray, shape (4,) or (N, 4)
+        The same quaternions as ``[x, y, z, w]``.
+    """
     b, single = as_batch(q, "q", (4,), finite=False)
     return restore(np.ascontiguousarray(b[:, [1, 2, 3, 0]]), single)
 
 
 def wxyz_from_xyzw(q: ArrayLike) -> Array:
-    """Reorder scalar-last ``[x, y, z, w]`` (scipy's order) to poise's ``[w, x, y, z]``."""
+    """Reorder scalar-last ``[x, y, z, w]`` (scipy's order) to poise's ``[w, x, y, z]``.
+
+    Parameters
+    ----------
+    q : array_like, shape (4,) or (N, 4)
+        Quaternions ``[x, y, z, w]``; any norm, NaN passes through.
+
+    Returns
+    -------
+    ndarray, shape (4,) or (N, 4)
+        The same quaternions as ``[w, x, y, z]``.
+    """
     b, single = as_batch(q, "q", (4,), finite=False)
     return restore(np.ascontiguousarray(b[:, [3, 0, 1, 2]]), single)
 
 
 def scipy_from_quaternion(q: ArrayLike):  # noqa: ANN201 - scipy type, imported lazily
-    """A :class:`scipy.spatial.transform.Rotation` of poise quaternions (same meaning)."""
+    """A :class:`scipy.spatial.transform.Rotation` of poise quaternions (same meaning).
+
+    Parameters
+    ----------
+    q : array_like, shape (4,) or (N, 4)
+        Unit quaternions ``[w, x, y, z]`` (body → Earth).
+
+    Returns
+    -------
+    scipy.spatial.transform.Rotation
+        A single rotation for shape (4,), else a stack of N.
+
+    Raises
+    ------
+    NotUnitQuaternionError
+        If ``q`` is not unit norm.
+    """
     from scipy.spatial.transform import Rotation
 
     b, single = as_batch(q, "q", (4,))
@@ -139,5 +210,16 @@ def scipy_from_quaternion(q: ArrayLike):  # noqa: ANN201 - scipy type, imported 
 
 
 def quaternion_from_scipy(rotation) -> Array:  # noqa: ANN001 - scipy type
-    """Poise quaternions ``[w, x, y, z]`` of a scipy ``Rotation`` (same body → Earth meaning)."""
+    """Poise quaternions ``[w, x, y, z]`` of a scipy ``Rotation`` (same body → Earth meaning).
+
+    Parameters
+    ----------
+    rotation : scipy.spatial.transform.Rotation
+        A single rotation or a stack of them.
+
+    Returns
+    -------
+    ndarray, shape (4,) or (N, 4)
+        Unit quaternions, shape (4,) for a single rotation.
+    """
     return wxyz_from_xyzw(rotation.as_quat())

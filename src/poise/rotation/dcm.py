@@ -166,7 +166,22 @@ def matrix_from_quaternion(q: ArrayLike, *, out: Array | None = None) -> Array:
 
 
 def check_rotation_matrix(m: Array, name: str = "R", atol: float = ROTATION_MATRIX_ATOL) -> None:
-    """Raise :class:`~poise.errors.DegenerateInputError` unless every ``m[i]`` is in SO(3)."""
+    """Raise :class:`~poise.errors.DegenerateInputError` unless every ``m[i]`` is in SO(3).
+
+    Parameters
+    ----------
+    m : ndarray, shape (N, 3, 3)
+        Matrices to check (a batch, as returned by ``as_batch``).
+    name : str, default "R"
+        Argument name used in the error message.
+    atol : float, default ``ROTATION_MATRIX_ATOL`` (1e-6)
+        Largest accepted ``max|R Rᵀ − I|`` and ``|det R − 1|``.
+
+    Raises
+    ------
+    DegenerateInputError
+        Naming the first matrix that is not orthonormal with det +1.
+    """
     if not _count_non_rotations_impl(np.ascontiguousarray(m), atol):
         return
     err = np.abs(np.einsum("nij,nkj->nik", m, m) - np.eye(3)).reshape(len(m), -1).max(axis=1)
@@ -201,6 +216,21 @@ def orthonormalize(m: ArrayLike) -> Array:
 
     Use after integrating a DCM (thesis 3.19), whose first-order update drifts off SO(3).
     A reflection (det < 0) or a rank-deficient matrix has no nearest rotation and raises.
+
+    Parameters
+    ----------
+    m : array_like, shape (3, 3) or (N, 3, 3)
+        Finite, nearly orthonormal matrices.
+
+    Returns
+    -------
+    ndarray, shape (3, 3) or (N, 3, 3)
+        ``U Vᵀ`` of the SVD ``m = U Σ Vᵀ``.
+
+    Raises
+    ------
+    DegenerateInputError
+        If a matrix is rank-deficient or nearer a reflection than a rotation.
     """
     b, single = as_batch(m, "m", (3, 3))
     u, s, vt = np.linalg.svd(b)
@@ -217,7 +247,18 @@ def orthonormalize(m: ArrayLike) -> Array:
 
 
 def skew(v: ArrayLike) -> Array:
-    """Cross-product matrix ``[v×]`` (thesis 3.13): ``skew(a) @ b == cross(a, b)``."""
+    """Cross-product matrix ``[v×]`` (thesis 3.13): ``skew(a) @ b == cross(a, b)``.
+
+    Parameters
+    ----------
+    v : array_like, shape (3,) or (N, 3)
+        Vectors (any unit).
+
+    Returns
+    -------
+    ndarray, shape (3, 3) or (N, 3, 3)
+        Skew-symmetric matrices.
+    """
     b, single = as_batch(v, "v", (3,))
     out = np.zeros((len(b), 3, 3))
     out[:, 0, 1] = -b[:, 2]

@@ -229,7 +229,16 @@ def rotation_matrix_x(angle: ArrayLike) -> Array:
 def rotation_matrix_y(angle: ArrayLike) -> Array:
     r"""Active rotation by ``angle`` (rad) about y: :math:`R_y = [[c,0,s],[0,1,0],[-s,0,c]]`.
 
-    Right-handed, body → Earth. Thesis eq. (2.1). Shapes as :func:`rotation_matrix_x`.
+    Right-handed, body → Earth. Thesis eq. (2.1).
+
+    Parameters
+    ----------
+    angle : float or array_like, shape (N,)
+        Rotation angle in rad.
+
+    Returns
+    -------
+    ndarray, shape (3, 3) or (N, 3, 3)
     """
     return _elementary(angle, 1)
 
@@ -240,7 +249,16 @@ def rotation_matrix_z(angle: ArrayLike) -> Array:
     Right-handed, body → Earth, so ``rotation_matrix_z(π/2) @ [1, 0, 0] = [0, 1, 0]``.
     Thesis eq. (2.1) prints :math:`R_z = [[c,s,0],[-s,c,0],[0,0,1]]`, the transpose (a
     passive rotation, inconsistent with its :math:`R_x, R_y`); this is the corrected, active
-    form. Shapes as :func:`rotation_matrix_x`.
+    form.
+
+    Parameters
+    ----------
+    angle : float or array_like, shape (N,)
+        Rotation angle in rad.
+
+    Returns
+    -------
+    ndarray, shape (3, 3) or (N, 3, 3)
     """
     return _elementary(angle, 2)
 
@@ -287,9 +305,24 @@ def matrix_from_euler(angles: ArrayLike, seq: str = "ZYX", *, extrinsic: bool = 
         -s_\theta & s_\phi c_\theta & c_\phi c_\theta
         \end{pmatrix}
 
+    Parameters
+    ----------
+    angles : array_like, shape (3,) or (N, 3)
+        Angles in rad, in sequence order (``angles[..., i]`` about axis ``seq[i]``); any
+        finite value.
+    seq : str, default "ZYX"
+        Three axis letters, case-insensitive; one of :data:`EULER_SEQUENCES`.
+    extrinsic : bool, default False
+        Rotations about the fixed axes instead of the moving ones.
+
     Returns
     -------
     ndarray, shape (3, 3) or (N, 3, 3)
+
+    Raises
+    ------
+    ValueError
+        If ``seq`` is not a valid sequence or ``extrinsic`` is not a bool.
     """  # noqa: E501
     p = _parse_seq(seq, extrinsic)
     b, single = as_batch(angles, "angles", (3,))

@@ -45,7 +45,22 @@ class Frame(enum.Enum):
 
     @classmethod
     def parse(cls, value: Frame | str) -> Frame:
-        """Accept a :class:`Frame` or its name (``"enu"``, ``"NED"``, …) at the edges (CLI)."""
+        """Accept a :class:`Frame` or its name (``"enu"``, ``"NED"``, …) at the edges (CLI).
+
+        Parameters
+        ----------
+        value : Frame or str
+            A frame, or its name in any case.
+
+        Returns
+        -------
+        Frame
+
+        Raises
+        ------
+        ValueError
+            If ``value`` names no frame; the message lists the valid names.
+        """
         if isinstance(value, Frame):
             return value
         try:
@@ -65,7 +80,18 @@ _AXES: dict[Frame, Array] = {
 
 
 def frame_matrix(src: Frame, dst: Frame) -> Array:
-    """Rotation ``C`` (3, 3) with ``v_dst = C v_src`` for the same physical vector."""
+    """Rotation ``C`` (3, 3) with ``v_dst = C v_src`` for the same physical vector.
+
+    Parameters
+    ----------
+    src, dst : Frame or str
+        Source and destination Earth frames: a :class:`Frame` or its value (``"enu"``,
+        ``"ned"``, ``"nwu"``; lower case).
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+    """
     # Columns of E_f are (east, north, up) in frame f: v_f = E_f v_enu.
     e_src = _AXES[Frame(src)].T
     e_dst = _AXES[Frame(dst)].T
@@ -73,16 +99,54 @@ def frame_matrix(src: Frame, dst: Frame) -> Array:
 
 
 def frame_quaternion(src: Frame, dst: Frame) -> Array:
-    """Unit quaternion of :func:`frame_matrix`: ``q_dst = frame_quaternion(src, dst) ⊗ q_src``."""
+    """Unit quaternion of :func:`frame_matrix`: ``q_dst = frame_quaternion(src, dst) ⊗ q_src``.
+
+    Parameters
+    ----------
+    src, dst : Frame or str
+        Source and destination Earth frames: a :class:`Frame` or its value (``"enu"``,
+        ``"ned"``, ``"nwu"``; lower case).
+
+    Returns
+    -------
+    ndarray, shape (4,)
+    """
     return quaternion_from_matrix(frame_matrix(src, dst))
 
 
 def convert_vectors(v: ArrayLike, src: Frame, dst: Frame) -> Array:
-    """Components of Earth-frame vectors ``v`` (3,)/(N, 3) in ``src`` re-expressed in ``dst``."""
+    """Components of Earth-frame vectors ``v`` (3,)/(N, 3) in ``src`` re-expressed in ``dst``.
+
+    Parameters
+    ----------
+    v : array_like, shape (3,) or (N, 3)
+        Vectors in ``src`` components (any unit); NaN passes through.
+    src, dst : Frame or str
+        Source and destination Earth frames: a :class:`Frame` or its value (``"enu"``,
+        ``"ned"``, ``"nwu"``; lower case).
+
+    Returns
+    -------
+    ndarray, shape (3,) or (N, 3)
+    """
     b, single = as_batch(v, "v", (3,), finite=False)
     return restore(b @ frame_matrix(src, dst).T, single)
 
 
 def convert_orientation(q: ArrayLike, src: Frame, dst: Frame) -> Array:
-    """Body → ``src`` orientations (4,)/(N, 4) as body → ``dst`` orientations."""
+    """Body → ``src`` orientations (4,)/(N, 4) as body → ``dst`` orientations.
+
+    Parameters
+    ----------
+    q : array_like, shape (4,) or (N, 4)
+        Quaternions ``[w, x, y, z]``, body → ``src``.
+    src, dst : Frame or str
+        Source and destination Earth frames: a :class:`Frame` or its value (``"enu"``,
+        ``"ned"``, ``"nwu"``; lower case).
+
+    Returns
+    -------
+    ndarray, shape (4,) or (N, 4)
+        ``frame_quaternion(src, dst) ⊗ q``.
+    """
     return quat_multiply(frame_quaternion(src, dst), q)

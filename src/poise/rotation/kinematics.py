@@ -75,7 +75,22 @@ class IntegrationMethod(enum.Enum):
 
     @classmethod
     def parse(cls, value: IntegrationMethod | str) -> IntegrationMethod:
-        """Accept an :class:`IntegrationMethod` or its value (``"exact"``, ``"dcm"``, …)."""
+        """Accept an :class:`IntegrationMethod` or its value (``"exact"``, ``"dcm"``, …).
+
+        Parameters
+        ----------
+        value : IntegrationMethod or str
+            A method, or its value in any case.
+
+        Returns
+        -------
+        IntegrationMethod
+
+        Raises
+        ------
+        ValueError
+            If ``value`` names no method; the message lists the valid values.
+        """
         if isinstance(value, IntegrationMethod):
             return value
         try:

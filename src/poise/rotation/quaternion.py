@@ -188,7 +188,17 @@ def _pair(a: ArrayLike, b: ArrayLike, na: str, nb: str) -> tuple[Array, Array, b
 
 
 def quat_identity(n: int | None = None) -> Array:
-    """Identity quaternion ``[1, 0, 0, 0]``, shape (4,), or ``n`` of them, shape (n, 4)."""
+    """Identity quaternion ``[1, 0, 0, 0]``, shape (4,), or ``n`` of them, shape (n, 4).
+
+    Parameters
+    ----------
+    n : int or None, default None
+        Number of identity quaternions; None gives a single one.
+
+    Returns
+    -------
+    ndarray, shape (4,) or (n, 4)
+    """
     if n is None:
         return np.array([1.0, 0.0, 0.0, 0.0])
     out = np.zeros((n, 4))
@@ -217,6 +227,22 @@ def quat_compose(*qs: ArrayLike) -> Array:
 
     With the body → Earth meaning, ``q_EB = q_EA ⊗ q_AB``: the rightmost rotation is expressed
     in the frame produced by the ones to its left (intrinsic order).
+
+    Parameters
+    ----------
+    *qs : array_like, shape (4,) or (N, 4)
+        One or more quaternions ``[w, x, y, z]``, multiplied left to right with
+        :func:`quat_multiply`; single ones broadcast against batches of a common length N.
+
+    Returns
+    -------
+    ndarray, shape (4,) or (N, 4)
+        The product. With one argument, that argument as a float64 copy.
+
+    Raises
+    ------
+    ValueError
+        If no quaternion is given, or batches have different lengths.
     """
     if not qs:
         raise ValueError("quat_compose needs at least one quaternion")
@@ -227,7 +253,17 @@ def quat_compose(*qs: ArrayLike) -> Array:
 
 
 def quat_conjugate(q: ArrayLike) -> Array:
-    """Conjugate ``[w, -x, -y, -z]`` (thesis eq. 2.11); the inverse of a unit quaternion."""
+    """Conjugate ``[w, -x, -y, -z]`` (thesis eq. 2.11); the inverse of a unit quaternion.
+
+    Parameters
+    ----------
+    q : array_like, shape (4,) or (N, 4)
+        Quaternions ``[w, x, y, z]`` (any norm).
+
+    Returns
+    -------
+    ndarray, shape (4,) or (N, 4)
+    """
     b, single = as_batch(q, "q", (4,))
     out = b.copy()
     out[:, 1:] *= -1.0
@@ -235,14 +271,40 @@ def quat_conjugate(q: ArrayLike) -> Array:
 
 
 def quat_norm(q: ArrayLike) -> Array | float:
-    """Euclidean norm ``|q|`` (thesis eq. 2.9), shape () or (N,)."""
+    """Euclidean norm ``|q|`` (thesis eq. 2.9), shape () or (N,).
+
+    Parameters
+    ----------
+    q : array_like, shape (4,) or (N, 4)
+        Quaternions ``[w, x, y, z]``.
+
+    Returns
+    -------
+    float or ndarray, shape (N,)
+        A float for a single quaternion.
+    """
     b, single = as_batch(q, "q", (4,))
     n = np.sqrt(np.einsum("ij,ij->i", b, b))
     return float(n[0]) if single else n
 
 
 def quat_inverse(q: ArrayLike) -> Array:
-    """Inverse ``q* / |q|²`` of any non-zero quaternion."""
+    """Inverse ``q* / |q|²`` of any non-zero quaternion.
+
+    Parameters
+    ----------
+    q : array_like, shape (4,) or (N, 4)
+        Quaternions ``[w, x, y, z]``, none of them zero.
+
+    Returns
+    -------
+    ndarray, shape (4,) or (N, 4)
+
+    Raises
+    ------
+    DegenerateInputError
+        If a quaternion is zero.
+    """
     b, single = as_batch(q, "q", (4,))
     n2 = np.einsum("ij,ij->i", b, b)
     if np.any(n2 == 0.0):
@@ -254,7 +316,23 @@ def quat_inverse(q: ArrayLike) -> Array:
 
 
 def quat_normalize(q: ArrayLike) -> Array:
-    """Scale to unit norm. A zero quaternion cannot be normalised and raises."""
+    """Scale to unit norm. A zero quaternion cannot be normalised and raises.
+
+    Parameters
+    ----------
+    q : array_like, shape (4,) or (N, 4)
+        Quaternions ``[w, x, y, z]``, none of them zero.
+
+    Returns
+    -------
+    ndarray, shape (4,) or (N, 4)
+        ``q / |q|``.
+
+    Raises
+    ------
+    DegenerateInputError
+        If a quaternion is zero.
+    """
     b, single = as_batch(q, "q", (4,))
     n = np.sqrt(np.einsum("ij,ij->i", b, b))
     if np.any(n == 0.0):
@@ -268,6 +346,15 @@ def quat_exp(q: ArrayLike) -> Array:
     r"""Quaternion exponential :math:`e^{q} = e^{w}(\cos|v|, \hat v \sin|v|)`.
 
     For a pure quaternion ``(0, r/2)`` this is the unit quaternion of rotation vector ``r``.
+
+    Parameters
+    ----------
+    q : array_like, shape (4,) or (N, 4)
+        Quaternions ``[w, x, y, z]`` (any, not necessarily unit).
+
+    Returns
+    -------
+    ndarray, shape (4,) or (N, 4)
     """
     b, single = as_batch(q, "q", (4,))
     return restore(_exp_impl(b), single)
@@ -278,6 +365,20 @@ def quat_log(q: ArrayLike) -> Array:
 
     The principal branch; for a unit quaternion the scalar part is zero and the vector part is
     half the rotation vector. ``quat_exp(quat_log(q)) == q`` for every non-zero ``q``.
+
+    Parameters
+    ----------
+    q : array_like, shape (4,) or (N, 4)
+        Quaternions ``[w, x, y, z]``, none of them zero.
+
+    Returns
+    -------
+    ndarray, shape (4,) or (N, 4)
+
+    Raises
+    ------
+    DegenerateInputError
+        If a quaternion is zero.
     """
     b, single = as_batch(q, "q", (4,))
     n2 = np.einsum("ij,ij->i", b, b)
@@ -331,6 +432,21 @@ def quat_distance(a: ArrayLike, b: ArrayLike) -> Array | float:
     """Angle (rad, in [0, π]) of the rotation between unit quaternions ``a`` and ``b``.
 
     Sign-invariant (``q`` and ``-q`` are the same rotation) and accurate for tiny angles.
+
+    Parameters
+    ----------
+    a, b : array_like, shape (4,) or (N, 4)
+        Unit quaternions; a single one broadcasts against a batch.
+
+    Returns
+    -------
+    float or ndarray, shape (N,)
+        Angle in rad; a float when both inputs are single quaternions.
+
+    Raises
+    ------
+    NotUnitQuaternionError
+        If ``a`` or ``b`` is not unit norm.
     """
     qa, qb, single = _pair(a, b, "a", "b")
     check_unit_quaternions(qa, "a")
@@ -340,7 +456,18 @@ def quat_distance(a: ArrayLike, b: ArrayLike) -> Array | float:
 
 
 def quat_canonical(q: ArrayLike) -> Array:
-    """The sign of ``q`` with ``w > 0`` (if ``w == 0``, the first non-zero component > 0)."""
+    """The sign of ``q`` with ``w > 0`` (if ``w == 0``, the first non-zero component > 0).
+
+    Parameters
+    ----------
+    q : array_like, shape (4,) or (N, 4)
+        Quaternions ``[w, x, y, z]``; a zero quaternion is returned unchanged.
+
+    Returns
+    -------
+    ndarray, shape (4,) or (N, 4)
+        ``q`` or ``-q``, row by row.
+    """
     b, single = as_batch(q, "q", (4,))
     lead = np.zeros(len(b))
     for col in range(4):
@@ -374,7 +501,25 @@ def quat_rotate(q: ArrayLike, v: ArrayLike) -> Array:
 
 
 def quat_rotate_inverse(q: ArrayLike, v: ArrayLike) -> Array:
-    r"""Rotate vectors by the inverse, :math:`q^* \otimes v \otimes q` (Earth → body)."""
+    r"""Rotate vectors by the inverse, :math:`q^* \otimes v \otimes q` (Earth → body).
+
+    Parameters
+    ----------
+    q : array_like, shape (4,) or (N, 4)
+        Unit quaternions (body → Earth).
+    v : array_like, shape (3,) or (N, 3)
+        Vectors in the Earth frame (any unit).
+
+    Returns
+    -------
+    ndarray, shape (3,) or (N, 3)
+        The vectors in the body frame.
+
+    Raises
+    ------
+    NotUnitQuaternionError
+        If ``q`` is not unit norm.
+    """
     b, sq = as_batch(q, "q", (4,))
     check_unit_quaternions(b, "q")
     vv, sv = as_batch(v, "v", (3,))
