@@ -80,3 +80,9 @@ def test_header_compiles_and_holds_float32_values(tmp_path) -> None:
     expected = np.concatenate([K.ravel(), L, [0.01]]).astype(np.float32)
     np.testing.assert_array_equal(np.array(out, dtype=np.float64).astype(np.float32), expected)
     assert re.search(r"test \* / header", (tmp_path / "gains.h").read_text())
+
+
+def test_write_c_header_rejects_unknown_keywords(tmp_path) -> None:
+    with pytest.raises(TypeError, match="'gaurd'.*accepted: comment, guard, int_defines, scalars"):
+        write_c_header(tmp_path / "gains.h", {"K": [1.0]}, gaurd="G_H")
+    assert not (tmp_path / "gains.h").exists()

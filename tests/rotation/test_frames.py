@@ -61,3 +61,9 @@ def test_parse() -> None:
     assert Frame.parse(Frame.NWU) is Frame.NWU
     with pytest.raises(ValueError, match="unknown frame"):
         Frame.parse("xyz")
+
+
+def test_frame_names_in_any_case() -> None:
+    np.testing.assert_array_equal(frame_matrix("ENU", "Ned"), frame_matrix(Frame.ENU, Frame.NED))
+    with pytest.raises(ValueError, match="xyz"):
+        frame_matrix("enu", "xyz")

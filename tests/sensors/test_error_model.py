@@ -90,3 +90,13 @@ def test_same_seed_same_readings() -> None:
     a = apply_triad_errors(np.zeros((100, 3)), m, 50.0, np.random.default_rng(9))
     b = apply_triad_errors(np.zeros((100, 3)), m, 50.0, np.random.default_rng(9))
     np.testing.assert_array_equal(a, b)
+
+
+def test_with_changes_fields_and_rejects_unknown_keys() -> None:
+    m = TriadErrorModel(noise_density=0.01).with_(bias=[0.1, 0.2, 0.3])
+    np.testing.assert_array_equal(m.bias, [0.1, 0.2, 0.3])
+    np.testing.assert_array_equal(m.noise_density, [0.01, 0.01, 0.01])
+    with pytest.raises(TypeError, match="'noise_densty'"):
+        m.with_(noise_densty=0.02)
+    with pytest.raises(ValueError, match="noise_density"):
+        m.with_(noise_density=-1.0)

@@ -30,6 +30,16 @@ def direction_spread(v: ArrayLike) -> float:
     ``arcsin √(1 − λ_max)`` with ``λ_max`` the largest eigenvalue of the mean of ``d dᵀ`` over
     the unit directions ``d``: 0 when every vector is (anti)parallel to one axis — the
     rotation about that axis is then undetermined, and it is poorly determined when small.
+
+    Parameters
+    ----------
+    v : array_like, shape (M, 3)
+        Vectors in any unit (only their directions count); none may be zero.
+
+    Returns
+    -------
+    float
+        RMS angle from the principal axis in rad, in [0, π/2].
     """
     a = np.asarray(v, dtype=np.float64)
     d = a / np.linalg.norm(a, axis=1, keepdims=True)

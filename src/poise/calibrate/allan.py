@@ -80,7 +80,18 @@ class AllanCoefficients:
     bias_instability_floor: float
 
     def model(self, tau: ArrayLike) -> Array:
-        """Allan deviation of the fitted model at ``tau`` (s)."""
+        """Allan deviation of the fitted model at ``tau``.
+
+        Parameters
+        ----------
+        tau : array_like
+            Averaging times in s (> 0), any shape.
+
+        Returns
+        -------
+        ndarray
+            σ(τ) in the signal's unit, same shape as ``tau``.
+        """
         t = np.asarray(tau, dtype=np.float64)
         return np.sqrt(
             3 * self.quantization**2 / t**2

@@ -78,13 +78,40 @@ class TriadCalibration:
         object.__setattr__(self, "matrix", m)
 
     def apply(self, raw: ArrayLike) -> Array:
-        """Calibrated samples ``(raw − bias) @ matrixᵀ``; shape (3,) or (N, 3) like ``raw``."""
+        """Calibrated samples ``(raw − bias) @ matrixᵀ``.
+
+        Parameters
+        ----------
+        raw : array_like, shape (3,) or (N, 3)
+            Raw samples in the triad's unit (rad/s, m/s² or µT).
+
+        Returns
+        -------
+        ndarray, shape (3,) or (N, 3)
+            Calibrated samples, same shape as ``raw``.
+
+        Raises
+        ------
+        InputShapeError
+            ``raw`` is not of shape (3,) or (N, 3).
+        """
         x, single = as_batch(raw, "raw", (3,))
         out = (x - self.bias) @ self.matrix.T
         return out[0] if single else out
 
     def to_dict(self, unit: str) -> dict[str, Any]:
-        """JSON-ready dict."""
+        """JSON-ready dict.
+
+        Parameters
+        ----------
+        unit : str
+            Unit recorded in the entry (``UNITS[name]``: "rad/s", "m/s^2" or "uT").
+
+        Returns
+        -------
+        dict
+            ``{"unit", "bias", "matrix", "method", "quality"}`` with lists for the arrays.
+        """
         return {
             "unit": unit,
             "bias": self.bias.tolist(),
@@ -95,7 +122,26 @@ class TriadCalibration:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> TriadCalibration:
-        """Inverse of :meth:`to_dict`."""
+        """Inverse of :meth:`to_dict`.
+
+        Parameters
+        ----------
+        d : dict
+            A sensor entry: ``"bias"`` (3 numbers) and ``"matrix"`` (3 × 3) are required,
+            ``"method"`` and ``"quality"`` optional; ``"unit"`` is not checked here (see
+            :meth:`ImuCalibration.from_dict`).
+
+        Returns
+        -------
+        TriadCalibration
+
+        Raises
+        ------
+        KeyError
+            ``"bias"`` or ``"matrix"`` is missing.
+        InputShapeError
+            Wrong shapes or non-finite values.
+        """
         return cls(
             np.array(d["bias"]),
             np.array(d["matrix"]),
@@ -140,7 +186,24 @@ class ImuCalibration:
     created: str = field(default_factory=lambda: datetime.now(UTC).isoformat(timespec="seconds"))
 
     def with_sensor(self, name: str, cal: TriadCalibration) -> ImuCalibration:
-        """A copy with sensor ``name`` ("gyr", "acc" or "mag") replaced."""
+        """A copy with one sensor's calibration replaced.
+
+        Parameters
+        ----------
+        name : {"gyr", "acc", "mag"}
+            Which sensor.
+        cal : TriadCalibration
+            Its new calibration.
+
+        Returns
+        -------
+        ImuCalibration
+
+        Raises
+        ------
+        ValueError
+            ``name`` is not one of the three sensors.
+        """
         if name not in UNITS:
             raise ValueError(f"sensor must be one of {sorted(UNITS)}; got {name!r}")
         return replace(self, **{name: cal})
@@ -154,6 +217,15 @@ class ImuCalibration:
         """Apply the calibration to raw samples (SI units; µT for the magnetometer).
 
         Sensors without a calibration pass through unchanged.
+
+        Parameters
+        ----------
+        gyr : array_like, shape (3,) or (N, 3), optional
+            Raw gyro samples, rad/s.
+        acc : array_like, shape (3,) or (N, 3), optional
+            Raw accelerometer samples, m/s².
+        mag : array_like, shape (3,) or (N, 3), optional
+            Raw magnetometer samples, µT.
 
         Returns
         -------
@@ -186,7 +258,18 @@ class ImuCalibration:
         return d
 
     def save(self, path: str | Path) -> Path:
-        """Write the JSON file (parent directories created); returns the path."""
+        """Write the JSON file (parent directories created).
+
+        Parameters
+        ----------
+        path : str or Path
+            File to write (overwritten if it exists).
+
+        Returns
+        -------
+        Path
+            ``path`` as a :class:`~pathlib.Path`.
+        """
         p = Path(path)
         p.parent.mkdir(parents=True, exist_ok=True)
         p.write_text(json.dumps(self.to_dict(), indent=2) + "\n", encoding="utf-8")
@@ -194,7 +277,25 @@ class ImuCalibration:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ImuCalibration:
-        """Parse a dict read from a calibration file, checking format, version and units."""
+        """Parse a dict read from a calibration file, checking format, version and units.
+
+        Parameters
+        ----------
+        d : dict
+            The decoded JSON (format in the module docstring). ``"format"`` and
+            ``"version"`` are required; ``"sensors"``, ``"alignment"``, ``"metadata"`` and
+            ``"created"`` are optional.
+
+        Returns
+        -------
+        ImuCalibration
+
+        Raises
+        ------
+        ValueError
+            Wrong format or version, an unknown sensor, or a sensor whose unit is not the one
+            in :data:`UNITS`.
+        """
         if d.get("format") != FORMAT:
             raise ValueError(f"not a poise calibration file (format {d.get('format')!r})")
         if d.get("version") != VERSION:
@@ -220,5 +321,20 @@ class ImuCalibration:
 
     @classmethod
     def load(cls, path: str | Path) -> ImuCalibration:
-        """Read a calibration file."""
+        """Read a calibration file.
+
+        Parameters
+        ----------
+        path : str or Path
+            A JSON file written by :meth:`save`.
+
+        Returns
+        -------
+        ImuCalibration
+
+        Raises
+        ------
+        ValueError
+            Not a poise calibration file (see :meth:`from_dict`), or not valid JSON.
+        """
         return cls.from_dict(json.loads(Path(path).read_text(encoding="utf-8")))

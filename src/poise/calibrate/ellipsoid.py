@@ -87,7 +87,18 @@ class EllipsoidFit:
     center_std: Array
 
     def apply(self, y: ArrayLike) -> Array:
-        """Corrected vectors ``(y − center) @ correctionᵀ``, shape like ``y``."""
+        """Corrected vectors ``(y − center) @ correctionᵀ``.
+
+        Parameters
+        ----------
+        y : array_like, shape (3,) or (N, 3)
+            Raw readings, in the unit of the fitted samples.
+
+        Returns
+        -------
+        ndarray, shape like ``y``
+            Corrected vectors, on the sphere of radius ``radius`` if the model holds.
+        """
         return (np.asarray(y, dtype=np.float64) - self.center) @ self.correction.T
 
 
@@ -131,6 +142,16 @@ def sphere_coverage(u: ArrayLike) -> float:
     The smallest eigenvalue of the normalised information matrix of the nine identifiable
     parameters, relative to the uniformly covered sphere (1). Two great circles, a single
     plane or six ± axis poses give 0; a hemisphere ≈ 0.02; 24 random poses ≈ 0.3–0.4.
+
+    Parameters
+    ----------
+    u : array_like, shape (N, 3)
+        Vectors in any unit (only their directions count); none may be zero.
+
+    Returns
+    -------
+    float
+        Coverage, dimensionless: 0 (parameters undetermined) … ≈1 (uniform sphere).
     """
     j = _coverage_rows(u)
     return float(np.linalg.eigvalsh(j.T @ j / len(j))[0] / _COVERAGE_SPHERE)

@@ -48,7 +48,25 @@ def noise_figure(
 ) -> Path:
     """Static samples per axis and their histograms with the Gaussian fit (thesis Fig 21).
 
-    ``scale`` multiplies the values for display (e.g. 180/π to show °/s); ``unit`` labels them.
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Sample times in s; gaps longer than 1.5 median steps break the trace.
+    x : array_like, shape (N, 3)
+        The static samples, in SI units (rad/s, m/s², µT).
+    st : NoiseStatistics
+        Their statistics (:func:`~poise.calibrate.noise.noise_statistics` of ``x``).
+    path : str or Path
+        PNG file to write (parent directories created).
+    unit : str
+        Axis label for the displayed values, e.g. "°/s".
+    scale : float, default 1.0
+        Multiplies the values for display (e.g. 180/π to show °/s from rad/s).
+
+    Returns
+    -------
+    Path
+        The written file.
     """
     tt, a = np.asarray(t, dtype=np.float64), np.asarray(x, dtype=np.float64) * scale
     if len(tt) > 2:  # break the trace between separate static segments
@@ -83,7 +101,24 @@ def gyro_angle_figure(
     reference_deg: float | None,
     path: str | Path,
 ) -> Path:
-    """Integrated angle before and after calibration against the reference (thesis Fig 22)."""
+    """Integrated angle before and after calibration against the reference (thesis Fig 22).
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Sample times in s.
+    raw_deg, calibrated_deg : array_like, shape (N,) or (N, K)
+        Angle integrated from the raw and from the calibrated gyro, in degrees.
+    reference_deg : float or None
+        Known angle of the turn in degrees, drawn as a dashed line (None: not drawn).
+    path : str or Path
+        PNG file to write (parent directories created).
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
     fig, ax = plt.subplots(figsize=(9, 4.5), constrained_layout=True)
     ax.plot(t, raw_deg, "C3", label="before calibration")
     ax.plot(t, calibrated_deg, "C0", label="after calibration")
@@ -95,7 +130,24 @@ def gyro_angle_figure(
 
 
 def minmax_figure(t: ArrayLike, acc: ArrayLike, res: MinMaxCalibration, path: str | Path) -> Path:
-    """Accelerometer axes during the slow rotation with their extremes (thesis Fig 23)."""
+    """Accelerometer axes during the slow rotation with their extremes (thesis Fig 23).
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Sample times in s.
+    acc : array_like, shape (N, 3)
+        Accelerometer samples, m/s².
+    res : MinMaxCalibration
+        The extremes found in them (:func:`~poise.calibrate.minmax.accel_minmax`).
+    path : str or Path
+        PNG file to write (parent directories created).
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
     a = np.asarray(acc)
     fig, ax = plt.subplots(figsize=(10, 4.5), constrained_layout=True)
     for i, name in enumerate("xyz"):
@@ -110,7 +162,24 @@ def minmax_figure(t: ArrayLike, acc: ArrayLike, res: MinMaxCalibration, path: st
 def ellipsoid_figure(
     raw: ArrayLike, calibrated: ArrayLike, radius: float, path: str | Path, *, unit: str
 ) -> Path:
-    """Raw and calibrated samples in the three coordinate planes, with the target circle."""
+    """Raw and calibrated samples in the three coordinate planes, with the target circle.
+
+    Parameters
+    ----------
+    raw, calibrated : array_like, shape (N, 3)
+        Samples before and after the ellipsoid correction (m/s² or µT).
+    radius : float
+        Radius of the target sphere in the same unit (g, or the local field strength).
+    path : str or Path
+        PNG file to write (parent directories created).
+    unit : str
+        Axis label, e.g. "m/s²" or "µT".
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
     r, c = np.asarray(raw), np.asarray(calibrated)
     fig, ax = plt.subplots(1, 3, figsize=(13, 4.5), constrained_layout=True)
     th = np.linspace(0, 2 * np.pi, 200)
@@ -131,7 +200,26 @@ def allan_figure(
     unit: str,
     scale: float = 1.0,
 ) -> Path:
-    """Allan deviation per axis with the fitted noise model."""
+    """Allan deviation per axis with the fitted noise model.
+
+    Parameters
+    ----------
+    ad : AllanDeviation
+        Allan deviation with C columns (:func:`~poise.calibrate.allan.allan_deviation`).
+    coefs : list of AllanCoefficients
+        Fitted noise terms, one per column of ``ad.adev`` (at least C).
+    path : str or Path
+        PNG file to write (parent directories created).
+    unit : str
+        Axis label for the displayed deviation, e.g. "°/s".
+    scale : float, default 1.0
+        Multiplies the deviation for display (e.g. 180/π to show °/s from rad/s).
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
     fig, ax = plt.subplots(figsize=(8, 5.5), constrained_layout=True)
     s = ad.adev.reshape(len(ad.tau), -1)
     for i in range(s.shape[1]):
@@ -144,7 +232,22 @@ def allan_figure(
 
 
 def sharpness_figure(model: SharpnessModel, path: str | Path, *, unit: str) -> Path:
-    """Noise variance against motion sharpness with the fitted line (thesis Fig 26)."""
+    """Noise variance against motion sharpness with the fitted line (thesis Fig 26).
+
+    Parameters
+    ----------
+    model : SharpnessModel
+        A fitted model (its ``alpha2`` and ``variance`` must be non-empty).
+    path : str or Path
+        PNG file to write (parent directories created).
+    unit : str
+        Unit of the error whose variance is plotted, e.g. "deg".
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
     fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
     ax.plot(model.alpha2, model.variance, "C0o", label="recordings")
     xs = np.linspace(0, model.alpha2.max() * 1.05, 50)
@@ -155,7 +258,22 @@ def sharpness_figure(model: SharpnessModel, path: str | Path, *, unit: str) -> P
 
 
 def alignment_figure(residuals: ArrayLike, path: str | Path, *, what: str) -> Path:
-    """Angle (°) between each pair of aligned directions: per pose, or per moving sample."""
+    """Angle (°) between each pair of aligned directions: per pose, or per moving sample.
+
+    Parameters
+    ----------
+    residuals : array_like, shape (M,)
+        Residual angle of each pair in rad (plotted in degrees; bars up to 60, else a line).
+    path : str or Path
+        PNG file to write (parent directories created).
+    what : str
+        Label of the x axis, e.g. "pose" or "sample".
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
     r = np.rad2deg(np.asarray(residuals, dtype=np.float64))
     fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
     k = np.arange(1, len(r) + 1)

@@ -90,6 +90,27 @@ def integrate_rate(gyr: ArrayLike, dt: float, bias: ArrayLike | None = None) -> 
 
     For a rotation about one fixed axis this is the rotation angle on that axis; it is *not*
     the attitude of a general 3-D motion (see :mod:`poise.rotation.kinematics`).
+
+    Parameters
+    ----------
+    gyr : array_like, shape (N, 3)
+        Gyro rates in rad/s.
+    dt : float
+        Sample period in s (> 0).
+    bias : array_like, shape (3,), optional
+        Gyro bias to subtract first, rad/s (default: none).
+
+    Returns
+    -------
+    ndarray, shape (N, 3)
+        Angle per axis in rad, 0 at the first sample.
+
+    Raises
+    ------
+    InputShapeError
+        ``gyr`` is not of shape (N, 3).
+    ValueError
+        ``dt`` is not positive.
     """
     g, _ = as_batch(gyr, "gyr", (3,))
     if not dt > 0:

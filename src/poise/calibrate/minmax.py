@@ -29,7 +29,25 @@ Array = NDArray[np.float64]
 
 
 def moving_average(x: ArrayLike, window: int) -> Array:
-    """Centred moving average over ``window`` samples of each column ('valid' part), (N−w+1, C)."""
+    """Centred moving average over ``window`` samples of each column ('valid' part).
+
+    Parameters
+    ----------
+    x : array_like, shape (N, C)
+        Samples, any unit.
+    window : int
+        Averaging length in samples; ≤ 1 returns a copy of ``x`` unchanged.
+
+    Returns
+    -------
+    ndarray, shape (N − window + 1, C)
+        The averages, unit of ``x``.
+
+    Raises
+    ------
+    DegenerateInputError
+        Fewer than ``window`` samples.
+    """
     a = np.asarray(x, dtype=np.float64)
     if window <= 1:
         return a.copy()
@@ -99,7 +117,18 @@ class MinMaxCalibration:
         return np.diag(1.0 / self.scale)
 
     def format_table(self, title: str = "Acc") -> str:
-        """The result laid out like the thesis's Tables 1 and 2."""
+        """The result laid out like the thesis's Tables 1 and 2.
+
+        Parameters
+        ----------
+        title : str, default "Acc"
+            Heading of the first column.
+
+        Returns
+        -------
+        str
+            Four lines: header, X, Y, Z (m/s², two decimals).
+        """
         head = (
             f"{title:<8}{'Positive (m/s^2)':>18}{'Negative (m/s^2)':>18}"
             f"{'Zero state error (m/s^2)':>26}{'Scaling error':>15}"

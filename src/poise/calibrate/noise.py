@@ -46,7 +46,18 @@ class AxisNoise:
     edges: Array
 
     def density(self, x: ArrayLike) -> Array:
-        """The fitted normal density at ``x``."""
+        """The fitted normal density at ``x``.
+
+        Parameters
+        ----------
+        x : array_like
+            Values in the unit of the samples, any shape.
+
+        Returns
+        -------
+        ndarray
+            Probability density (1/unit), same shape as ``x``.
+        """
         return stats.norm.pdf(np.asarray(x, dtype=np.float64), self.gauss_mu, self.gauss_sigma)
 
 
@@ -81,7 +92,20 @@ class NoiseStatistics:
         return np.sqrt(self.variance)
 
     def format_table(self, unit: str, scale: float = 1.0) -> str:
-        """A text table; values multiplied by ``scale`` (e.g. 180/π for °/s) in ``unit``."""
+        """A text table of the statistics per axis.
+
+        Parameters
+        ----------
+        unit : str
+            Label of the displayed unit, e.g. "°/s".
+        scale : float, default 1.0
+            Multiplies the values (variances by ``scale²``), e.g. 180/π for °/s from rad/s.
+
+        Returns
+        -------
+        str
+            Header and one line per axis (mean, variance, std, Gaussian σ, KS p-value).
+        """
         lines = [
             f"{'axis':<6}{'mean':>12}{'variance':>14}{'std':>12}{'gauss σ':>12}{'KS p':>8}"
             f"   ({unit}; variance in ({unit})²)"

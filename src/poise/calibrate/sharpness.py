@@ -105,7 +105,18 @@ class SharpnessModel:
     r2: float = float("nan")
 
     def predict(self, alpha2: ArrayLike) -> Array:
-        """Noise variance at sharpness ``alpha2``."""
+        """Noise variance at sharpness ``alpha2``.
+
+        Parameters
+        ----------
+        alpha2 : array_like
+            Sharpness ᾱ² in (rad/s²)², any shape.
+
+        Returns
+        -------
+        ndarray
+            Predicted variance (unit²), same shape as ``alpha2``.
+        """
         return self.slope * np.asarray(alpha2, dtype=np.float64) + self.intercept
 
 

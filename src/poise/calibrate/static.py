@@ -134,7 +134,18 @@ class StaticSegments:
     segments: list[tuple[int, int]]
 
     def means(self, x: ArrayLike) -> Array:
-        """Mean of ``x`` (N, 3) over each segment, shape (M, 3)."""
+        """Mean of ``x`` over each segment.
+
+        Parameters
+        ----------
+        x : array_like, shape (N, C)
+            Samples aligned with ``mask`` (e.g. accelerometer (N, 3) in m/s²).
+
+        Returns
+        -------
+        ndarray, shape (M, C)
+            One mean per segment, in time order, unit of ``x``.
+        """
         a = np.asarray(x, dtype=np.float64)
         return np.array([a[s:e].mean(axis=0) for s, e in self.segments]).reshape(-1, a.shape[1])
 

@@ -145,7 +145,22 @@ class PhysicalLimit:
 
 
 def state_feedback_policy(K: NDArray[np.float64], dt: float, u_limit: float) -> PolicyFactory:
-    """A factory of fresh ``u = −K x`` policies (saturated to ``±u_limit``) for the search."""
+    """A factory of fresh ``u = −K x`` policies (saturated to ``±u_limit``) for the search.
+
+    Parameters
+    ----------
+    K : ndarray, shape (1, n)
+        State-feedback gain on the full plant state (see :class:`StateFeedbackController`).
+    dt : float
+        Controller period in s.
+    u_limit : float
+        Output saturation in the plant's input unit (A or V), > 0.
+
+    Returns
+    -------
+    callable
+        ``make() -> policy``, with ``policy(x) -> u`` a new :class:`StateFeedbackController`.
+    """
 
     def make() -> Callable[[NDArray[np.float64]], float]:
         ctrl = StateFeedbackController(K, dt, u_min=-u_limit, u_max=u_limit)
@@ -155,7 +170,18 @@ def state_feedback_policy(K: NDArray[np.float64], dt: float, u_limit: float) -> 
 
 
 def pid_policy(params: PIDParams) -> PolicyFactory:
-    """A factory of fresh PID policies regulating θ (state index 0) to 0."""
+    """A factory of fresh PID policies regulating θ (state index 0) to 0.
+
+    Parameters
+    ----------
+    params : PIDParams
+        PID gains and limits, with ``dt`` the controller period.
+
+    Returns
+    -------
+    callable
+        ``make() -> policy``, with ``policy(x) -> u`` a new :class:`PID` fed ``x[0]``.
+    """
 
     def make() -> Callable[[NDArray[np.float64]], float]:
         pid = PID(params)
@@ -179,7 +205,25 @@ def _initial_state(plant: Plant, theta0: float) -> NDArray[np.float64]:
 def recovers(
     plant: Plant, make_policy: PolicyFactory, theta0: float, settings: CaptureSettings
 ) -> bool:
-    """True when a fresh policy recovers the plant from tilt ``theta0`` (rad) at rest."""
+    """True when a fresh policy recovers the plant from tilt ``theta0`` (rad) at rest.
+
+    Parameters
+    ----------
+    plant : Plant
+        Nonlinear plant (its drive limits apply).
+    make_policy : callable
+        Returns a fresh ``policy(x) -> u`` (see :func:`state_feedback_policy`).
+    theta0 : float
+        Initial tilt in rad; every other state starts at 0.
+    settings : CaptureSettings
+        Duration, period, tolerances and fall angle of the trial.
+
+    Returns
+    -------
+    bool
+        The body never reached the fall angle (and the state stayed finite), ``|θ|`` and
+        ``|θ̇|`` end within tolerance, and the wheel is not at its speed limit.
+    """
     fall = settings.fall_angle
     traj = simulate(
         plant,
@@ -337,12 +381,30 @@ def bang_bang_recovery(
     Finds the switch time by bisection (an early switch stops short of the upright, a late
     one overshoots it); the switch falls between integration steps exactly.
 
+    Parameters
+    ----------
+    plant : ReactionWheelPendulum
+        Nonlinear plant with an ``input_limit``.
+    theta0 : float
+        Initial tilt in rad (body and wheel at rest), ≤ :func:`physical_limit`.
+    dt : float, default 1 ms
+        Integration step in s.
+    t_max : float, default 20 s
+        Longest push considered.
+    iterations : int, default 60
+        Most bisection steps on the switch time (stops earlier at 1 ns).
+
     Returns
     -------
     t_switch : float
         Switch time in s.
     trajectory : Trajectory
         The run with that switch, ending when ``θ̇`` reaches 0 or ``θ`` crosses 0.
+
+    Raises
+    ------
+    ParameterError
+        The plant has no ``input_limit``, or ``theta0`` is beyond the physical limit.
     """
     push = _push_input(plant)
     x0 = _initial_state(plant, theta0)

@@ -152,7 +152,25 @@ class EquilibriumType(Enum):
 
 
 def classify_equilibrium(eigenvalues: ArrayLike, tol: float = 1e-9) -> EquilibriumType:
-    """Classify a 2-D linear equilibrium from its two eigenvalues."""
+    """Classify a 2-D linear equilibrium from its two eigenvalues.
+
+    Parameters
+    ----------
+    eigenvalues : array_like, shape (2,)
+        Eigenvalues of the planar system matrix, 1/s (real or complex).
+    tol : float, default 1e-9
+        Absolute tolerance in 1/s: an eigenvalue with ``|λ| ≤ tol`` is zero (degenerate),
+        imaginary parts ``≤ tol`` count as real and real parts ``≤ tol`` as zero (centre).
+
+    Returns
+    -------
+    EquilibriumType
+
+    Raises
+    ------
+    ParameterError
+        Not exactly two eigenvalues.
+    """
     lam = np.asarray(eigenvalues, dtype=complex)
     if lam.shape != (2,):
         raise ParameterError(f"need the 2 eigenvalues of a planar system; got {lam.shape}")
@@ -288,6 +306,20 @@ def pd_closed_loop_tf(
     """``θ/r`` for PD error feedback on the pendulum, by (4.6) (corrected 4.35).
 
     ``C(s) = K_p + K_d s``, ``P(s) = 1/(m l² s² + b s − m g l)``, ``H = CP/(1 + CP)``.
+
+    Parameters
+    ----------
+    kp : float
+        Proportional gain ``K_p`` in N·m/rad.
+    kd : float
+        Derivative gain ``K_d`` in N·m·s/rad.
+    params : InvertedPendulumParams, optional
+        The pendulum (default: ``InvertedPendulumParams()``).
+
+    Returns
+    -------
+    control.TransferFunction
+        Closed loop ``θ/r`` (minimal realisation).
     """
     num, den = InvertedPendulum(params).transfer_function_coefficients()
     C = control.tf([kd, kp], [1.0])

@@ -35,7 +35,21 @@ __all__ = ["default_bryson_maxima", "default_pd_gains", "lqr_design_report", "pi
 
 
 def default_bryson_maxima(preset: PlantPreset) -> tuple[NDArray[np.float64], float]:
-    """Bryson maxima used by default: 0.05 rad, 0.5 rad/s, half the wheel speed limit, u_max."""
+    """Bryson maxima used by default: 0.05 rad, 0.5 rad/s, half the wheel speed limit, u_max.
+
+    Parameters
+    ----------
+    preset : PlantPreset
+        A reaction-wheel preset (:func:`poise.plants.presets.get_preset`).
+
+    Returns
+    -------
+    x_max : ndarray, shape (n,)
+        ``[0.05 rad, 0.5 rad/s, ω_max/2 (rad/s)]``, plus ``i_max`` (A) when the current is a
+        state.
+    u_max : float
+        The drive's input limit (A or V).
+    """
     plant = preset.plant()
     x_max = [0.05, 0.5, 0.5 * preset.params.motor.speed_limit]
     if plant.n_states == 4:
@@ -50,6 +64,26 @@ def default_pd_gains(preset: PlantPreset, pole: float | None = None) -> tuple[fl
     and ``u = −K_p θ − K_d θ̇`` error feedback: ``s² − b K_d s − (a + b K_p) = (s + p)²``,
     so ``K_d = −2p/b`` and ``K_p = −(p² + a)/b`` (negative for this plant: positive motor
     current tilts the body back).
+
+    Parameters
+    ----------
+    preset : PlantPreset
+        A reaction-wheel preset.
+    pole : float, optional
+        Double-pole rate ``p`` in 1/s (> 0); default ``√a``, the open-loop unstable pole of
+        the tilt equation.
+
+    Returns
+    -------
+    kp : float
+        ``K_p`` in [u]/rad ([u] = A or V, the preset's input).
+    kd : float
+        ``K_d`` in [u]·s/rad.
+
+    Raises
+    ------
+    ParameterError
+        ``pole`` not finite and positive.
     """
     A, B = preset.plant().linearize()
     a, b = float(A[1, 0]), float(-B[1, 0])
@@ -241,6 +275,43 @@ def pid_design_report(
     of the sampled loop (ZOH plant and the PID's own ``C(z)``), every internal mode kept: the
     wheel-speed mode is not controlled by a tilt PID, and an integral on θ cancels the
     plant's zero at ``s = 0``, leaving a marginal mode (reported by the stability class).
+
+    Parameters
+    ----------
+    preset_name : str
+        ``"cubli"`` or ``"thesis"``.
+    kp : float, optional
+        Proportional gain in [u]/rad ([u] = A or V, the preset's input); default from
+        :func:`default_pd_gains`.
+    ki : float, default 0
+        Integral gain in [u]/(rad·s).
+    kd : float, optional
+        Derivative gain in [u]·s/rad; default from :func:`default_pd_gains`.
+    derivative_filter : float, default 0
+        Time constant of the derivative filter in s (0: unfiltered difference).
+    dt : float, optional
+        Controller period in s (default the preset's).
+    pole : float, optional
+        Double-pole rate in 1/s for the default gains (see :func:`default_pd_gains`).
+    tilt_deg : float, default 2
+        Initial tilt for the step (recovery) metrics, in degrees.
+    t_end : float, default 3
+        Simulated time of each run in s.
+    capture : bool, default True
+        Compute the capture region and the physical limit.
+
+    Returns
+    -------
+    dict
+        Plant, gains, closed-loop poles (z and s), stability, ranks, step metrics and (with
+        ``capture``) the capture region and physical limit.
+
+    Raises
+    ------
+    ParameterError
+        Unknown preset or non-positive ``pole``.
+    ControllerConfigError
+        Invalid gains, filter or period (from :class:`PIDParams`).
     """
     preset = get_preset(preset_name)
     plant = preset.plant()

@@ -8,6 +8,7 @@ sample time. Values are written with 9 significant digits, enough to round-trip 
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import json
 import math
 import re
@@ -30,6 +31,18 @@ def to_jsonable(obj: Any) -> Any:
     """Convert numpy arrays/scalars, complex numbers, Enums and dataclasses for JSON.
 
     Complex values become ``{"re": …, "im": …}``; NaN and ±inf become ``None``.
+
+    Parameters
+    ----------
+    obj : object
+        Any value; mappings (keys made ``str``), lists, tuples, arrays and dataclass instances
+        are converted recursively, Enums by their value; other objects are returned as is.
+
+    Returns
+    -------
+    object
+        Built of dict, list, str, int, float, bool and None when ``obj`` holds only the
+        types above.
     """
     if isinstance(obj, Mapping):
         return {str(k): to_jsonable(v) for k, v in obj.items()}
@@ -51,7 +64,25 @@ def to_jsonable(obj: Any) -> Any:
 
 
 def to_json(data: Mapping[str, Any], path: str | Path | None = None) -> str:
-    """Serialise ``data`` (see :func:`to_jsonable`) as indented JSON; write it if ``path``."""
+    """Serialise ``data`` (see :func:`to_jsonable`) as indented JSON; write it if ``path``.
+
+    Parameters
+    ----------
+    data : mapping
+        The report (e.g. :func:`poise.control.lqr_design_report`).
+    path : str or Path, optional
+        File to write (overwritten); default: only return the text.
+
+    Returns
+    -------
+    str
+        The JSON text, ending with a newline.
+
+    Raises
+    ------
+    TypeError
+        A value :func:`to_jsonable` leaves in a form ``json`` cannot serialise.
+    """
     text = json.dumps(to_jsonable(data), indent=2, allow_nan=False) + "\n"
     if path is not None:
         Path(path).write_text(text, encoding="utf-8")
@@ -59,7 +90,23 @@ def to_json(data: Mapping[str, Any], path: str | Path | None = None) -> str:
 
 
 def c_float_literal(value: float) -> str:
-    """A C ``float`` literal for ``value`` (9 significant digits, always with ``.`` or ``e``)."""
+    """A C ``float`` literal for ``value`` (9 significant digits, always with ``.`` or ``e``).
+
+    Parameters
+    ----------
+    value : float
+        A finite number.
+
+    Returns
+    -------
+    str
+        E.g. ``"1.0f"``, ``"-0.333333343f"``, ``"1e-12f"``.
+
+    Raises
+    ------
+    ControllerConfigError
+        ``value`` is NaN or infinite.
+    """
     v = float(value)
     if not math.isfinite(v):
         raise ControllerConfigError(f"cannot export a non-finite gain ({v}) to C")
@@ -136,8 +183,43 @@ def c_header(
     return "\n".join(lines) + "\n"
 
 
+#: The keyword-only arguments of :func:`c_header` (what :func:`write_c_header` forwards).
+_C_HEADER_KEYS = frozenset(
+    p.name for p in inspect.signature(c_header).parameters.values() if p.kind is p.KEYWORD_ONLY
+)
+
+
 def write_c_header(path: str | Path, arrays: Mapping[str, ArrayLike], **kwargs: Any) -> str:
-    """Write :func:`c_header` to ``path`` and return the text."""
+    """Write :func:`c_header` to ``path`` and return the text.
+
+    Parameters
+    ----------
+    path : str or Path
+        Header file to write (overwritten).
+    arrays : mapping of str to array_like
+        C identifiers to 1-D or 2-D gains (see :func:`c_header`).
+    **kwargs
+        The keyword arguments of :func:`c_header`: ``guard``, ``comment``, ``scalars``,
+        ``int_defines``.
+
+    Returns
+    -------
+    str
+        The header text.
+
+    Raises
+    ------
+    TypeError
+        A keyword that :func:`c_header` does not take.
+    ControllerConfigError
+        An invalid identifier, a non-finite value or an array of more than 2 dimensions.
+    """
+    unknown = sorted(set(kwargs) - _C_HEADER_KEYS)
+    if unknown:
+        raise TypeError(
+            f"write_c_header got unexpected keyword(s) {', '.join(map(repr, unknown))}; "
+            f"accepted: {', '.join(sorted(_C_HEADER_KEYS))}"
+        )
     text = c_header(arrays, **kwargs)
     Path(path).write_text(text, encoding="utf-8")
     return text

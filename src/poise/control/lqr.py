@@ -135,8 +135,30 @@ def check_weights(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Check LQR weights: ``Q`` (n, n) symmetric PSD, ``R`` (m, m) symmetric PD.
 
-    Scalars are accepted for 1×1 weights. Raises :class:`~poise.errors.InputShapeError` for a
-    wrong shape and :class:`WeightMatrixError` for asymmetry or indefiniteness.
+    Scalars are accepted for 1×1 weights.
+
+    Parameters
+    ----------
+    Q : array_like, shape (n, n)
+        State weight (or noise covariance), symmetric positive semidefinite.
+    R : array_like, shape (m, m)
+        Input weight (or noise covariance), symmetric positive definite.
+    n, m : int
+        Expected sizes of ``Q`` and ``R``.
+    q_name, r_name : str, default "Q", "R"
+        Names used in the error messages (e.g. "QN", "RN" for an observer).
+
+    Returns
+    -------
+    Q, R : ndarray
+        The symmetrised weights, shapes (n, n) and (m, m).
+
+    Raises
+    ------
+    InputShapeError
+        A wrong shape.
+    WeightMatrixError
+        Asymmetry (beyond 1e-10 relative), ``Q`` indefinite or ``R`` not definite.
     """
     Qm = as_matrix(Q, q_name, (n, n))
     Rm = as_matrix(R, r_name, (m, m))
@@ -173,6 +195,25 @@ def discretize(
     """Zero-order-hold discretisation ``(A_d, B_d) = (e^{A dt}, ∫₀^{dt} e^{As} ds B)``.
 
     Computed from the exponential of the block matrix ``[[A, B], [0, 0]] dt``.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    B : array_like, shape (n, m)
+        Input matrix.
+    dt : float
+        Sample time in s (finite, > 0).
+
+    Returns
+    -------
+    A_d : ndarray, shape (n, n)
+    B_d : ndarray, shape (n, m)
+
+    Raises
+    ------
+    InputShapeError
+        Wrong shapes, or ``dt`` not a positive finite time.
     """
     Am = as_matrix(A, "A")
     n = Am.shape[0]
@@ -259,6 +300,25 @@ def dlqr(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike, dt: float) -> L
     Minimises ``Σ x[k]ᵀQx[k] + u[k]ᵀRu[k]``. Pass a model already discretised (e.g. with
     :func:`discretize`); ``dt`` (s) is recorded in the result.
 
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        Discrete state matrix.
+    B : array_like, shape (n, m)
+        Discrete input matrix.
+    Q : array_like, shape (n, n)
+        Symmetric positive semidefinite state weight.
+    R : array_like, shape (m, m)
+        Symmetric positive definite input weight.
+    dt : float
+        Sample time in s (> 0).
+
+    Returns
+    -------
+    LQRDesign
+        ``K = (R + BᵀSB)⁻¹BᵀSA`` with ``S`` the DARE solution; ``u[k] = −K x[k]``; poles in
+        the z-plane.
+
     Raises
     ------
     InputShapeError, WeightMatrixError, UncontrollableError, UnobservableError
@@ -282,7 +342,28 @@ def augment_integral(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Append integrators ``ż = C_int x`` (discrete: ``z[k+1] = z[k] + dt C_int x[k]``).
 
-    Returns the augmented ``(A_a, B_a)`` of the state ``[x, z]``.
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix (continuous for ``dt=None``, else already discretised).
+    B : array_like, shape (n, m)
+        Input matrix (likewise).
+    C_int : array_like, shape (q, n)
+        Outputs to integrate.
+    dt : float, optional
+        Sample time in s of a discrete model (default ``None``: continuous).
+
+    Returns
+    -------
+    A_a : ndarray, shape (n + q, n + q)
+        State matrix of ``[x, z]``.
+    B_a : ndarray, shape (n + q, m)
+        ``[B; 0]``.
+
+    Raises
+    ------
+    InputShapeError
+        Shapes that do not fit together.
     """
     Am, Bm = _ab(A, B)
     n, m = Bm.shape
@@ -308,6 +389,32 @@ def lqr_integral(
     ``A``, ``B`` are continuous for ``dt=None`` and already discretised otherwise. ``Q`` is
     the ``(n + q, n + q)`` weight of the augmented state ``[x, z]``. The gain's last ``q``
     columns act on the integrator states: ``u = −K_x x − K_z z``.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    B : array_like, shape (n, m)
+        Input matrix.
+    C_int : array_like, shape (q, n)
+        Outputs to integrate (and so to hold at their setpoint without steady error).
+    Q : array_like, shape (n + q, n + q)
+        Symmetric positive semidefinite weight of ``[x, z]``.
+    R : array_like, shape (m, m)
+        Symmetric positive definite input weight.
+    dt : float, optional
+        Sample time in s of a discrete design (default ``None``: continuous).
+
+    Returns
+    -------
+    LQRDesign
+        ``K`` of shape (m, n + q), ``n_integrators = q``.
+
+    Raises
+    ------
+    InputShapeError, WeightMatrixError, UncontrollableError, UnobservableError
+        As :func:`lqr` / :func:`dlqr` on the augmented model; :class:`UncontrollableError`
+        typically when ``C_int x`` has a zero at s = 0 (z = 1).
     """
     Aa, Ba = augment_integral(A, B, C_int, dt)
     try:
@@ -325,9 +432,30 @@ def lqr_integral(
 def place_poles(A: ArrayLike, B: ArrayLike, poles: ArrayLike, dt: float | None = None) -> LQRDesign:
     """Pole placement by ``control.place``: ``K`` with ``eig(A − B K) = poles``.
 
-    Raises :class:`UncontrollableError` if (A, B) is not controllable and
-    :class:`~poise.errors.InputShapeError` for a wrong number of poles or a set that is not
-    closed under complex conjugation.
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    B : array_like, shape (n, m)
+        Input matrix.
+    poles : array_like, shape (n,)
+        Desired closed-loop eigenvalues, closed under complex conjugation (1/s, or z-plane
+        values for a discrete model).
+    dt : float, optional
+        Sample time in s, recorded in the result when ``A``, ``B`` are discrete (default
+        ``None``: continuous).
+
+    Returns
+    -------
+    LQRDesign
+        ``K`` with ``u = −K x``; ``S``, ``Q`` and ``R`` are zeros.
+
+    Raises
+    ------
+    UncontrollableError
+        (A, B) is not controllable.
+    InputShapeError
+        A wrong number of poles, or a set not closed under complex conjugation.
     """
     Am, Bm = _ab(A, B)
     n, m = Bm.shape
@@ -382,7 +510,32 @@ def lqe(A: ArrayLike, G: ArrayLike, C: ArrayLike, QN: ArrayLike, RN: ArrayLike) 
     """Continuous steady-state Kalman gain by ``control.lqe`` (for LQG).
 
     Model ``ẋ = Ax + Bu + Gw``, ``y = Cx + v`` with ``E[wwᵀ] = QN`` (PSD) and ``E[vvᵀ] = RN``
-    (PD). Raises :class:`UnobservableError` if (A, C) is not detectable.
+    (PD).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    G : array_like, shape (n, k)
+        Process-noise input matrix.
+    C : array_like, shape (p, n)
+        Output matrix.
+    QN : array_like, shape (k, k)
+        Process-noise intensity, symmetric positive semidefinite.
+    RN : array_like, shape (p, p)
+        Measurement-noise intensity, symmetric positive definite.
+
+    Returns
+    -------
+    ObserverDesign
+        ``L`` (n, p), error covariance ``P`` and the poles of ``A − L C``.
+
+    Raises
+    ------
+    InputShapeError, WeightMatrixError
+        Wrong shapes, or noise matrices not symmetric (semi)definite.
+    UnobservableError
+        (A, C) is not detectable.
     """
     Am, Gm, Cm, QNm, RNm = _observer_inputs(A, G, C, QN, RN)
     _check_detectable(Am, Cm, discrete=False)
@@ -397,6 +550,34 @@ def dlqe(
 
     Model ``x[k+1] = A x[k] + B u[k] + G w[k]``, ``y[k] = C x[k] + v[k]``. ``M`` is the gain
     of the measurement update ``x̂[k|k] = x̂[k|k−1] + M (y[k] − C x̂[k|k−1])``; ``L = A M``.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        Discrete state matrix.
+    G : array_like, shape (n, k)
+        Process-noise input matrix.
+    C : array_like, shape (p, n)
+        Output matrix.
+    QN : array_like, shape (k, k)
+        Covariance of ``w[k]``, symmetric positive semidefinite.
+    RN : array_like, shape (p, p)
+        Covariance of ``v[k]``, symmetric positive definite.
+    dt : float
+        Sample time in s (> 0), recorded in the result.
+
+    Returns
+    -------
+    ObserverDesign
+        ``L``, ``M`` (both (n, p)), the a-priori covariance ``P`` and the poles of
+        ``A − L C``.
+
+    Raises
+    ------
+    InputShapeError, WeightMatrixError
+        Wrong shapes, bad noise matrices, or ``dt`` not a positive finite time.
+    UnobservableError
+        (A, C) is not detectable.
     """
     Am, Gm, Cm, QNm, RNm = _observer_inputs(A, G, C, QN, RN)
     if not (math.isfinite(dt) and dt > 0):

@@ -177,6 +177,23 @@ def transfer_function(sys: control.StateSpace) -> control.TransferFunction:
 
     The result is cross-checked against a direct solve of ``(sI − A) X = B`` at three points
     off the spectrum; a mismatch beyond 1e-6 (relative) raises ``RuntimeError``.
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+        Continuous or discrete model (for a discrete one, ``H(z)``).
+
+    Returns
+    -------
+    control.TransferFunction
+        With the same sample time as ``sys``.
+
+    Raises
+    ------
+    InputShapeError
+        ``sys`` is not a ``control.StateSpace``.
+    RuntimeError
+        The conversion fails the pointwise check (ill-conditioned model).
     """
     if not isinstance(sys, control.StateSpace):
         raise InputShapeError(f"sys must be a control.StateSpace; got {type(sys).__name__}")
@@ -201,7 +218,23 @@ def transfer_function(sys: control.StateSpace) -> control.TransferFunction:
 
 
 def poles(sys: control.StateSpace | control.TransferFunction | ArrayLike) -> NDArray[np.complex128]:
-    """Poles of a system, or eigenvalues of a square matrix ``A`` (they coincide, 4.19)."""
+    """Poles of a system, or eigenvalues of a square matrix ``A`` (they coincide, 4.19).
+
+    Parameters
+    ----------
+    sys : StateSpace, TransferFunction or array_like, shape (n, n)
+        A python-control system, or a state matrix.
+
+    Returns
+    -------
+    ndarray of complex
+        The poles (1/s, or z-plane values for a discrete system), in no particular order.
+
+    Raises
+    ------
+    InputShapeError
+        A matrix that is not square.
+    """
     if isinstance(sys, control.StateSpace | control.TransferFunction):
         return np.asarray(sys.poles())
     A = as_matrix(sys, "A")
@@ -306,25 +339,79 @@ def _ab(A: ArrayLike, B: ArrayLike, bname: str) -> tuple[NDArray[np.float64], ND
 
 
 def controllability_matrix(A: ArrayLike, B: ArrayLike) -> NDArray[np.float64]:
-    """``[B, AB, …, A^{n−1}B]`` (n, n·m) via ``control.ctrb`` (corrected 4.21)."""
+    """``[B, AB, …, A^{n−1}B]`` via ``control.ctrb`` (corrected 4.21).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    B : array_like, shape (n, m)
+        Input matrix.
+
+    Returns
+    -------
+    ndarray, shape (n, n·m)
+    """
     Am, Bm = _ab(A, B, "B")
     return np.asarray(control.ctrb(Am, Bm))
 
 
 def observability_matrix(A: ArrayLike, C: ArrayLike) -> NDArray[np.float64]:
-    """``[C; CA; …; CA^{n−1}]`` (n·p, n) via ``control.obsv`` (4.20)."""
+    """``[C; CA; …; CA^{n−1}]`` via ``control.obsv`` (4.20).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    C : array_like, shape (p, n)
+        Output matrix.
+
+    Returns
+    -------
+    ndarray, shape (n·p, n)
+    """
     Am, Cm = _ab(A, C, "C")
     return np.asarray(control.obsv(Am, Cm))
 
 
 def controllability(A: ArrayLike, B: ArrayLike, rtol: float | None = None) -> RankReport:
-    """Rank of the controllability matrix (4.21); ``report.full`` means controllable."""
+    """Rank of the controllability matrix (4.21); ``report.full`` means controllable.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    B : array_like, shape (n, m)
+        Input matrix.
+    rtol : float, optional
+        Relative SVD tolerance (default ``max(r, c) · ε``, see :func:`numerical_rank`).
+
+    Returns
+    -------
+    RankReport
+        ``size = n``.
+    """
     n = as_matrix(A, "A").shape[0]
     return numerical_rank(controllability_matrix(A, B), rtol, size=n)
 
 
 def observability(A: ArrayLike, C: ArrayLike, rtol: float | None = None) -> RankReport:
-    """Rank of the observability matrix (4.20); ``report.full`` means observable."""
+    """Rank of the observability matrix (4.20); ``report.full`` means observable.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    C : array_like, shape (p, n)
+        Output matrix.
+    rtol : float, optional
+        Relative SVD tolerance (default ``max(r, c) · ε``, see :func:`numerical_rank`).
+
+    Returns
+    -------
+    RankReport
+        ``size = n``.
+    """
     n = as_matrix(A, "A").shape[0]
     return numerical_rank(observability_matrix(A, C), rtol, size=n)
 
@@ -349,13 +436,43 @@ def _pbh_modes(A: NDArray[np.float64], M: NDArray[np.float64], rtol: float, stac
 
 
 def uncontrollable_modes(A: ArrayLike, B: ArrayLike, rtol: float = 1e-9) -> NDArray[np.complex128]:
-    """Eigenvalues ``λ`` of ``A`` with ``rank [A − λI, B] < n`` (the PBH test)."""
+    """Eigenvalues ``λ`` of ``A`` with ``rank [A − λI, B] < n`` (the PBH test).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    B : array_like, shape (n, m)
+        Input matrix.
+    rtol : float, default 1e-9
+        A singular value of the PBH matrix counts when above ``rtol · max(1, ‖[A, B]‖₂)``.
+
+    Returns
+    -------
+    ndarray of complex
+        The uncontrollable eigenvalues (empty when (A, B) is controllable).
+    """
     Am, Bm = _ab(A, B, "B")
     return _pbh_modes(Am, Bm, rtol, "h")
 
 
 def unobservable_modes(A: ArrayLike, C: ArrayLike, rtol: float = 1e-9) -> NDArray[np.complex128]:
-    """Eigenvalues ``λ`` of ``A`` with ``rank [A − λI; C] < n`` (the PBH test)."""
+    """Eigenvalues ``λ`` of ``A`` with ``rank [A − λI; C] < n`` (the PBH test).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    C : array_like, shape (p, n)
+        Output matrix.
+    rtol : float, default 1e-9
+        A singular value of the PBH matrix counts when above ``rtol · max(1, ‖[A; C]‖₂)``.
+
+    Returns
+    -------
+    ndarray of complex
+        The unobservable eigenvalues (empty when (A, C) is observable).
+    """
     Am, Cm = _ab(A, C, "C")
     return _pbh_modes(Am, Cm, rtol, "v")
 
@@ -365,12 +482,42 @@ def _unstable(modes: NDArray[np.complex128], discrete: bool, tol: float = 1e-9) 
 
 
 def is_stabilizable(A: ArrayLike, B: ArrayLike, dt: float | None = None) -> bool:
-    """True when every uncontrollable mode is asymptotically stable."""
+    """True when every uncontrollable mode is asymptotically stable.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    B : array_like, shape (n, m)
+        Input matrix.
+    dt : float, optional
+        Sample time in s when ``A`` is discrete (stable means ``|λ| < 1``); default ``None``:
+        continuous (``Re λ < 0``).
+
+    Returns
+    -------
+    bool
+    """
     return _unstable(uncontrollable_modes(A, B), _check_dt(dt) is not None).size == 0
 
 
 def is_detectable(A: ArrayLike, C: ArrayLike, dt: float | None = None) -> bool:
-    """True when every unobservable mode is asymptotically stable."""
+    """True when every unobservable mode is asymptotically stable.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    C : array_like, shape (p, n)
+        Output matrix.
+    dt : float, optional
+        Sample time in s when ``A`` is discrete (stable means ``|λ| < 1``); default ``None``:
+        continuous (``Re λ < 0``).
+
+    Returns
+    -------
+    bool
+    """
     return _unstable(unobservable_modes(A, C), _check_dt(dt) is not None).size == 0
 
 
@@ -379,6 +526,20 @@ def closed_loop_tf(controller: Any, plant: Any) -> Any:
 
     Uses ``control.feedback(C * P, 1)``; with state-space arguments every internal mode is
     kept (pole–zero cancellations are not hidden).
+
+    Parameters
+    ----------
+    controller : control.LTI or float
+        ``C(s)`` (or ``C(z)``), a ``TransferFunction`` or ``StateSpace``; a number is a
+        static gain.
+    plant : control.LTI
+        ``P(s)`` (or ``P(z)``, with the same sample time as ``controller``).
+
+    Returns
+    -------
+    control.LTI
+        The closed loop, a ``StateSpace`` if either argument is one, else a
+        ``TransferFunction``.
     """
     return control.feedback(controller * plant, 1)
 
@@ -410,6 +571,19 @@ def state_transition_series(A: ArrayLike, t: float, terms: int = 30) -> NDArray[
     """The truncated power series ``Σ_{k<terms} (At)^k / k!`` of (4.12) — a reference only.
 
     Accurate for ``‖At‖`` of order one; use :func:`state_transition_matrix` in practice.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    t : float
+        Time in s.
+    terms : int, default 30
+        Number of terms kept (k = 0 … terms − 1).
+
+    Returns
+    -------
+    ndarray, shape (n, n)
     """
     Am = as_matrix(A, "A")
     n = Am.shape[0]

@@ -197,6 +197,28 @@ def recovery_metrics(
     recovered) and measured with :func:`step_metrics` against a final value of 1 — so
     overshoot is the percentage by which ``y`` crosses zero, relative to ``|y[0]|``, and the
     steady-state error is the residual ``y[-1]/y[0]``.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Times in s, increasing.
+    y : array_like, shape (N,)
+        Regulated output (e.g. the tilt in rad), ``y[0] ≠ 0``.
+    u : array_like, shape (N,), optional
+        Control signal, for the effort metrics (in its own unit, e.g. A or V).
+    zero_order_hold : bool, default False
+        See :func:`control_effort`.
+
+    Returns
+    -------
+    StepMetrics
+        Times in s; overshoot and undershoot in % of ``|y[0]|``; peak and final value of the
+        mapped response ``s``.
+
+    Raises
+    ------
+    DegenerateInputError
+        ``y[0]`` is 0.
     """
     tv, yv = _vectors(t, y)
     if yv[0] == 0.0:

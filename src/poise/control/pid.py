@@ -203,20 +203,39 @@ class PID:
         self.state = PIDState()
 
     def reset(self, integral: float = 0.0) -> None:
-        """Forget all history (keeps the enabled/manual mode); optionally preset ``I``."""
+        """Forget all history (keeps the enabled/manual mode); optionally preset ``I``.
+
+        Parameters
+        ----------
+        integral : float, default 0
+            Initial integral term ``I`` in [u] (e.g. the output needed to hold a load).
+        """
         self.state = dataclasses.replace(
             PIDState(), enabled=self.state.enabled, manual_output=self.state.manual_output,
             integral=float(integral),
         )  # fmt: skip
 
     def disable(self, manual_output: float | None = None) -> None:
-        """Switch to manual: ``step`` returns ``manual_output`` (default: the last output)."""
+        """Switch to manual: ``step`` returns ``manual_output`` until :meth:`enable`.
+
+        Parameters
+        ----------
+        manual_output : float, optional
+            Output in [u] while disabled (default: the last output, so the switch is
+            bumpless).
+        """
         st = self.state
         st.manual_output = st.output if manual_output is None else float(manual_output)
         st.enabled = False
 
     def set_manual_output(self, value: float) -> None:
-        """Set the output used in manual mode, in [u]."""
+        """Set the output used in manual mode.
+
+        Parameters
+        ----------
+        value : float
+            Manual output in [u] (takes effect whether or not the PID is disabled yet).
+        """
         self.state.manual_output = float(value)
 
     def enable(self) -> None:

@@ -55,13 +55,32 @@ class DiscreteObserver:
         self._first = True
 
     def reset(self, x_hat0: ArrayLike | None = None) -> None:
-        """Restart from ``x_hat0`` (default zeros); the first update skips the prediction."""
+        """Restart the estimate; the first :meth:`update` then skips the prediction.
+
+        Parameters
+        ----------
+        x_hat0 : array_like, shape (n,), optional
+            Initial estimate, in the model's state units (default zeros).
+        """
         n = self.A.shape[0]
         self.x_hat = np.zeros(n) if x_hat0 is None else np.asarray(x_hat0, float).reshape(n).copy()
         self._first = True
 
     def update(self, y: ArrayLike, u_prev: ArrayLike) -> NDArray[np.float64]:
-        """Predict with the previous input, correct with measurement ``y``; returns ``x̂``."""
+        """Predict with the previous input, correct with measurement ``y``.
+
+        Parameters
+        ----------
+        y : array_like, shape (p,)
+            Measured output, in the model's output units.
+        u_prev : array_like, shape (m,)
+            Input applied over the last period (ignored on the first update after a reset).
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            The corrected estimate ``x̂`` (also kept in :attr:`x_hat`).
+        """
         yv = np.asarray(y, dtype=float).reshape(self.C.shape[0])
         up = np.asarray(u_prev, dtype=float).reshape(self.B.shape[1])
         prior = self.x_hat if self._first else self.A @ self.x_hat + self.B @ up
@@ -127,7 +146,13 @@ class StateFeedbackController:
         self.reset()
 
     def reset(self, x_hat0: ArrayLike | None = None) -> None:
-        """Zero the integrators and the last output; restart the observer from ``x_hat0``."""
+        """Zero the integrators and the last output; restart the observer.
+
+        Parameters
+        ----------
+        x_hat0 : array_like, shape (n,), optional
+            Initial observer estimate (default zeros); ignored without an observer.
+        """
         self.z = np.zeros(self.q)
         self.u = np.zeros(self.m)
         if self.observer is not None:

@@ -63,7 +63,24 @@ def unit_field(unit: str, default: Any = dataclasses.MISSING, doc: str = "") -> 
 
 
 def parameter_table(params: Any) -> list[dict[str, Any]]:
-    """Rows ``{"name", "value", "unit", "doc"}`` for every field of a parameter dataclass."""
+    """Rows ``{"name", "value", "unit", "doc"}`` for every field of a parameter dataclass.
+
+    Parameters
+    ----------
+    params : dataclass instance
+        Plant parameters whose fields were declared with :func:`unit_field` (other fields
+        get empty ``unit`` and ``doc``).
+
+    Returns
+    -------
+    list of dict
+        One row per field, in declaration order.
+
+    Raises
+    ------
+    TypeError
+        ``params`` is not a dataclass.
+    """
     if not dataclasses.is_dataclass(params):
         raise TypeError(f"expected a parameter dataclass; got {type(params).__name__}")
     rows = []
@@ -91,7 +108,20 @@ def _is_real(value: Any) -> bool:
 
 
 def check_positive(owner: Any, *names: str) -> None:
-    """Raise :class:`ParameterError` unless each named field of ``owner`` is finite and > 0."""
+    """Raise :class:`ParameterError` unless each named field of ``owner`` is finite and > 0.
+
+    Parameters
+    ----------
+    owner : dataclass instance
+        The parameter set (its class name and field units appear in the message).
+    *names : str
+        Names of the fields to check; ``bool`` and non-real values fail.
+
+    Raises
+    ------
+    ParameterError
+        The first field that is not a finite positive real number.
+    """
     for name in names:
         value = getattr(owner, name)
         if not (_is_real(value) and math.isfinite(value) and value > 0):
@@ -102,7 +132,20 @@ def check_positive(owner: Any, *names: str) -> None:
 
 
 def check_nonnegative(owner: Any, *names: str) -> None:
-    """Raise :class:`ParameterError` unless each named field of ``owner`` is finite and ≥ 0."""
+    """Raise :class:`ParameterError` unless each named field of ``owner`` is finite and ≥ 0.
+
+    Parameters
+    ----------
+    owner : dataclass instance
+        The parameter set (its class name and field units appear in the message).
+    *names : str
+        Names of the fields to check; ``bool`` and non-real values fail.
+
+    Raises
+    ------
+    ParameterError
+        The first field that is not a finite non-negative real number.
+    """
     for name in names:
         value = getattr(owner, name)
         if not (_is_real(value) and math.isfinite(value) and value >= 0):
@@ -113,7 +156,29 @@ def check_nonnegative(owner: Any, *names: str) -> None:
 
 
 def as_state(x: ArrayLike, n: int, name: str = "x") -> NDArray[np.float64]:
-    """Return ``x`` as a finite float64 vector of shape ``(n,)`` or raise a clear error."""
+    """Return ``x`` as a finite float64 vector of shape ``(n,)`` or raise a clear error.
+
+    Parameters
+    ----------
+    x : array_like, shape (n,)
+        A state vector (SI units of the plant's states).
+    n : int
+        Expected number of states.
+    name : str, default "x"
+        Name used in the error messages.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Contiguous float64 copy or view of ``x``.
+
+    Raises
+    ------
+    InputShapeError
+        ``x`` is not numeric or not of shape ``(n,)``.
+    NonFiniteInputError
+        ``x`` holds NaN or Inf.
+    """
     try:
         arr = np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -126,7 +191,26 @@ def as_state(x: ArrayLike, n: int, name: str = "x") -> NDArray[np.float64]:
 
 
 def as_input(u: ArrayLike, name: str = "u") -> float:
-    """Return a scalar input (a float, or an array of shape ``()`` or ``(1,)``) as a float."""
+    """Return a scalar input (a float, or an array of shape ``()`` or ``(1,)``) as a float.
+
+    Parameters
+    ----------
+    u : float or array_like, shape () or (1,)
+        The plant input (SI unit of the plant's input, e.g. N·m or V).
+    name : str, default "u"
+        Name used in the error messages.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    InputShapeError
+        ``u`` is not numeric or holds more than one value.
+    NonFiniteInputError
+        ``u`` is NaN or Inf.
+    """
     try:
         arr = np.asarray(u, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -232,6 +316,18 @@ def to_nonlinear_iosystem(plant: Plant, name: str | None = None) -> Any:
     Lets python-control's own tools (``control.linearize``, ``control.find_eqpt``,
     ``control.input_output_response``) run on poise plants, e.g. to cross-check
     :meth:`Plant.linearize`.
+
+    Parameters
+    ----------
+    plant : Plant
+        Any poise plant; its ``dynamics`` is called with the first input component.
+    name : str, optional
+        System name (default: the plant's class name).
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        One input (``plant.input_name``), states and outputs named ``plant.state_names``.
     """
     import control
 

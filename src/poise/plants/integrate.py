@@ -53,7 +53,24 @@ def rk4_step(
     u: float,
     dt: float,
 ) -> NDArray[np.float64]:
-    """One classical Runge–Kutta step of ``ẋ = f(x, u)`` with ``u`` held; error O(dt⁵)."""
+    """One classical Runge–Kutta step of ``ẋ = f(x, u)`` with ``u`` held; error O(dt⁵).
+
+    Parameters
+    ----------
+    f : callable
+        ``f(x, u) -> ẋ``, returning an array of ``x``'s shape.
+    x : ndarray, shape (n,)
+        State at the start of the step (SI units).
+    u : float
+        Input, held over the step.
+    dt : float
+        Step in s.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        State after ``dt``.
+    """
     k1 = f(x, u)
     k2 = f(x + 0.5 * dt * k1, u)
     k3 = f(x + 0.5 * dt * k2, u)

@@ -71,7 +71,13 @@ class InvertedPendulumParams:
 
 
 class InvertedPendulum:
-    """Simple inverted pendulum; state ``[θ, θ̇]`` (θ from upright), input torque in N·m."""
+    """Simple inverted pendulum; state ``[θ, θ̇]`` (θ from upright), input torque in N·m.
+
+    Parameters
+    ----------
+    params : InvertedPendulumParams, optional
+        Physical parameters (default: ``InvertedPendulumParams()``, 1 kg at 1 m, no friction).
+    """
 
     state_names = ("theta", "theta_dot")
     state_units = ("rad", "rad/s")
@@ -108,6 +114,14 @@ class InvertedPendulum:
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Analytic Jacobians at ``(x0, u0)`` (default: upright, (4.23)).
 
+        Parameters
+        ----------
+        x0 : array_like, shape (2,), optional
+            Operating state ``[θ (rad), θ̇ (rad/s)]`` (default: upright at rest).
+        u0 : float, default 0
+            Operating torque in N·m (checked; the dynamics are affine in it, so A and B do
+            not depend on it).
+
         Returns
         -------
         A : ndarray, shape (2, 2)
@@ -131,7 +145,18 @@ class InvertedPendulum:
         return np.zeros(2), 0.0
 
     def energy(self, x: ArrayLike) -> float:
-        """``½ m l² θ̇² + m g l cos θ`` in J (zero of potential at the pivot height)."""
+        """``½ m l² θ̇² + m g l cos θ`` in J (zero of potential at the pivot height).
+
+        Parameters
+        ----------
+        x : array_like, shape (2,)
+            ``[θ (rad), θ̇ (rad/s)]``.
+
+        Returns
+        -------
+        float
+            Mechanical energy in J.
+        """
         th, om = as_state(x, 2)
         p = self.params
         return 0.5 * p.inertia * om**2 + p.mass * p.gravity * p.length * math.cos(th)
@@ -150,6 +175,13 @@ class InvertedPendulum:
         its (4.28) ``λ(β − λ) − g/l + α = 0`` has the wrong sign on ``g/l`` and on ``α``
         (the correct normalised form is ``λ² + βλ − g/l − α = 0``), and stability needs
         roots with *negative* real parts (``K_d > −b`` and ``K_p > m g l``), not positive.
+
+        Parameters
+        ----------
+        kp : float
+            Proportional gain ``K_p`` in N·m/rad.
+        kd : float
+            Derivative gain ``K_d`` in N·m·s/rad.
 
         Returns
         -------

@@ -104,7 +104,13 @@ class MassSpringDamperParams:
 
 
 class MassSpringDamper:
-    """The mass–spring–damper plant (4.30); state ``[y, ẏ]``, input force ``u`` in N."""
+    """The mass–spring–damper plant (4.30); state ``[y, ẏ]``, input force ``u`` in N.
+
+    Parameters
+    ----------
+    params : MassSpringDamperParams, optional
+        Physical parameters (default: ``MassSpringDamperParams()``).
+    """
 
     state_names = ("y", "y_dot")
     state_units = ("m", "m/s")
@@ -142,6 +148,14 @@ class MassSpringDamper:
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Analytic Jacobians at ``(x0, u0)`` (default the rest state).
 
+        Parameters
+        ----------
+        x0 : array_like, shape (2,), optional
+            Operating state ``[y (m), ẏ (m/s)]`` (default: rest at ``y = 0``).
+        u0 : float, default 0
+            Operating force in N (checked; the dynamics are affine in it, so A and B do not
+            depend on it).
+
         Returns
         -------
         A : ndarray, shape (2, 2)
@@ -166,7 +180,18 @@ class MassSpringDamper:
         return np.zeros(2), 0.0
 
     def energy(self, x: ArrayLike) -> float:
-        """Mechanical energy ``½ m ẏ² + ½ k y² + ¼ k_3 y⁴`` in J."""
+        """Mechanical energy ``½ m ẏ² + ½ k y² + ¼ k_3 y⁴`` in J.
+
+        Parameters
+        ----------
+        x : array_like, shape (2,)
+            ``[y (m), ẏ (m/s)]``.
+
+        Returns
+        -------
+        float
+            Energy in J.
+        """
         y, v = as_state(x, 2)
         p = self.params
         return 0.5 * p.mass * v**2 + 0.5 * p.stiffness * y**2 + 0.25 * p.cubic_stiffness * y**4

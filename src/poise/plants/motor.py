@@ -48,7 +48,22 @@ class DriveMode(Enum):
 
     @classmethod
     def parse(cls, value: str | DriveMode) -> DriveMode:
-        """``DriveMode`` from a name such as ``"current"`` (for CLI edges)."""
+        """``DriveMode`` from a name such as ``"current"`` (for CLI edges).
+
+        Parameters
+        ----------
+        value : str or DriveMode
+            ``"current"`` or ``"voltage"`` (any case), or a ``DriveMode`` (returned as is).
+
+        Returns
+        -------
+        DriveMode
+
+        Raises
+        ------
+        ParameterError
+            Any other name.
+        """
         if isinstance(value, DriveMode):
             return value
         try:
@@ -158,6 +173,27 @@ def current_rate(params: DCMotorParams, voltage: float, current: float, omega: f
 
     The voltage is clipped to ``±V_max``; at ``|i| ≥ i_max`` a rate that would increase
     ``|i|`` is set to zero.
+
+    Parameters
+    ----------
+    params : DCMotorParams
+        Motor and drive (``inductance`` must be > 0).
+    voltage : float
+        Commanded terminal voltage in V (clipped to ``±V_max``).
+    current : float
+        Armature current in A.
+    omega : float
+        Rotor speed relative to the stator in rad/s.
+
+    Returns
+    -------
+    float
+        ``di/dt`` in A/s.
+
+    Raises
+    ------
+    ParameterError
+        ``params.inductance`` is 0.
     """
     if params.inductance <= 0:
         raise ParameterError("current_rate needs an inductance > 0")
@@ -171,7 +207,27 @@ def current_rate(params: DCMotorParams, voltage: float, current: float, omega: f
 
 
 def speed_limited_torque(params: DCMotorParams, torque: float, omega: float) -> float:
-    """Zero the torque (N·m) if it would push ``|omega|`` (rad/s) beyond the speed limit."""
+    """Zero the torque (N·m) if it would push ``|omega|`` (rad/s) beyond the speed limit.
+
+    Parameters
+    ----------
+    params : DCMotorParams
+        Motor and drive (``speed_limit`` is used).
+    torque : float
+        Motor torque in N·m.
+    omega : float
+        Rotor speed relative to the stator in rad/s.
+
+    Returns
+    -------
+    float
+        ``torque``, or 0 when ``|omega| ≥ ω_max`` and the torque would speed the wheel up.
+
+    Raises
+    ------
+    ParameterError
+        ``torque`` is not finite (and not cut by the limit).
+    """
     if (omega >= params.speed_limit and torque > 0) or (
         omega <= -params.speed_limit and torque < 0
     ):

@@ -167,7 +167,23 @@ PRESET_NAMES: tuple[str, ...] = tuple(_FACTORIES)
 
 
 def get_preset(name: str) -> PlantPreset:
-    """The preset called ``name`` (``"cubli"`` or ``"thesis"``, case-insensitive)."""
+    """The preset called ``name``.
+
+    Parameters
+    ----------
+    name : {"cubli", "thesis"}
+        Preset name (case-insensitive), one of :data:`PRESET_NAMES`.
+
+    Returns
+    -------
+    PlantPreset
+        A fresh preset (parameters, sample time, fall angle, sources and assumptions).
+
+    Raises
+    ------
+    ParameterError
+        An unknown name.
+    """
     key = str(name).lower()
     if key not in _FACTORIES:
         raise ParameterError(f"unknown plant preset {name!r}; expected one of {PRESET_NAMES}")
@@ -175,5 +191,20 @@ def get_preset(name: str) -> PlantPreset:
 
 
 def make_plant(name: str) -> ReactionWheelPendulum:
-    """A :class:`ReactionWheelPendulum` for the preset called ``name``."""
+    """A :class:`ReactionWheelPendulum` for the preset called ``name``.
+
+    Parameters
+    ----------
+    name : {"cubli", "thesis"}
+        Preset name (case-insensitive), see :func:`get_preset`.
+
+    Returns
+    -------
+    ReactionWheelPendulum
+
+    Raises
+    ------
+    ParameterError
+        An unknown name.
+    """
     return get_preset(name).plant()

@@ -274,7 +274,29 @@ class ReactionWheelPendulum:
         return _rhs_impl(as_state(x, self.n_states), as_input(u), self._p)
 
     def step(self, x: ArrayLike, u: float, dt: float, substeps: int = 1) -> NDArray[np.float64]:
-        """Advance the state by ``dt`` seconds with the input held, by ``substeps`` RK4 steps."""
+        """Advance the state by ``dt`` seconds with the input held, by ``substeps`` RK4 steps.
+
+        Parameters
+        ----------
+        x : array_like, shape (n_states,)
+            ``[θ (rad), θ̇ (rad/s), φ̇ (rad/s)]`` (+ ``i`` in A for a voltage drive with L > 0).
+        u : float
+            Input held over the step: current in A or voltage in V (see :meth:`dynamics`).
+        dt : float
+            Time step in s (finite, > 0).
+        substeps : int, default 1
+            Number of RK4 steps of ``dt / substeps`` each (≥ 1).
+
+        Returns
+        -------
+        ndarray, shape (n_states,)
+            State after ``dt``.
+
+        Raises
+        ------
+        ParameterError
+            ``dt`` not finite and positive, or ``substeps < 1``.
+        """
         if not (dt > 0 and math.isfinite(dt)):
             raise ParameterError(f"dt must be a finite positive time step in s; got {dt!r}")
         if substeps < 1:
@@ -287,7 +309,20 @@ class ReactionWheelPendulum:
         return _rk4_impl(x, u, self._p, dt, substeps)
 
     def motor_torque(self, x: ArrayLike, u: float) -> float:
-        """Torque (N·m) the motor applies to the wheel at state ``x`` for input ``u``."""
+        """Torque (N·m) the motor applies to the wheel at state ``x`` for input ``u``.
+
+        Parameters
+        ----------
+        x : array_like, shape (n_states,)
+            ``[θ (rad), θ̇ (rad/s), φ̇ (rad/s)]`` (+ ``i`` in A for a voltage drive with L > 0).
+        u : float
+            Current in A or voltage in V (see :meth:`dynamics`).
+
+        Returns
+        -------
+        float
+            Motor torque in N·m after the drive's current, voltage and speed limits.
+        """
         xv = as_state(x, self.n_states)
         i_state = xv[3] if self.n_states > 3 else 0.0
         return float(_motor_impl(as_input(u), xv[2], i_state, self._p)[0])
@@ -384,7 +419,18 @@ class ReactionWheelPendulum:
         return np.zeros(self.n_states), 0.0
 
     def energy(self, x: ArrayLike) -> float:
-        """Mechanical energy ``½ J θ̇² + ½ I_w (θ̇ + φ̇)² + M cos θ`` in J."""
+        """Mechanical energy ``½ J θ̇² + ½ I_w (θ̇ + φ̇)² + M cos θ`` in J.
+
+        Parameters
+        ----------
+        x : array_like, shape (n_states,)
+            ``[θ (rad), θ̇ (rad/s), φ̇ (rad/s)]`` (+ ``i`` in A for a voltage drive with L > 0).
+
+        Returns
+        -------
+        float
+            Energy in J (potential zero at the pivot height).
+        """
         xv = as_state(x, self.n_states)
         p = self.params
         return (
@@ -394,7 +440,18 @@ class ReactionWheelPendulum:
         )
 
     def angular_momentum(self, x: ArrayLike) -> float:
-        """Total angular momentum about the pivot ``(J + I_w) θ̇ + I_w φ̇`` in N·m·s."""
+        """Total angular momentum about the pivot ``(J + I_w) θ̇ + I_w φ̇`` in N·m·s.
+
+        Parameters
+        ----------
+        x : array_like, shape (n_states,)
+            ``[θ (rad), θ̇ (rad/s), φ̇ (rad/s)]`` (+ ``i`` in A for a voltage drive with L > 0).
+
+        Returns
+        -------
+        float
+            Angular momentum in N·m·s.
+        """
         xv = as_state(x, self.n_states)
         p = self.params
         return (p.pivot_inertia + p.wheel_inertia) * xv[1] + p.wheel_inertia * xv[2]

@@ -86,15 +86,15 @@ def frame_matrix(src: Frame, dst: Frame) -> Array:
     ----------
     src, dst : Frame or str
         Source and destination Earth frames: a :class:`Frame` or its value (``"enu"``,
-        ``"ned"``, ``"nwu"``; lower case).
+        ``"ned"``, ``"nwu"``; any case).
 
     Returns
     -------
     ndarray, shape (3, 3)
     """
     # Columns of E_f are (east, north, up) in frame f: v_f = E_f v_enu.
-    e_src = _AXES[Frame(src)].T
-    e_dst = _AXES[Frame(dst)].T
+    e_src = _AXES[Frame.parse(src)].T
+    e_dst = _AXES[Frame.parse(dst)].T
     return e_dst @ e_src.T
 
 
@@ -105,7 +105,7 @@ def frame_quaternion(src: Frame, dst: Frame) -> Array:
     ----------
     src, dst : Frame or str
         Source and destination Earth frames: a :class:`Frame` or its value (``"enu"``,
-        ``"ned"``, ``"nwu"``; lower case).
+        ``"ned"``, ``"nwu"``; any case).
 
     Returns
     -------
@@ -123,7 +123,7 @@ def convert_vectors(v: ArrayLike, src: Frame, dst: Frame) -> Array:
         Vectors in ``src`` components (any unit); NaN passes through.
     src, dst : Frame or str
         Source and destination Earth frames: a :class:`Frame` or its value (``"enu"``,
-        ``"ned"``, ``"nwu"``; lower case).
+        ``"ned"``, ``"nwu"``; any case).
 
     Returns
     -------
@@ -142,7 +142,7 @@ def convert_orientation(q: ArrayLike, src: Frame, dst: Frame) -> Array:
         Quaternions ``[w, x, y, z]``, body → ``src``.
     src, dst : Frame or str
         Source and destination Earth frames: a :class:`Frame` or its value (``"enu"``,
-        ``"ned"``, ``"nwu"``; lower case).
+        ``"ned"``, ``"nwu"``; any case).
 
     Returns
     -------

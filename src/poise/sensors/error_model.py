@@ -25,7 +25,7 @@ coefficient of IEEE Std 952. (Datasheets quoting a one-sided density over a band
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -161,11 +161,48 @@ class TriadErrorModel:
         return self.bias / self.scale
 
     def with_(self, **changes: object) -> TriadErrorModel:
-        """A copy with some fields changed."""
+        """A copy with some fields changed (validated like a new model).
+
+        Parameters
+        ----------
+        **changes
+            New values by field name: ``bias``, ``scale``, ``misalignment``,
+            ``noise_density``, ``bias_instability``, ``bias_correlation_time``,
+            ``bias_random_walk``, ``quantization``, ``range``, ``sharpness_noise`` (units and
+            shapes as in the class docstring).
+
+        Returns
+        -------
+        TriadErrorModel
+
+        Raises
+        ------
+        TypeError
+            A key that is not a field of :class:`TriadErrorModel`.
+        InputShapeError, ValueError
+            A new value that fails the checks of the constructor.
+        """
+        unknown = sorted(set(changes) - {f.name for f in fields(self)})
+        if unknown:
+            raise TypeError(
+                f"TriadErrorModel has no field(s) {', '.join(map(repr, unknown))}; fields are "
+                f"{', '.join(f.name for f in fields(self))}"
+            )
         return replace(self, **changes)  # type: ignore[arg-type]
 
     def white_sigma(self, rate_hz: float) -> Array:
-        """Per-sample white-noise standard deviation ``N √f_s`` at ``rate_hz``, shape (3,)."""
+        """Per-sample white-noise standard deviation ``N √f_s``.
+
+        Parameters
+        ----------
+        rate_hz : float
+            Sample rate f_s in Hz.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            σ per axis, unit of the quantity (e.g. rad/s).
+        """
         return self.noise_density * np.sqrt(rate_hz)
 
 

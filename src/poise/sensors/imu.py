@@ -92,7 +92,29 @@ class RigidBodyMotion:
     def static(
         cls, q: ArrayLike, duration: float, rate_hz: float, frame: Frame = Frame.ENU
     ) -> RigidBodyMotion:
-        """The body at rest in orientation ``q`` (4,) for ``duration`` s at ``rate_hz``."""
+        """The body at rest in one orientation.
+
+        Parameters
+        ----------
+        q : array_like, shape (4,)
+            Orientation body → Earth, ``[w, x, y, z]`` (normalised here).
+        duration : float
+            Length in s; ``round(duration · rate_hz)`` samples (at least 2).
+        rate_hz : float
+            Sample rate in Hz.
+        frame : Frame, default Frame.ENU
+            Earth frame.
+
+        Returns
+        -------
+        RigidBodyMotion
+            Zero rate, angular acceleration and reference-point acceleration.
+
+        Raises
+        ------
+        InputShapeError
+            Fewer than 2 samples.
+        """
         n = int(round(duration * rate_hz))
         qq = np.tile(quat_normalize(np.asarray(q, dtype=np.float64)), (n, 1))
         z = np.zeros((n, 3))
@@ -107,7 +129,31 @@ class RigidBodyMotion:
         rate_hz: float,
         frame: Frame = Frame.ENU,
     ) -> RigidBodyMotion:
-        """Rotation at a constant body rate ``rate`` (3,) rad/s from ``q0``, exact orientation."""
+        """Rotation at a constant body rate from ``q0``, with the exact orientation.
+
+        Parameters
+        ----------
+        q0 : array_like, shape (4,)
+            Initial orientation body → Earth, ``[w, x, y, z]`` (normalised here).
+        rate : array_like, shape (3,)
+            Body angular rate ω in rad/s (body frame).
+        duration : float
+            Length in s; ``round(duration · rate_hz)`` samples (at least 2).
+        rate_hz : float
+            Sample rate in Hz.
+        frame : Frame, default Frame.ENU
+            Earth frame.
+
+        Returns
+        -------
+        RigidBodyMotion
+            ``q(t) = q0 ⊗ exp(ω t / 2)``, zero angular and reference-point acceleration.
+
+        Raises
+        ------
+        InputShapeError
+            Fewer than 2 samples.
+        """
         n = int(round(duration * rate_hz))
         t = np.arange(n) / rate_hz
         w = np.asarray(rate, dtype=np.float64)
@@ -141,9 +187,21 @@ def motion_from_synthetic(
 
 
 def specific_force_at(motion: RigidBodyMotion, lever_arm: ArrayLike) -> Array:
-    """Specific force (m/s², body frame) at ``lever_arm`` (3,) m from the reference point.
+    """Specific force (m/s², body frame) at a lever arm from the reference point.
 
-    ``f_B = Rᵀ(a_ref + g·up) + ω̇ × r + ω × (ω × r)``; shape (N, 3).
+    ``f_B = Rᵀ(a_ref + g·up) + ω̇ × r + ω × (ω × r)`` (module docstring).
+
+    Parameters
+    ----------
+    motion : RigidBodyMotion
+        The body's motion.
+    lever_arm : array_like, shape (3,)
+        Position ``r`` of the point from the motion's reference point, body frame, m.
+
+    Returns
+    -------
+    ndarray, shape (N, 3)
+        Specific force at each sample, m/s², body frame.
     """
     r = np.asarray(lever_arm, dtype=np.float64).reshape(3)
     rot = matrix_from_quaternion(motion.q)

@@ -97,6 +97,11 @@ THESIS_ACCEL_TABLES: dict[int, dict[str, tuple[float, float, float, float]]] = {
 def thesis_accel_table(which: int) -> tuple[np.ndarray, np.ndarray]:
     """Scale and measured-unit bias of thesis accelerometer ``which`` (1 or 2).
 
+    Parameters
+    ----------
+    which : {1, 2}
+        Table 1 (accelerometer 1) or Table 2 (accelerometer 2).
+
     Returns
     -------
     scale : ndarray, shape (3,)
@@ -104,6 +109,11 @@ def thesis_accel_table(which: int) -> tuple[np.ndarray, np.ndarray]:
     bias : ndarray, shape (3,)
         ``(pos + neg) / 2`` per axis in m/s² (the tables' zero-state error column; in the
         thesis's model (5.1) this is ``Δscal · Δsteady``).
+
+    Raises
+    ------
+    ValueError
+        ``which`` is not 1 or 2.
     """
     if which not in THESIS_ACCEL_TABLES:
         raise ValueError(f"which must be 1 or 2 (Tables 1 and 2); got {which!r}")

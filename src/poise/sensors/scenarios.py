@@ -45,7 +45,25 @@ def _about_axis(
 
 
 def concatenate_motions(parts: Sequence[RigidBodyMotion], rate_hz: float) -> RigidBodyMotion:
-    """Join motions end to end on one time base ``k / rate_hz`` (each part's own t is ignored)."""
+    """Join motions end to end on one time base ``k / rate_hz``.
+
+    Parameters
+    ----------
+    parts : sequence of RigidBodyMotion
+        The motions in order; each part's own ``t`` is ignored, and the result takes the
+        first part's ``frame``.
+    rate_hz : float
+        Sample rate of the joined motion in Hz.
+
+    Returns
+    -------
+    RigidBodyMotion
+
+    Raises
+    ------
+    ValueError
+        ``parts`` is empty.
+    """
     if not parts:
         raise ValueError("need at least one motion")
     q = np.vstack([p.q for p in parts])
@@ -61,6 +79,23 @@ def smooth_turn(
 
     Cycloidal profile ``θ(t) = A (t/T − sin(2πt/T)/(2π))``: rate and angular acceleration
     vanish at both ends.
+
+    Parameters
+    ----------
+    q0 : array_like, shape (4,)
+        Initial orientation body → ENU, ``[w, x, y, z]``.
+    axis : array_like, shape (3,)
+        Rotation axis in the body frame (normalised here; must not be zero).
+    angle : float
+        Turn angle ``A`` in rad.
+    duration : float
+        Length ``T`` in s; ``round(T · rate_hz)`` samples (at least 2).
+    rate_hz : float
+        Sample rate in Hz.
+
+    Returns
+    -------
+    RigidBodyMotion
     """
     n = int(round(duration * rate_hz))
     t = np.arange(n) / rate_hz
@@ -74,7 +109,25 @@ def smooth_turn(
 def constant_rate_turn(
     q0: ArrayLike, axis: ArrayLike, rate: float, duration: float, rate_hz: float
 ) -> RigidBodyMotion:
-    """Rotation at a constant ``rate`` rad/s about a body axis for ``duration`` s."""
+    """Rotation at a constant rate about a body axis.
+
+    Parameters
+    ----------
+    q0 : array_like, shape (4,)
+        Initial orientation body → ENU, ``[w, x, y, z]``.
+    axis : array_like, shape (3,)
+        Rotation axis in the body frame (normalised here; must not be zero).
+    rate : float
+        Angular rate in rad/s (signed, about ``axis``).
+    duration : float
+        Length in s; ``round(duration · rate_hz)`` samples (at least 2).
+    rate_hz : float
+        Sample rate in Hz.
+
+    Returns
+    -------
+    RigidBodyMotion
+    """
     n = int(round(duration * rate_hz))
     t = np.arange(n) / rate_hz
     return _about_axis(q0, axis, rate * t, np.full(n, rate), np.zeros(n), t)
@@ -126,6 +179,17 @@ def six_face_rotation(rate_hz: float = 100.0, speed: float = np.deg2rad(20.0)) -
     rate switches from x to y between two samples halfway (no angular acceleration is
     modelled for that step). Gravity sweeps two great circles only: enough for min/max, not
     for an ellipsoid fit (use :func:`sphere_tumble`).
+
+    Parameters
+    ----------
+    rate_hz : float, default 100
+        Sample rate in Hz.
+    speed : float, default 20°/s (in rad/s)
+        Rotation rate in rad/s; the motion lasts ``2 · 2π / speed`` s.
+
+    Returns
+    -------
+    RigidBodyMotion
     """
     d = 2 * np.pi / speed
     a = constant_rate_turn([1.0, 0, 0, 0], [1, 0, 0], speed, d, rate_hz)
@@ -174,7 +238,28 @@ def oscillation(
     duration: float,
     rate_hz: float,
 ) -> RigidBodyMotion:
-    """Sinusoidal oscillation ``θ = A sin(2πft)`` about a body axis from pose ``q0``."""
+    """Sinusoidal oscillation ``θ = A sin(2πft)`` about a body axis from pose ``q0``.
+
+    Parameters
+    ----------
+    q0 : array_like, shape (4,)
+        Centre orientation body → ENU, ``[w, x, y, z]``.
+    axis : array_like, shape (3,)
+        Rotation axis in the body frame (normalised here; must not be zero).
+    amplitude : float
+        ``A`` in rad.
+    frequency_hz : float
+        ``f`` in Hz.
+    duration : float
+        Length in s; ``round(duration · rate_hz)`` samples (at least 2).
+    rate_hz : float
+        Sample rate in Hz.
+
+    Returns
+    -------
+    RigidBodyMotion
+        Exact rate ``A ω cos ωt`` and angular acceleration ``−A ω² sin ωt`` (ω = 2πf).
+    """
     n = int(round(duration * rate_hz))
     t = np.arange(n) / rate_hz
     w = 2 * np.pi * frequency_hz
