@@ -1,7 +1,8 @@
 """Control (thesis ch. 4): LTI analysis on python-control, LQR/LQE, runtime PID and state
 feedback, step metrics, capture regions, gain export and the chapter's demonstrations.
 
-- :mod:`~poise.control.lti` — models, poles, stability class, ranks, closed loop, Φ(t);
+- :mod:`~poise.control.lti` — models, poles, stability class, closed loop, Φ(t);
+- :mod:`~poise.control.structure` — controllability, observability, PBH modes;
 - :mod:`~poise.control.lqr` — LQR/DLQR, Bryson's rule, integral action, placement, LQE;
 - :mod:`~poise.control.pid` — runtime PID;
 - :mod:`~poise.control.state_feedback` — runtime state feedback with observer;
@@ -34,10 +35,13 @@ from poise.control.pid import *  # noqa: F403
 from poise.control.pid import __all__ as _pid_all
 from poise.control.state_feedback import *  # noqa: F403
 from poise.control.state_feedback import __all__ as _sf_all
+from poise.control.structure import *  # noqa: F403
+from poise.control.structure import __all__ as _structure_all
 
 __all__ = [
     *_errors_all,
     *_lti_all,
+    *_structure_all,
     *_lqr_all,
     *_pid_all,
     *_sf_all,

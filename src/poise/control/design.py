@@ -24,9 +24,10 @@ from poise.control.capture import (
     state_feedback_policy,
 )
 from poise.control.lqr import bryson_weights, discretize, dlqr, lqr
-from poise.control.lti import classify_stability, controllability, observability
+from poise.control.lti import classify_stability
 from poise.control.metrics import recovery_metrics
 from poise.control.pid import PIDParams
+from poise.control.structure import controllability, observability
 from poise.plants.base import ParameterError, parameter_table
 from poise.plants.integrate import simulate
 from poise.plants.presets import PlantPreset, get_preset

@@ -33,7 +33,7 @@ from poise.control.errors import (
     as_matrix,
     describe_modes,
 )
-from poise.control.lti import uncontrollable_modes, unobservable_modes
+from poise.control.structure import uncontrollable_modes, unobservable_modes
 from poise.errors import InputShapeError
 
 __all__ = [
