@@ -10,16 +10,44 @@ from click.testing import CliRunner
 from poise.cli import main
 
 
-def test_demo_prints_table_and_writes_files(tmp_path: Path) -> None:
+def test_demo_runs_the_twin_and_writes_files(tmp_path: Path) -> None:
     out = tmp_path / "demo"
-    res = CliRunner().invoke(main, ["demo", "--quick", "--duration", "4", "--out", str(out)])
+    res = CliRunner().invoke(
+        main,
+        ["demo", "--quick", "--seeds", "1", "--duration", "2", "--motion-duration", "3",
+         "--out", str(out)],
+    )  # fmt: skip
     assert res.exit_code == 0, res.output
-    assert "quaternion exact" in res.output
-    assert "naive Euler increments" in res.output
+    text = res.output
+    assert "digital twin of the thesis prototype" in text
+    assert "unstable pole 10.0060" in text
+    assert "PID vs LQR on the twin" in text and "LQR" in text and "PID cascade" in text
+    assert "Estimators in the loop" in text and "complementary c = 0.97" in text
+    assert "quaternion exact" in text and "naive Euler increments" in text
     assert (out / "demo.png").stat().st_size > 10_000
+    assert (out / "demo-measurement.png").stat().st_size > 10_000
     summary = json.loads((out / "demo.json").read_text())
-    assert summary["spec"]["duration"] == 4.0
-    assert len(summary["gyro_ideal"]) == 5
+    assert summary["seeds"] == [0]
+    assert summary["twin"]["sensors"]["mu"] == 4.17
+    rows = {(r["label"], r["scenario"]) for r in summary["controllers"]}
+    assert {lab for lab, _ in rows} == {"pid", "lqr"} and len(rows) == 4
+    assert [r["label"] for r in summary["estimators"]] == ["kalman", "complementary", "adaptive"]
+    lqr = next(r for r in summary["controllers"] if r["label"] == "lqr")
+    assert 3.0 < lqr["capture_deg"] <= summary["twin"]["physical_limit_deg"] + 1e-9
+    assert summary["measurement"]["spec"]["duration"] == 3.0
+    assert len(summary["measurement"]["gyro_ideal"]) == 5
+
+
+def test_demo_without_measurement_or_figure(tmp_path: Path) -> None:
+    res = CliRunner().invoke(
+        main,
+        ["demo", "--quick", "--seeds", "1", "--duration", "1.5", "--no-measurement",
+         "--no-figure", "--out", str(tmp_path)],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert "quaternion exact" not in res.output
+    assert not (tmp_path / "demo.png").exists()
+    assert "measurement" not in json.loads((tmp_path / "demo.json").read_text())
 
 
 def test_help_on_every_command() -> None:
@@ -33,6 +61,12 @@ def test_help_on_every_command() -> None:
 
 
 def test_bad_option_is_a_clear_error(tmp_path: Path) -> None:
-    res = CliRunner().invoke(main, ["demo", "--rate", "1", "--out", str(tmp_path)])
+    runner = CliRunner()
+    res = runner.invoke(main, ["demo", "--rate", "1", "--out", str(tmp_path)])
     assert res.exit_code != 0
     assert "rate" in res.output.lower()
+    res = runner.invoke(main, ["demo", "--rate", "150", "--out", str(tmp_path)])
+    assert res.exit_code != 0
+    assert "multiple of the 100 Hz control rate" in res.output
+    res = runner.invoke(main, ["demo", "--tilt-deg", "0", "--out", str(tmp_path)])
+    assert res.exit_code != 0 and "tilt" in res.output.lower()

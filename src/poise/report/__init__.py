@@ -2,6 +2,6 @@
 
 from __future__ import annotations
 
-from poise.report.figures import demo_figure
+from poise.report.figures import demo_figure, twin_figure
 
-__all__ = ["demo_figure"]
+__all__ = ["demo_figure", "twin_figure"]

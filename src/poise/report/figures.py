@@ -8,10 +8,80 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 
-from poise.sim.experiments import METHOD_LABELS, DemoResult  # noqa: E402
+from poise.sim.experiments import METHOD_LABELS, DemoResult, TwinDemoResult  # noqa: E402
 
-__all__ = ["demo_figure"]
+__all__ = ["demo_figure", "twin_figure"]
+
+_CTRL_LABEL = {"pid": "PID (cascade)", "lqr": "LQR", "pid-tilt": "PD on tilt"}
+
+
+def twin_figure(result: TwinDemoResult, path: str | Path) -> Path:
+    """Draw the twin's six panels (first seed) and save them as a PNG.
+
+    Panels: tilt after release from the initial tilt, PID and LQR; tilt around the tap;
+    motor voltage; wheel speed; the Kalman filter's tilt against the truth and the
+    dual-accelerometer angle it fuses; each estimator's error in the loop (LQR).
+
+    Parameters
+    ----------
+    result : TwinDemoResult
+        From :func:`poise.sim.experiments.run_twin_demo`.
+    path : str or Path
+        Output file (``.png``); parent directories are created.
+
+    Returns
+    -------
+    Path
+    """
+    runs = result.runs
+    rec, tp = result.scenarios[0].name, result.scenarios[1].name
+    fig, ax = plt.subplots(2, 3, figsize=(16, 8.5), constrained_layout=True)
+    for i, c in enumerate(("pid", "lqr")):
+        col, lab = f"C{i}", _CTRL_LABEL[c]
+        r, q = runs[f"{c}/{rec}"], runs[f"{c}/{tp}"]
+        ax[0, 0].plot(r.t, np.degrees(r.x[:, 0]), col, lw=1.2, label=lab)
+        ax[0, 1].plot(q.t, np.degrees(q.x[:, 0]), col, lw=1.2, label=lab)
+        ax[0, 2].step(r.t, r.u, col, lw=0.9, where="post", label=f"{lab}, {rec}")
+        ax[0, 2].step(q.t, q.u, col, lw=0.7, ls="--", where="post", alpha=0.7,
+                      label=f"{lab}, {tp}")  # fmt: skip
+        ax[1, 0].plot(r.t, r.x[:, 2], col, lw=1.0, label=f"{lab}, {rec}")
+        ax[1, 0].plot(q.t, q.x[:, 2], col, lw=0.8, ls="--", label=f"{lab}, {tp}")
+    ax[0, 0].set(title=f"Tilt, {rec} (seed {result.seeds[0]})", xlabel="t (s)", ylabel="tilt (°)")
+    ax[0, 1].set(title=f"Tilt, {tp} at t = {result.scenarios[1].tap_time:g} s", xlabel="t (s)",
+                 ylabel="tilt (°)")  # fmt: skip
+    ax[0, 2].set(title="Motor voltage (8-bit PWM)", xlabel="t (s)", ylabel="u (V)")
+    ax[1, 0].set(title="Wheel speed (relative to the body)", xlabel="t (s)",
+                 ylabel="φ̇ (rad/s)")  # fmt: skip
+    kf = runs["estimator:kalman"]
+    ts = kf.t_sensor
+    a = ax[1, 1]
+    a.plot(ts, np.degrees(kf.estimated("theta_acc")), "0.6", lw=0.6,
+           label="dual-accelerometer angle (5.5)")  # fmt: skip
+    a.plot(ts, np.degrees(kf.x_sensor[:, 0]), "k", lw=1.4, label="truth")
+    a.plot(ts, np.degrees(kf.estimated("theta")), "C3", lw=1.0, label="Kalman filter (5.6–5.9)")
+    a.set(title="Tilt estimate in the loop (LQR)", xlabel="t (s)", ylabel="tilt (°)",
+          xlim=(0, min(2.0, float(ts[-1]))))  # fmt: skip
+    a = ax[1, 2]
+    labels = (("kalman", "Kalman"), ("complementary", "complementary c = 0.97"),
+              ("adaptive", "adaptive Kalman (5.3)"))  # fmt: skip
+    for i, (key, lab) in enumerate(labels):
+        r = runs[f"estimator:{key}"]
+        a.plot(r.t_sensor, np.degrees(r.estimated("theta") - r.x_sensor[:, 0]), f"C{i + 3}",
+               lw=0.8, label=lab)  # fmt: skip
+    a.set(title="Estimation error in the loop (LQR)", xlabel="t (s)", ylabel="estimate − truth (°)")
+    for a in ax.flat:
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=7, loc="best")
+    fig.suptitle(
+        "poise demo — digital twin of the thesis prototype: PID vs LQR, estimators in the loop"
+    )
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
 
 
 def demo_figure(result: DemoResult, path: str | Path) -> Path:

@@ -1,7 +1,13 @@
-"""The measurement experiment behind ``poise demo``.
+"""The experiments behind ``poise demo``: the digital twin's comparisons, and measurement.
 
-A seeded synthetic motion (:func:`poise.sim.motion.synthetic_motion`) is measured by an
-accelerometer, a magnetometer and a gyroscope with simple additive errors; attitude is then
+:func:`run_twin_demo` runs the digital twin of the prototype
+(:class:`poise.sim.twin.DigitalTwin`): PID against LQR (recovery from a tilt and a tap, over
+several noise seeds, with the capture regions) and the estimators in the loop
+(:mod:`poise.sim.comparison`).
+
+:func:`run_measurement_experiment` is the measurement experiment on a 3-D motion: a seeded
+synthetic motion (:func:`poise.sim.motion.synthetic_motion`) is measured by an accelerometer,
+a magnetometer and a gyroscope with simple additive errors; attitude is then
 
 1. measured from single samples — roll and pitch from the accelerometer (thesis 3.3–3.5),
    tilt-compensated yaw from the magnetometer (3.6–3.10), and the full TRIAD attitude; and
@@ -9,8 +15,8 @@ accelerometer, a magnetometer and a gyroscope with simple additive errors; attit
    (naive Euler increments 3.11, Euler-rate kinematics, DCM 3.19, quaternion 3.20 first order
    and exact), once from an ideal gyro and once from a noisy, biased one.
 
-The sensor-error model here is deliberately simple (constant bias plus white noise); the full
-error models and the digital twin of the prototype replace it when they land.
+The sensor-error model of that experiment is deliberately simple (constant bias plus white
+noise): it isolates the measurement and integration formulas; the twin uses the full models.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from poise.control.capture import physical_limit
 from poise.measure import attitude_from_accel_mag, roll_pitch_from_accel, yaw_from_mag
 from poise.rotation import (
     Frame,
@@ -29,9 +36,19 @@ from poise.rotation import (
     integrate_gyro,
     quat_distance,
 )
+from poise.sim.closed_loop import ClosedLoopTrajectory
+from poise.sim.comparison import Summary, compare_controllers, compare_estimators
 from poise.sim.motion import Motion, MotionSpec, synthetic_motion
+from poise.sim.twin import DigitalTwin, Scenario, TwinConfig, recovery, tap
 
-__all__ = ["SensorNoise", "ErrorRow", "DemoResult", "run_measurement_experiment"]
+__all__ = [
+    "SensorNoise",
+    "ErrorRow",
+    "DemoResult",
+    "run_measurement_experiment",
+    "TwinDemoResult",
+    "run_twin_demo",
+]
 
 Array = NDArray[np.float64]
 
@@ -192,3 +209,79 @@ def run_measurement_experiment(
     series.update({f"ideal/{k}": v for k, v in ideal_series.items()})
     series.update({f"noisy/{k}": v for k, v in noisy_series.items()})
     return DemoResult(motion, noise, seed, single, ideal_rows, noisy_rows, series)
+
+
+@dataclass
+class TwinDemoResult:
+    """Everything the twin part of ``poise demo`` prints and plots.
+
+    Attributes
+    ----------
+    description : dict
+        :meth:`DigitalTwin.describe`.
+    scenarios : list of Scenario
+    seeds : list of int
+    controllers : list of Summary
+        PID and LQR per scenario (capture region on each controller's first row).
+    estimators : list of Summary
+        Kalman, complementary and adaptive filters in the loop (LQR, first scenario).
+    runs : dict
+        ``"controller/scenario"`` and ``"estimator:name"`` → the seed-0 trajectory.
+    """
+
+    description: dict
+    scenarios: list[Scenario]
+    seeds: list[int]
+    controllers: list[Summary]
+    estimators: list[Summary]
+    runs: dict[str, ClosedLoopTrajectory]
+
+
+def run_twin_demo(
+    *,
+    seed: int = 0,
+    n_seeds: int = 5,
+    duration: float = 4.0,
+    imu_rate_hz: float = 100.0,
+    tilt_deg: float = 3.0,
+    tap_impulse: float = 2e-3,
+    estimator: str = "kalman",
+    capture: bool = True,
+    capture_resolution_deg: float = 0.1,
+) -> TwinDemoResult:
+    """PID vs LQR and the estimators in the loop, on the twin of the thesis prototype.
+
+    Parameters
+    ----------
+    seed : int, default 0
+        First noise seed; the runs use ``seed, seed + 1, …, seed + n_seeds − 1``.
+    n_seeds : int, default 5
+    duration : float, default 4
+        Simulated time of each run in s.
+    imu_rate_hz : float, default 100
+        IMU rate (an integer multiple of the 100 Hz control rate).
+    tilt_deg : float, default 3
+        Initial tilt of the recovery scenario in degrees.
+    tap_impulse : float, default 2e-3
+        Impulse of the tap scenario in N·m·s (Δθ̇ = P/J = 0.72 rad/s on the thesis plant).
+    estimator : str, default "kalman"
+        Estimator used in the controller comparison.
+    capture : bool, default True
+        Compute each controller's capture region.
+    capture_resolution_deg : float, default 0.1
+    """
+    if n_seeds < 1:
+        raise ValueError(f"n_seeds must be >= 1; got {n_seeds}")
+    twin = DigitalTwin(TwinConfig(imu_rate_hz=imu_rate_hz, estimator=estimator))
+    seeds = [seed + i for i in range(n_seeds)]
+    scenarios = [recovery(tilt_deg, duration), tap(tap_impulse, 0.5, duration)]
+    ctrl, ctrl_runs = compare_controllers(
+        twin, scenarios, seeds, capture=capture, capture_resolution_deg=capture_resolution_deg
+    )
+    est, est_runs = compare_estimators(twin, scenarios[0], seeds)
+    runs = {k: v[0] for k, v in ctrl_runs.items()}
+    runs.update({f"estimator:{k}": v[0] for k, v in est_runs.items()})
+    desc = twin.describe()
+    lim = physical_limit(twin.plant, fall_angle=twin.preset.fall_angle)
+    desc["physical_limit_deg"] = lim.angle_deg
+    return TwinDemoResult(desc, scenarios, seeds, ctrl, est, runs)
