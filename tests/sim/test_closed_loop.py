@@ -162,3 +162,17 @@ def test_bad_timing_and_delays_are_clear_errors() -> None:
     with pytest.raises(ParameterError, match="hold"):
         simulate_closed_loop(plant, np.zeros(3), 1.0, LoopTiming(100.0), sensor, est,
                              _Feedback(), hold=-1.0)  # fmt: skip
+
+
+def test_columns_by_name() -> None:
+    plant = PRESET.plant()
+    sensor, est = _ideal(plant)
+    tr = simulate_closed_loop(plant, [0.01, 0.0, 0.0], 0.1, LoopTiming(100.0), sensor, est,
+                              _Feedback())  # fmt: skip
+    name = plant.state_names[1]
+    np.testing.assert_array_equal(tr.measurement(name), tr.measurements[:, 1])
+    np.testing.assert_array_equal(tr.estimated(name), tr.x_sensor[:, 1])
+    with pytest.raises(ParameterError, match="no estimate column 'tilt'"):
+        tr.estimated("tilt")
+    with pytest.raises(ParameterError, match="no measurement column"):
+        tr.measurement("tilt")

@@ -13,7 +13,7 @@ from poise.plants.base import ParameterError
 from poise.rotation.frames import Frame
 from poise.sensors.imu import RigidBodyMotion, specific_force_at
 from poise.sim.twin import DigitalTwin, Scenario, TwinConfig, recovery, tap
-from poise.sim.twin_control import dual_accel_angle_std
+from poise.sim.twin_control import PWMActuator, dual_accel_angle_std
 from poise.sim.twin_sensors import TwinSensors, TwinSensorSpec
 
 
@@ -165,6 +165,32 @@ def test_bad_configuration_is_a_clear_error() -> None:
         TwinSensorSpec(d1=0.1, d2=0.03, calibration="factory")
     with pytest.raises(ParameterError, match="encoder_cpr"):
         TwinSensorSpec(d1=0.1, d2=0.03, encoder_cpr=-4)
+
+
+def test_scenario_helpers_pass_scenario_fields_and_reject_others() -> None:
+    sc = recovery(2.0, 1.5, hold=0.25, arm_time=0.1, tap_impulse=1e-3, tap_time=0.7)
+    assert (sc.tilt0, sc.duration) == (math.radians(2.0), 1.5)
+    assert (sc.hold, sc.arm_time, sc.tap_impulse, sc.tap_time) == (0.25, 0.1, 1e-3, 0.7)
+    sc = tap(-1e-3, 0.3, 2.0, tilt0=0.01, hold=0.0)
+    assert (sc.tap_impulse, sc.tap_time, sc.duration, sc.tilt0, sc.hold) == (
+        -1e-3, 0.3, 2.0, 0.01, 0.0,
+    )  # fmt: skip
+    with pytest.raises(ParameterError, match=r"recovery\(\).*'hodl'.*hold"):
+        recovery(3.0, hodl=0.5)
+    with pytest.raises(ParameterError, match="'tilt0'"):  # set by tilt_deg
+        recovery(3.0, tilt0=0.1)
+    with pytest.raises(ParameterError, match=r"tap\(\).*'tap_time'"):  # set by ``at``
+        tap(2e-3, tap_time=0.2)
+
+
+def test_pwm_actuator_quantises_and_clips() -> None:
+    pwm = PWMActuator(12.0, 8)
+    assert pwm.step_size == 12.0 / 255
+    assert pwm(20.0) == 12.0 and pwm(-20.0) == -12.0
+    assert abs(pwm(1.0) - 1.0) <= 0.5 * pwm.step_size and pwm(1.0) != 1.0
+    assert PWMActuator(12.0, 0)(1.0) == 1.0
+    with pytest.raises(ParameterError, match="full scale"):
+        PWMActuator(0.0)
 
 
 def test_encoder_quantises_the_wheel_speed() -> None:

@@ -1,4 +1,24 @@
-"""Simulation: synthetic rigid-body motions and the experiments run on them."""
+"""Simulation: synthetic rigid-body motions, the digital twin, and the experiments run on them.
+
+Modules:
+
+- :mod:`poise.sim.motion` — seeded synthetic 3-D rigid-body motion with an analytic truth
+  (re-exported here: :class:`Motion`, :class:`MotionSpec`, :func:`synthetic_motion`);
+- :mod:`poise.sim.closed_loop` — a generic fixed-rate loop: plant, sampled sensors,
+  estimator, controller, sensing and actuation delays, events;
+- :mod:`poise.sim.twin` — the digital twin of the thesis prototype
+  (:class:`~poise.sim.twin.DigitalTwin`, :class:`~poise.sim.twin.TwinConfig`, and the
+  :class:`~poise.sim.twin.Scenario` helpers :func:`~poise.sim.twin.recovery` and
+  :func:`~poise.sim.twin.tap`);
+- :mod:`poise.sim.twin_sensors` — the twin's two IMUs at their lever arms and wheel encoder;
+- :mod:`poise.sim.twin_control` — the twin's estimator chain, controllers, gains and PWM;
+- :mod:`poise.sim.comparison` — PID against LQR and the estimators in the loop, on the twin;
+- :mod:`poise.sim.experiments` — the experiments behind ``poise demo``.
+
+Only the motion is imported here; import the twin from :mod:`poise.sim.twin`. (Importing it
+here would create an import cycle: :mod:`poise.sensors.imu` imports :mod:`poise.sim.motion`,
+and the twin's sensors import :mod:`poise.sensors.imu`.)
+"""
 
 from __future__ import annotations
 

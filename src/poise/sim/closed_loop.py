@@ -103,7 +103,25 @@ class Controller(Protocol):
 
 
 def check_delay(value: object, name: str) -> int:
-    """A delay in samples: a non-negative integer (``3.0`` is accepted, ``2.5`` is not)."""
+    """A delay in samples: a non-negative integer (``3.0`` is accepted, ``2.5`` is not).
+
+    Parameters
+    ----------
+    value : object
+        The delay, a real number with no fractional part (``bool`` is rejected).
+    name : str
+        Name of the parameter, used in the error message.
+
+    Returns
+    -------
+    int
+        ``value`` as an ``int`` (≥ 0).
+
+    Raises
+    ------
+    ParameterError
+        If ``value`` is not a real number, not finite, not whole, or negative.
+    """
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ParameterError(f"{name} must be a whole number of samples; got {value!r}")
     v = float(value)
@@ -165,7 +183,33 @@ class LoopTiming:
         sensing_delay: int = 0,
         actuation_delay: int = 0,
     ) -> LoopTiming:
-        """Timing from two rates; the sensor rate must be an integer multiple of the control's."""
+        """Timing from two rates; the sensor rate must be an integer multiple of the control's.
+
+        Parameters
+        ----------
+        sensor_rate_hz : float
+            Sensor sample rate in Hz (finite, > 0).
+        control_rate_hz : float
+            Control rate in Hz (finite, > 0, dividing ``sensor_rate_hz``: the ratio must be a
+            whole number ≥ 1 to a relative 1e-9).
+        substeps : int, default 4
+            RK4 steps per sensor period (≥ 1).
+        sensing_delay : int, default 0
+            Sensor samples between a measurement and its use by the estimator (≥ 0).
+        actuation_delay : int, default 0
+            Control ticks between a command and its application (≥ 0).
+
+        Returns
+        -------
+        LoopTiming
+            With ``ratio = round(sensor_rate_hz / control_rate_hz)``.
+
+        Raises
+        ------
+        ParameterError
+            If a rate is not a finite positive number, the sensor rate is not an integer
+            multiple of the control rate, or a step count or delay is invalid.
+        """
         fs = _positive(sensor_rate_hz, "sensor_rate_hz", "Hz")
         fc = _positive(control_rate_hz, "control_rate_hz", "Hz")
         r = fs / fc
@@ -185,6 +229,12 @@ class LoopTiming:
     def control_dt(self) -> float:
         """Control period in s."""
         return self.ratio / self.sensor_rate_hz
+
+
+def _column(names: tuple[str, ...], name: str, what: str) -> int:
+    if name not in names:
+        raise ParameterError(f"no {what} column {name!r}; the columns are {names}")
+    return names.index(name)
 
 
 @dataclass(frozen=True)
@@ -237,30 +287,98 @@ class ClosedLoopTrajectory:
     info: dict[str, object] = field(default_factory=dict)
 
     def measurement(self, name: str) -> Array:
-        """The column of :attr:`measurements` called ``name``."""
-        return self.measurements[:, self.measurement_names.index(name)]
+        """The column of :attr:`measurements` called ``name``.
+
+        Parameters
+        ----------
+        name : str
+            One of :attr:`measurement_names`.
+
+        Returns
+        -------
+        ndarray, shape (M,)
+            That sensor reading at the sample times :attr:`t_sensor`, in its SI unit.
+
+        Raises
+        ------
+        ParameterError
+            If ``name`` is not in :attr:`measurement_names`.
+        """
+        return self.measurements[:, _column(self.measurement_names, name, "measurement")]
 
     def estimated(self, name: str) -> Array:
-        """The column of :attr:`estimates` called ``name`` (sensor rate)."""
-        return self.estimates[:, self.estimate_names.index(name)]
+        """The column of :attr:`estimates` called ``name`` (sensor rate).
+
+        Parameters
+        ----------
+        name : str
+            One of :attr:`estimate_names`.
+
+        Returns
+        -------
+        ndarray, shape (M,)
+            That estimate after each sensor sample (times :attr:`t_sensor`), in its SI unit.
+
+        Raises
+        ------
+        ParameterError
+            If ``name`` is not in :attr:`estimate_names`.
+        """
+        return self.estimates[:, _column(self.estimate_names, name, "estimate")]
 
 
 class FullStateSensor:
-    """An ideal sensor: the measurement is the plant state itself."""
+    """An ideal sensor: the measurement is the plant state itself.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Labels of the measurement columns (normally the plant's ``state_names``), stored as
+        the tuple :attr:`names`.
+    """
 
     def __init__(self, names: Sequence[str]) -> None:
         self.names = tuple(names)
 
     def reset(self, seed: int) -> None:
-        """Nothing to reset (no noise)."""
+        """Nothing to reset (no noise).
+
+        Parameters
+        ----------
+        seed : int
+            Ignored: the sensor is noise-free (accepted for the :class:`Sensor` protocol).
+        """
 
     def sample(self, t: float, x: Array, xdot: Array, x_integral: Array) -> Array:
-        """Return a copy of ``x``."""
+        """Return a copy of ``x``.
+
+        Parameters
+        ----------
+        t : float
+            Sample time in s (unused).
+        x : array_like, shape (n_states,)
+            Plant state at ``t`` (SI units of the plant).
+        xdot : array_like, shape (n_states,)
+            State derivative at ``t`` (unused).
+        x_integral : array_like, shape (n_states,)
+            ``∫x dt`` over the last sensor period (unused).
+
+        Returns
+        -------
+        ndarray, shape (n_states,)
+            ``x`` as a new float64 array.
+        """
         return np.array(x, dtype=np.float64)
 
 
 class PassThroughEstimator:
-    """The estimate is the measurement (for full-state sensors and ideal-loop checks)."""
+    """The estimate is the measurement (for full-state sensors and ideal-loop checks).
+
+    Parameters
+    ----------
+    names : sequence of str
+        Labels of the estimate columns (the sensor's), stored as the tuple :attr:`names`.
+    """
 
     def __init__(self, names: Sequence[str]) -> None:
         self.names = tuple(names)
@@ -269,7 +387,18 @@ class PassThroughEstimator:
         """No state."""
 
     def step(self, measurement: Array) -> Array:
-        """Return the measurement."""
+        """Return the measurement.
+
+        Parameters
+        ----------
+        measurement : array_like, shape (p,)
+            One sensor reading.
+
+        Returns
+        -------
+        ndarray, shape (p,)
+            ``measurement`` as float64 (not copied when it already is).
+        """
         return np.asarray(measurement, dtype=np.float64)
 
 

@@ -89,7 +89,24 @@ class RunMetrics:
 
 
 def run_metrics(traj: ClosedLoopTrajectory, scenario: Scenario) -> RunMetrics:
-    """The :class:`RunMetrics` of a run of ``scenario``."""
+    """The :class:`RunMetrics` of a run of ``scenario``.
+
+    Parameters
+    ----------
+    traj : ClosedLoopTrajectory
+        A run of ``scenario`` (:meth:`poise.sim.twin.DigitalTwin.run`): tilt ``x[:, 0]`` in
+        rad, rate ``x[:, 1]`` in rad/s, input ``u`` (V for the thesis plant) at the control
+        ticks ``t`` (s); ``info["fallen"]`` and ``info["estimator"]`` are used when present.
+    scenario : Scenario
+        The scenario that was run: a non-zero ``tap_impulse`` selects the tap metrics
+        (response after the peak tilt, times from ``tap_time``), else the recovery metrics.
+
+    Returns
+    -------
+    RunMetrics
+        Settling and overshoot are NaN for a run that fell (or has < 3 ticks); the
+        estimation errors are NaN for the ``truth`` estimator.
+    """
     t, th, u = traj.t, traj.x[:, 0], traj.u
     nan = math.nan
     if traj.estimate.shape[1] >= 2 and traj.info.get("estimator") != "truth":
@@ -157,7 +174,23 @@ class Summary:
 
 
 def summarize(label: str, scenario: Scenario, runs: Sequence[RunMetrics]) -> Summary:
-    """Aggregate runs: means/stds over the runs that stayed up (NaN-aware)."""
+    """Aggregate runs: means/stds over the runs that stayed up (NaN-aware).
+
+    Parameters
+    ----------
+    label : str
+        What was compared (the controller or the estimator), stored as ``Summary.label``.
+    scenario : Scenario
+        The scenario of the runs (its ``name`` is stored).
+    runs : sequence of RunMetrics
+        One per seed. A field's mean and (population) standard deviation are over the runs
+        that did not fall and where it is finite; NaN when there are none.
+
+    Returns
+    -------
+    Summary
+        ``capture_deg`` is left NaN.
+    """
     up = [r for r in runs if not r.fallen]
     keys = [k for k in RunMetrics.__dataclass_fields__ if k != "fallen"]
     mean, std = {}, {}
@@ -193,7 +226,35 @@ def capture_angle(
 ) -> tuple[float, float]:
     """Largest recovered initial tilt (rad) on the twin and the physical limit (rad).
 
-    Bisection between 0 and the physical limit, each trial a full noisy twin run.
+    Bisection between 0 and the physical limit, each trial a full noisy twin run from rest.
+    A trial succeeds if the body has not fallen and at the end ``|θ| ≤ 1°``,
+    ``|θ̇| ≤ 0.1 rad/s`` and the wheel is below its speed limit.
+
+    Parameters
+    ----------
+    twin : DigitalTwin
+        The twin (its config's estimator is used).
+    controller : str
+        One of :data:`~poise.sim.twin_control.CONTROLLERS`.
+    seed : int, default 0
+        Noise seed of every trial.
+    t_end : float, default 3.0
+        Duration of each trial in s.
+    resolution_deg : float, default 0.1
+        Bisection stops when the bracket is narrower than this, in degrees (> 0).
+
+    Returns
+    -------
+    capture : float
+        Largest initial tilt in rad found to recover (the lower end of the final bracket;
+        the physical limit itself if a trial from there recovers).
+    limit : float
+        The physical limit in rad (:func:`poise.control.capture.physical_limit`).
+
+    Raises
+    ------
+    ParameterError
+        If ``resolution_deg`` is not > 0 or ``controller`` is unknown.
     """
     if not resolution_deg > 0:
         raise ParameterError(f"resolution_deg must be > 0; got {resolution_deg!r}")
@@ -267,7 +328,33 @@ def compare_estimators(
     estimators: Sequence[str] = ("kalman", "complementary", "adaptive"),
     controller: str = "lqr",
 ) -> tuple[list[Summary], dict[str, list[ClosedLoopTrajectory]]]:
-    """Each estimator in the loop with ``controller``: estimation error and balance."""
+    """Each estimator in the loop with ``controller``: estimation error and balance.
+
+    Parameters
+    ----------
+    twin : DigitalTwin
+        The twin to run.
+    scenario : Scenario
+        The scenario every estimator is run on.
+    seeds : sequence of int
+        Noise seeds (at least one).
+    estimators : sequence of str, default ("kalman", "complementary", "adaptive")
+        Each one of :data:`~poise.sim.twin_control.ESTIMATORS`.
+    controller : str, default "lqr"
+        One of :data:`~poise.sim.twin_control.CONTROLLERS`.
+
+    Returns
+    -------
+    summaries : list of Summary
+        One per estimator (its name as ``label``), in the order given.
+    trajectories : dict
+        Estimator name → the runs (in seed order).
+
+    Raises
+    ------
+    ParameterError
+        If ``seeds`` is empty or an estimator or the controller is unknown.
+    """
     if len(seeds) == 0:
         raise ParameterError("compare_estimators needs at least one seed")
     out, trajs = [], {}

@@ -2,8 +2,11 @@ r"""Seeded synthetic rigid-body motion with an analytic ground truth.
 
 The orientation is defined by smooth intrinsic Z-Y-X Euler angles (sums of sines with random
 phases), so the body rate, the specific force and the magnetic field in the body frame follow
-in closed form at any instant — no numerical integration enters the truth. This is the motion
-``poise demo`` measures until the digital twin of the prototype exists.
+in closed form at any instant — no numerical integration enters the truth. ``poise demo``
+measures this motion in its measurement experiment
+(:func:`poise.sim.experiments.run_measurement_experiment`: single-sample attitude and gyro
+integration in 3-D); its balance experiments run on the digital twin of the prototype
+(:mod:`poise.sim.twin`), a planar pendulum, which this module does not replace.
 
 Body rate from ZYX Euler rates (``R = Rz(ψ) Ry(θ) Rx(φ)``, body → Earth):
 

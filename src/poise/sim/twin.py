@@ -186,14 +186,74 @@ class Scenario:
             raise ParameterError("Scenario.arm_time must be a time in s or math.inf")
 
 
+_RECOVERY_KEYS = ("tap_impulse", "tap_time", "arm_time", "hold")
+_TAP_KEYS = ("tilt0", "arm_time", "hold")
+
+
+def _check_keys(func: str, kw: dict[str, Any], accepted: tuple[str, ...]) -> None:
+    unknown = sorted(set(kw) - set(accepted))
+    if unknown:
+        raise ParameterError(
+            f"{func}() got unknown keyword argument(s) {', '.join(map(repr, unknown))}; "
+            f"it accepts the Scenario fields {', '.join(accepted)}"
+        )
+
+
 def recovery(tilt_deg: float = 3.0, duration: float = 4.0, **kw: Any) -> Scenario:
-    """Recovery from an initial tilt of ``tilt_deg`` degrees, body and wheel at rest."""
+    """Recovery from an initial tilt of ``tilt_deg`` degrees, body and wheel at rest.
+
+    Parameters
+    ----------
+    tilt_deg : float, default 3.0
+        Initial tilt in degrees (finite; stored in rad as ``Scenario.tilt0``).
+    duration : float, default 4.0
+        Simulated time in s (> 0).
+    **kw
+        Other :class:`Scenario` fields: ``tap_impulse`` (N·m·s, default 0: no tap),
+        ``tap_time`` (s, default 0.5), ``arm_time`` (s, default 0; ``math.inf``: never) and
+        ``hold`` (s, default 1).
+
+    Returns
+    -------
+    Scenario
+        Named ``"recovery from <tilt_deg>°"``.
+
+    Raises
+    ------
+    ParameterError
+        For a keyword not listed above, or a value :class:`Scenario` rejects.
+    """
+    _check_keys("recovery", kw, _RECOVERY_KEYS)
     return Scenario(f"recovery from {tilt_deg:g}°", tilt0=math.radians(tilt_deg),
                     duration=duration, **kw)  # fmt: skip
 
 
 def tap(impulse: float = 2e-3, at: float = 0.5, duration: float = 4.0, **kw: Any) -> Scenario:
-    """A tap of ``impulse`` N·m·s on the upright body at ``at`` s."""
+    """A tap of ``impulse`` N·m·s on the upright body at ``at`` s.
+
+    Parameters
+    ----------
+    impulse : float, default 2e-3
+        Torque impulse on the body about the pivot in N·m·s (signed; module docstring).
+    at : float, default 0.5
+        Time of the tap in s after the release.
+    duration : float, default 4.0
+        Simulated time in s (> 0).
+    **kw
+        Other :class:`Scenario` fields: ``tilt0`` (initial tilt in rad, default 0),
+        ``arm_time`` (s, default 0; ``math.inf``: never) and ``hold`` (s, default 1).
+
+    Returns
+    -------
+    Scenario
+        Named ``"tap <impulse in mN·m·s> mN·m·s"``.
+
+    Raises
+    ------
+    ParameterError
+        For a keyword not listed above, or a value :class:`Scenario` rejects.
+    """
+    _check_keys("tap", kw, _TAP_KEYS)
     return Scenario(f"tap {impulse * 1e3:g} mN·m·s", tap_impulse=impulse, tap_time=at,
                     duration=duration, **kw)  # fmt: skip
 
@@ -240,7 +300,25 @@ class DigitalTwin:
         return self._gains
 
     def make_controller(self, kind: str | None = None) -> Controller:
-        """A fresh controller of ``kind`` (default the config's)."""
+        """A fresh controller of ``kind`` (default the config's), with the default gains.
+
+        Parameters
+        ----------
+        kind : {"lqr", "pid", "pid-tilt"}, optional
+            :class:`~poise.sim.twin_control.LQRController`,
+            :class:`~poise.sim.twin_control.CascadePID` or
+            :class:`~poise.sim.twin_control.TiltPID` (:meth:`gains`, the twin's control
+            period and the drive's input limit); default ``config.controller``.
+
+        Returns
+        -------
+        Controller
+
+        Raises
+        ------
+        ParameterError
+            If ``kind`` is not one of :data:`~poise.sim.twin_control.CONTROLLERS`.
+        """
         kind = self.config.controller if kind is None else kind
         g = self.gains()
         if kind == "lqr":
@@ -252,7 +330,26 @@ class DigitalTwin:
         raise ParameterError(f"unknown controller {kind!r}; expected one of {CONTROLLERS}")
 
     def make_sensing(self, estimator: str | None = None) -> tuple[Any, Any]:
-        """``(sensor, estimator)`` for ``estimator`` (default the config's)."""
+        """``(sensor, estimator)`` for ``estimator`` (default the config's).
+
+        Parameters
+        ----------
+        estimator : {"kalman", "complementary", "adaptive", "truth"}, optional
+            Default ``config.estimator``. ``"truth"`` gives an ideal full-state sensor and a
+            pass-through estimator; the others the twin's sensors
+            (:class:`~poise.sim.twin_sensors.TwinSensors`) and a
+            :class:`~poise.sim.twin_control.TwinEstimator` of that kind.
+
+        Returns
+        -------
+        sensor : Sensor
+        estimator : Estimator
+
+        Raises
+        ------
+        ParameterError
+            If ``estimator`` is not one of :data:`~poise.sim.twin_control.ESTIMATORS`.
+        """
         kind = self.config.estimator if estimator is None else estimator
         if kind == "truth":
             names = self.plant.state_names
@@ -266,7 +363,19 @@ class DigitalTwin:
         return sensors, est
 
     def tap_event(self, impulse: float) -> Any:
-        """``x ↦ x'`` of a torque impulse ``impulse`` (N·m·s) on the body (module docstring)."""
+        """``x ↦ x'`` of a torque impulse ``impulse`` (N·m·s) on the body (module docstring).
+
+        Parameters
+        ----------
+        impulse : float
+            Torque impulse about the pivot in N·m·s (signed, as the tilt).
+
+        Returns
+        -------
+        callable
+            ``apply(x) -> x'`` on a state ``[θ, θ̇, φ̇]`` (rad, rad/s, rad/s): returns a copy
+            with ``θ̇ += P/J`` and ``φ̇ −= P/J`` (``J`` the pivot inertia, kg·m²).
+        """
         J = self.preset.params.pivot_inertia
 
         def apply(x: Array) -> Array:
@@ -288,11 +397,32 @@ class DigitalTwin:
     ) -> ClosedLoopTrajectory:
         """Simulate ``scenario``; the controller and estimator default to the config's.
 
+        The body starts at rest at ``scenario.tilt0`` (held for ``scenario.hold`` s), and the
+        run stops early when ``|θ|`` reaches the preset's fall angle or the state turns
+        non-finite.
+
+        Parameters
+        ----------
+        scenario : Scenario
+            What to simulate.
+        seed : int, default 0
+            Sensor-noise seed.
+        controller : {"lqr", "pid", "pid-tilt"}, optional
+            Default ``config.controller``.
+        estimator : {"kalman", "complementary", "adaptive", "truth"}, optional
+            Default ``config.estimator``.
+
         Returns
         -------
         ClosedLoopTrajectory
             ``info`` holds ``fallen`` (the body reached the fall angle), the scenario, the
-            controller and the estimator.
+            controller, the estimator and the seed.
+
+        Raises
+        ------
+        ParameterError
+            If ``scenario`` is not a :class:`Scenario`, or the controller or estimator is
+            unknown.
         """
         if not isinstance(scenario, Scenario):
             raise ParameterError(f"scenario must be a Scenario; got {type(scenario).__name__}")

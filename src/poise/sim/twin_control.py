@@ -77,7 +77,28 @@ ESTIMATE_NAMES = ("theta", "theta_dot", "wheel_speed", "theta_acc", "gyro_bias")
 
 
 def dual_accel_angle_std(mu: float) -> float:
-    """At-rest σ (rad) of the dual-accelerometer tilt: √0.1442 ° · √(1 + μ²)/|1 − μ|."""
+    """At-rest σ (rad) of the dual-accelerometer tilt: √0.1442 ° · √(1 + μ²)/|1 − μ|.
+
+    The thesis's at-rest variance of one accelerometer angle (5.3) times the noise
+    amplification of the dual-accelerometer combination (5.5), for equal, independent noise
+    on the two sensors.
+
+    Parameters
+    ----------
+    mu : float
+        Lever-arm ratio ``μ = d1/d2`` (finite, > 0, ≠ 1; the prototype's 4.17).
+
+    Returns
+    -------
+    float
+        Standard deviation of the tilt in rad (8.97e-3 rad = 0.514° for μ = 4.17).
+
+    Raises
+    ------
+    NonFiniteInputError, DegenerateInputError
+        If ``mu`` is not finite, or not positive or 1
+        (:func:`~poise.measure.dual_accel.lever_arm_ratio`).
+    """
     mu = lever_arm_ratio(mu, 1.0)
     return math.sqrt(THESIS_ACC_ANGLE_VAR) * math.sqrt(1.0 + mu * mu) / abs(1.0 - mu)
 
@@ -148,7 +169,22 @@ class TwinEstimator:
         return (y - b) / s
 
     def step(self, measurement: Array) -> Array:
-        """``[θ̂, θ̇̂, φ̇̂, θ_acc, b̂]`` (rad, rad/s) from one twin measurement (10 columns)."""
+        """``[θ̂, θ̇̂, φ̇̂, θ_acc, b̂]`` (rad, rad/s) from one twin measurement (10 columns).
+
+        Parameters
+        ----------
+        measurement : array_like, shape (10,)
+            One row of :class:`~poise.sim.twin_sensors.TwinSensors`:
+            ``[acc1 (3), acc2 (3)]`` in m/s², ``gyr (3)`` in rad/s, wheel speed in rad/s
+            (:data:`~poise.sim.twin_sensors.MEASUREMENT_NAMES`).
+
+        Returns
+        -------
+        ndarray, shape (5,)
+            Fused tilt θ̂ (rad), rate θ̇̂ = gyro y − b̂ (rad/s), wheel speed φ̇̂ (rad/s, the
+            encoder's), dual-accelerometer tilt θ_acc (rad) and gyro-bias estimate b̂ (rad/s,
+            0 for the complementary filter); columns :data:`ESTIMATE_NAMES`.
+        """
         m = np.asarray(measurement, dtype=np.float64)
         a1 = self._correct(m[0:3], 0)
         a2 = self._correct(m[3:6], 1)
@@ -161,7 +197,18 @@ class TwinEstimator:
 
 
 class LQRController:
-    """``u = −K x̂`` saturated at ``±u_limit`` (:class:`~poise.control.StateFeedbackController`)."""
+    """``u = −K x̂`` saturated at ``±u_limit`` (:class:`~poise.control.StateFeedbackController`).
+
+    Parameters
+    ----------
+    K : array_like, shape (1, 3) or (3,)
+        State-feedback gain on ``[θ, θ̇, φ̇]`` in [u]/rad, [u]·s/rad, [u]·s/rad ([u] = V for
+        the thesis plant), e.g. :func:`lqr_gain`.
+    dt : float
+        Control period in s (> 0).
+    u_limit : float
+        Saturation of the command in [u] (> 0).
+    """
 
     def __init__(self, K: Array, dt: float, u_limit: float) -> None:
         self.K = np.atleast_2d(np.asarray(K, dtype=np.float64))
@@ -172,7 +219,18 @@ class LQRController:
         self._ctrl.reset()
 
     def step(self, estimate: Array) -> float:
-        """Command from ``estimate[:3] = [θ̂, θ̇̂, φ̇̂]``."""
+        """Command from ``estimate[:3] = [θ̂, θ̇̂, φ̇̂]``.
+
+        Parameters
+        ----------
+        estimate : array_like, shape (q,), q ≥ 3
+            Estimator output; the first three entries are used (rad, rad/s, rad/s).
+
+        Returns
+        -------
+        float
+            ``−K x̂`` clipped to ``±u_limit``, in [u].
+        """
         return float(self._ctrl.step(np.asarray(estimate[:3], dtype=np.float64)))
 
 
@@ -224,6 +282,24 @@ def design_cascade_pid(preset: PlantPreset, dt: float | None = None) -> CascadeP
     spectral radius of the linearised loop sampled at ``dt`` (default the preset's period),
     searched in ``(0, 20 I_w √(M/J) / M]`` (20 times the low-frequency estimate of a loop at
     the inner bandwidth).
+
+    Parameters
+    ----------
+    preset : PlantPreset
+        A reaction-wheel preset with the 3-state plant (e.g. ``get_preset("thesis")``).
+    dt : float, optional
+        Control period in s (> 0); default ``preset.sample_time``.
+
+    Returns
+    -------
+    CascadePIDGains
+        With ``theta_ref_limit = 0.05`` rad and the loop's poles.
+
+    Raises
+    ------
+    ParameterError
+        If ``dt`` is not a positive period, the plant does not have 3 states, or no
+        ``k_w`` in the search interval makes the sampled loop stable.
     """
     period = preset.sample_time if dt is None else float(dt)
     if not (math.isfinite(period) and period > 0):
@@ -250,12 +326,42 @@ def design_cascade_pid(preset: PlantPreset, dt: float | None = None) -> CascadeP
 
 
 def lqr_gain(preset: PlantPreset, dt: float | None = None) -> Array:
-    """The LQR gain of ``poise design lqr`` for the preset (Bryson's rule, discrete)."""
+    """The LQR gain of ``poise design lqr`` for the preset (Bryson's rule, discrete).
+
+    Parameters
+    ----------
+    preset : PlantPreset
+        The plant preset (looked up again by ``preset.name``).
+    dt : float, optional
+        Control period in s (> 0); default ``preset.sample_time``.
+
+    Returns
+    -------
+    ndarray, shape (1, n_states)
+        ``K`` of ``u = −K x`` (discrete LQR on the zero-order-hold model,
+        :func:`~poise.control.design.lqr_design_report`).
+
+    Raises
+    ------
+    ParameterError
+        If ``dt`` is not a positive period.
+    """
     return np.asarray(lqr_design_report(preset.name, dt=dt, capture=False)["K"])
 
 
 class CascadePID:
-    """Inner PD on the tilt, outer P on the wheel speed giving the tilt setpoint (``PID`` x2)."""
+    """Inner PD on the tilt, outer P on the wheel speed giving the tilt setpoint (``PID`` x2).
+
+    ``θ_ref = clip(−k_w φ̇̂, ±theta_ref_limit)``, then
+    ``u = clip(PD(θ_ref − θ̂), ±u_limit)`` (derivative on the measurement).
+
+    Parameters
+    ----------
+    gains : CascadePIDGains
+        From :func:`design_cascade_pid` (its ``dt`` is the control period).
+    u_limit : float
+        Saturation of the command in [u] (V for the thesis plant, > 0).
+    """
 
     def __init__(self, gains: CascadePIDGains, u_limit: float) -> None:
         self.gains = gains
@@ -271,13 +377,37 @@ class CascadePID:
         self._inner.reset()
 
     def step(self, estimate: Array) -> float:
-        """Command from ``[θ̂, ·, φ̇̂]``."""
+        """Command from ``[θ̂, ·, φ̇̂]``.
+
+        Parameters
+        ----------
+        estimate : array_like, shape (q,), q ≥ 3
+            Estimator output: ``estimate[0]`` the tilt in rad, ``estimate[2]`` the wheel
+            speed in rad/s.
+
+        Returns
+        -------
+        float
+            The command in [u], within ``±u_limit``.
+        """
         theta_ref = self._outer.step(0.0, float(estimate[2]))
         return self._inner.step(theta_ref, float(estimate[0]))
 
 
 class TiltPID:
-    """The PD on the tilt alone of ``poise design pid`` (falls on the thesis plant, see above)."""
+    """The PD on the tilt alone of ``poise design pid`` (falls on the thesis plant, see above).
+
+    Parameters
+    ----------
+    kp : float
+        Proportional gain in [u]/rad.
+    kd : float
+        Derivative gain in [u]·s/rad.
+    dt : float
+        Control period in s (> 0).
+    u_limit : float
+        Saturation of the command in [u] (> 0).
+    """
 
     def __init__(self, kp: float, kd: float, dt: float, u_limit: float) -> None:
         self._pid = PID(PIDParams(kp=kp, kd=kd, dt=dt, u_min=-u_limit, u_max=u_limit))
@@ -287,19 +417,46 @@ class TiltPID:
         self._pid.reset()
 
     def step(self, estimate: Array) -> float:
-        """Command from ``θ̂``."""
+        """Command from ``θ̂``.
+
+        Parameters
+        ----------
+        estimate : array_like, shape (q,), q ≥ 1
+            Estimator output; ``estimate[0]`` is the tilt in rad (setpoint 0).
+
+        Returns
+        -------
+        float
+            The command in [u], within ``±u_limit``.
+        """
         return self._pid.step(0.0, float(estimate[0]))
 
 
 class PWMActuator:
     """An H-bridge driven by ``bits``-bit PWM: ``u`` rounded to ``V_max/(2^bits − 1)`` steps.
 
-    ``bits = 0`` passes the command through (only the plant's own voltage limit applies).
+    Calling it clips ``u`` to ``±limit`` and, with ``bits > 0``, rounds to the nearest
+    multiple of :attr:`step_size`; ``bits = 0`` only clips (no quantisation).
+
+    Parameters
+    ----------
+    limit : float
+        Full-scale command ``V_max`` in [u] (V for the thesis plant; finite, > 0).
+    bits : int, default 8
+        PWM resolution in bits, 0 to 16 (8: the Arduino's ``analogWrite``; 0: none).
+
+    Raises
+    ------
+    ParameterError
+        If ``limit`` is not a finite positive number or ``bits`` is not an integer in
+        [0, 16].
     """
 
     def __init__(self, limit: float, bits: int = 8) -> None:
         if isinstance(bits, bool) or not isinstance(bits, int) or not 0 <= bits <= 16:
             raise ParameterError(f"pwm_bits must be an integer in [0, 16]; got {bits!r}")
+        if not (math.isfinite(float(limit)) and float(limit) > 0):
+            raise ParameterError(f"the PWM full scale must be finite and > 0; got {limit!r}")
         self.limit, self.bits = float(limit), bits
         self.step_size = 0.0 if bits == 0 else self.limit / (2**bits - 1)
 

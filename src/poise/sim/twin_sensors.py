@@ -132,7 +132,27 @@ def _strip(model: TriadErrorModel, noise: bool, errors: bool, sharp: bool) -> Tr
 
 
 def twin_imus(spec: TwinSensorSpec) -> tuple[ImuModel, ImuModel]:
-    """The two thesis IMUs (:func:`~poise.sensors.presets.thesis_prototype_imu`) at their arms."""
+    """The two thesis IMUs (:func:`~poise.sensors.presets.thesis_prototype_imu`) at their arms.
+
+    Parameters
+    ----------
+    spec : TwinSensorSpec
+        Arms ``d1``, ``d2`` (m, lever arm ``(0, 0, d)``), sample rate, and which errors to
+        keep: ``calibration="ideal"`` removes bias, scale and misalignment; ``noise=False``
+        removes the white and motion-dependent noise; ``sharpness_noise=False`` keeps the
+        at-rest accelerometer noise of (5.3) but not its motion-dependent part.
+
+    Returns
+    -------
+    imu1, imu2 : ImuModel
+        IMU 1 at ``d1`` and IMU 2 at ``d2``.
+
+    Raises
+    ------
+    ParameterError
+        If a preset error model has bias instability or a bias random walk (the twin does
+        not model bias drift).
+    """
     errors = spec.calibration != "ideal"
     out = []
     for which, d in ((1, spec.d1), (2, spec.d2)):
@@ -167,7 +187,14 @@ class TwinSensors:
         self.reset(0)
 
     def reset(self, seed: int) -> None:
-        """Reseed the noise, zero the wheel angle, draw the encoder's phase."""
+        """Reseed the noise, zero the wheel angle, draw the encoder's phase.
+
+        Parameters
+        ----------
+        seed : int
+            Seed of the noise generator (``numpy.random.default_rng([seed, 0x7717])``); the
+            same seed gives the same readings for the same motion.
+        """
         self._rng = np.random.default_rng([int(seed), 0x7717])
         cpr = self.spec.encoder_cpr
         self._phase = float(self._rng.uniform(0.0, 2 * math.pi / cpr)) if cpr else 0.0
@@ -176,7 +203,26 @@ class TwinSensors:
         self._first = True
 
     def specific_force(self, theta: float, rate: float, accel: float, d_index: int) -> Array:
-        """True specific force (m/s², body axes) at IMU ``d_index`` (0 or 1)."""
+        """True specific force (m/s², body axes) at IMU ``d_index`` (0 or 1).
+
+        ``f = Rᵀ g û + ω̇ × r + ω × (ω × r)`` of the module docstring, no sensor errors.
+
+        Parameters
+        ----------
+        theta : float
+            Tilt from the upright in rad (rotation about +y).
+        rate : float
+            Body rate ``θ̇`` in rad/s.
+        accel : float
+            Angular acceleration ``θ̈`` in rad/s².
+        d_index : int
+            0 for IMU 1 (at ``d1``), 1 for IMU 2 (at ``d2``).
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            ``(d θ̈ − g sin θ, 0, g cos θ − d θ̇²)`` in m/s².
+        """
         c, s = math.cos(theta), math.sin(theta)
         rot = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])  # R_y(θ), body → Earth
         r = self._r[d_index]
@@ -202,7 +248,27 @@ class TwinSensors:
         return (count - prev) * q / h
 
     def sample(self, t: float, x: Array, xdot: Array, x_integral: Array) -> Array:
-        """Readings at ``t``: ``[acc1 (3), acc2 (3), gyr (3), encoder speed]`` (m/s², rad/s)."""
+        """Readings at ``t``: ``[acc1 (3), acc2 (3), gyr (3), encoder speed]`` (m/s², rad/s).
+
+        Parameters
+        ----------
+        t : float
+            Sample time in s (unused: the samples are assumed ``1/rate_hz`` apart).
+        x : array_like, shape (3,)
+            Plant state ``[θ, θ̇, φ̇]`` (rad, rad/s, rad/s; ``φ̇`` the wheel speed relative
+            to the body).
+        xdot : array_like, shape (3,)
+            Its derivative; ``xdot[1] = θ̈`` (rad/s²) enters the accelerometers.
+        x_integral : array_like, shape (3,)
+            ``∫x dt`` over the sensor period that ends at ``t``; ``x_integral[2]`` (rad) is
+            the wheel-angle increment the encoder counts (ignored on the first sample after
+            :meth:`reset`).
+
+        Returns
+        -------
+        ndarray, shape (10,)
+            Columns :data:`MEASUREMENT_NAMES`, with each triad's error model applied.
+        """
         theta, rate, accel = float(x[0]), float(x[1]), float(xdot[1])
         wd = np.array([[0.0, accel, 0.0]])
         fs = self.spec.rate_hz
