@@ -1,0 +1,66 @@
+# poise firmware for the ATmega328P (Arduino UNO, 16 MHz): plain C on avr-libc, no Arduino core.
+#
+#   make            firmware ELF + HEX (build/poise.elf) and the simavr harness (build/poise-simavr)
+#   make firmware   only the AVR part (needs gcc-avr, avr-libc, binutils-avr)
+#   make harness    only the host harness (needs gcc, libsimavr-dev, libelf-dev, pkg-config)
+#   make gains      regenerate generated/gains.h with poise (the committed copy was made so)
+#   make size       flash/RAM use
+#   make flash PORT=/dev/ttyACM0   upload with avrdude (real hardware; not used in CI)
+#
+# BUILD=dir puts the outputs elsewhere (the tests build into a temporary directory).
+
+MCU     ?= atmega328p
+F_CPU   ?= 16000000UL
+BUILD   ?= build
+PORT    ?= /dev/ttyACM0
+
+AVR_CC      ?= avr-gcc
+AVR_OBJCOPY ?= avr-objcopy
+AVR_SIZE    ?= avr-size
+HOST_CC     ?= cc
+PKG_CONFIG  ?= pkg-config
+
+SRCS    := $(wildcard src/*.c)
+HDRS    := $(wildcard src/*.h) generated/gains.h
+WERROR  ?= -Werror
+CFLAGS  := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -std=gnu11 -Wall -Wextra $(WERROR) \
+           -ffunction-sections -fdata-sections -Isrc -Igenerated
+LDFLAGS := -mmcu=$(MCU) -Wl,--gc-sections
+LDLIBS  := -lm
+
+SIMAVR_CFLAGS := $(shell $(PKG_CONFIG) --cflags simavr 2>/dev/null || echo -I/usr/include/simavr)
+SIMAVR_LIBS   := $(shell $(PKG_CONFIG) --libs simavr 2>/dev/null || echo -lsimavr) -lelf
+
+.PHONY: all firmware harness gains size flash clean
+
+all: firmware harness
+
+firmware: $(BUILD)/poise.elf $(BUILD)/poise.hex
+
+harness: $(BUILD)/poise-simavr
+
+$(BUILD):
+	mkdir -p $(BUILD)
+
+$(BUILD)/poise.elf: $(SRCS) $(HDRS) | $(BUILD)
+	$(AVR_CC) $(CFLAGS) $(LDFLAGS) -o $@ $(SRCS) $(LDLIBS)
+
+$(BUILD)/poise.hex: $(BUILD)/poise.elf
+	$(AVR_OBJCOPY) -O ihex -R .eeprom $< $@
+
+$(BUILD)/poise-simavr: sim/harness.c | $(BUILD)
+	$(HOST_CC) -O2 -std=gnu11 -Wall -Wextra $(SIMAVR_CFLAGS) -o $@ $< $(SIMAVR_LIBS)
+
+# The committed generated/gains.h was written by exactly this command (poise design lqr,
+# thesis preset, Bryson's rule, discrete LQR at the preset's 10 ms).
+gains:
+	poise design lqr --plant thesis --no-capture --header generated/gains.h
+
+size: $(BUILD)/poise.elf
+	$(AVR_SIZE) --mcu=$(MCU) -C $< 2>/dev/null || $(AVR_SIZE) $<
+
+flash: $(BUILD)/poise.hex
+	avrdude -p $(MCU) -c arduino -P $(PORT) -b 115200 -U flash:w:$<:i
+
+clean:
+	rm -rf $(BUILD)

@@ -1,0 +1,47 @@
+/*
+ * Compile-time defaults of the poise firmware (ATmega328P, Arduino UNO, 16 MHz).
+ *
+ * Every value here can be changed at run time with a SET_PARAMS frame (see PROTOCOL.md)
+ * while the device is disarmed. Units are SI: s, rad, rad/s, rad^2, m/s^2.
+ */
+#ifndef POISE_CONFIG_H
+#define POISE_CONFIG_H
+
+#include "gains.h"
+
+#ifndef F_CPU
+#define F_CPU 16000000UL
+#endif
+
+/* UART: 1 Mbaud (U2X, UBRR = 1: exact at 16 MHz; the UNO's 16U2 bridge supports it). */
+#define POISE_UART_UBRR 1
+
+/* Sample period: the controller's (from the generated LQR header). */
+#define POISE_DEFAULT_DT POISE_LQR_DT_S
+
+/* Thesis (5.1): gyro noise variance 0.1166 (deg/s)^2 in (rad/s)^2. */
+#define POISE_THESIS_GYRO_VAR (0.1166f * 3.04617419786709e-4f)
+/* Thesis (5.3) at rest: accelerometer-angle variance 0.1442 deg^2 in rad^2. */
+#define POISE_THESIS_ACC_ANGLE_VAR (0.1442f * 3.04617419786709e-4f)
+
+/*
+ * Kalman filter [theta, bias] (5.6-5.9) with the thesis's Q = dt sigma^2_gyro I, R = 0.1442 deg^2
+ * (poise.fusion.kalman1d.ThetaBiasKFParams.thesis(dt)): per-step Q entries at the nominal dt.
+ */
+#define POISE_DEFAULT_Q_THETA (POISE_THESIS_GYRO_VAR * POISE_DEFAULT_DT)
+#define POISE_DEFAULT_Q_BIAS (POISE_THESIS_GYRO_VAR * POISE_DEFAULT_DT)
+#define POISE_DEFAULT_R POISE_THESIS_ACC_ANGLE_VAR
+/* Initial covariance: theta0_std = pi rad, bias0_std = 0.035 rad/s (ThetaBiasKFParams). */
+#define POISE_KF_P0_THETA 9.8696044f
+#define POISE_KF_P0_BIAS (0.035f * 0.035f)
+
+/* Complementary filter gain c (3.39; thesis 5.2: 0.97). */
+#define POISE_DEFAULT_COMP_GAIN 0.97f
+
+/* Lever-arm ratio mu = d1/d2 of the two IMUs (thesis: 0.1251 m / 0.03 m = 4.17). */
+#define POISE_DEFAULT_MU (0.1251f / 0.03f)
+
+/* Tilt (rad) beyond which the motor is cut and the device disarms: 30 degrees. */
+#define POISE_DEFAULT_FALL_LIMIT 0.52359878f
+
+#endif /* POISE_CONFIG_H */

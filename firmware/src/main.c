@@ -1,0 +1,304 @@
+/*
+ * poise firmware for the reaction-wheel pendulum (thesis ch. 5) on an ATmega328P at 16 MHz.
+ *
+ * Each SENSOR frame from the host (gyro rate, two accelerometers' x/z, wheel speed) runs one
+ * cycle: dual-accelerometer tilt (5.5) -> Kalman [theta, bias] (5.6-5.9) or complementary
+ * filter (3.39) -> LQR u = -K x, saturated -> motor (only when armed) -> STATE frame back,
+ * with the Timer1 cycle count of each of the three steps. See PROTOCOL.md.
+ */
+#include <avr/interrupt.h>
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+#include "complementary.h"
+#include "config.h"
+#include "cycles.h"
+#include "dual_accel.h"
+#include "kalman.h"
+#include "lqr.h"
+#include "motor.h"
+#include "protocol.h"
+#include "uart.h"
+
+#define MODE_KALMAN 0
+#define MODE_COMPLEMENTARY 1
+
+#define FLAG_INITIALIZED 0x01
+#define FLAG_FELL 0x02
+#define FLAG_SATURATED 0x04
+#define FLAG_ACC_INVALID 0x08
+
+typedef struct {
+    float dt, q_theta, q_bias, r, comp_gain, mu, fall_limit;
+} params_t;
+
+static params_t prm;
+static kalman_params_t kfp;
+static float inv_one_minus_mu, one_minus_c;
+
+static kalman_t kf;
+static complementary_t cf;
+static uint8_t mode, armed, flags;
+static uint16_t seq;
+static float theta, bias, rate, theta_acc, u_out;
+static uint16_t cyc_angle, cyc_filter, cyc_control;
+static proto_parser_t parser;
+
+static void put_f32(uint8_t *b, float v) { memcpy(b, &v, 4); }
+static float get_f32(const uint8_t *b)
+{
+    float v;
+    memcpy(&v, b, 4);
+    return v;
+}
+
+static void derive_params(void)
+{
+    kfp.q_theta = prm.q_theta;
+    kfp.q_bias = prm.q_bias;
+    kfp.r = prm.r;
+    inv_one_minus_mu = 1.0f / (1.0f - prm.mu);
+    one_minus_c = 1.0f - prm.comp_gain;
+}
+
+static void reset_estimator(void)
+{
+    kalman_reset(&kf, POISE_KF_P0_THETA, POISE_KF_P0_BIAS);
+    complementary_reset(&cf);
+    theta = bias = rate = theta_acc = 0.0f;
+    flags &= (uint8_t)~(FLAG_INITIALIZED | FLAG_ACC_INVALID | FLAG_SATURATED);
+}
+
+static void disarm(void)
+{
+    armed = 0;
+    u_out = 0.0f;
+    motor_set(0.0f, POISE_LQR_U_MAX);
+}
+
+static void send_error(uint8_t code, uint8_t detail)
+{
+    uint8_t b[2] = {code, detail};
+    proto_send(MSG_ERROR, b, 2);
+}
+
+static void send_state(void)
+{
+    uint8_t b[STATE_LEN];
+    memcpy(b, &seq, 2);
+    put_f32(b + 2, theta);
+    put_f32(b + 6, bias);
+    put_f32(b + 10, rate);
+    put_f32(b + 14, theta_acc);
+    put_f32(b + 18, u_out);
+    b[22] = armed;
+    b[23] = mode;
+    b[24] = flags;
+    memcpy(b + 25, &cyc_angle, 2);
+    memcpy(b + 27, &cyc_filter, 2);
+    memcpy(b + 29, &cyc_control, 2);
+    proto_send(MSG_STATE, b, STATE_LEN);
+}
+
+static void send_params(void)
+{
+    uint8_t b[PARAMS_LEN];
+    const float *v = &prm.dt;
+    for (uint8_t i = 0; i < 7; i++)
+        put_f32(b + 4 * i, v[i]);
+    proto_send(MSG_PARAMS, b, PARAMS_LEN);
+}
+
+/* The three measured steps; noinline so each is one call between the two timer reads. */
+static uint8_t acc_valid;
+static float in_w, in_a1x, in_a1z, in_a2x, in_a2z, in_wheel;
+static float x_est[3];
+static uint8_t u_sat;
+static float u_cmd;
+
+__attribute__((noinline)) static void step_angle(void)
+{
+    acc_valid = dual_accel_tilt(in_a1x, in_a1z, in_a2x, in_a2z, prm.mu, inv_one_minus_mu,
+                                &theta_acc);
+}
+
+__attribute__((noinline)) static void step_filter(void)
+{
+    if (mode == MODE_KALMAN) {
+        kalman_step(&kf, &kfp, in_w, theta_acc, acc_valid, prm.dt);
+        theta = kf.theta;
+        bias = kf.bias;
+        rate = in_w - kf.bias;
+    } else {
+        complementary_step(&cf, one_minus_c, in_w, theta_acc, acc_valid, prm.dt);
+        theta = cf.theta;
+        bias = 0.0f;
+        rate = in_w;
+    }
+}
+
+__attribute__((noinline)) static void step_control(void)
+{
+    x_est[0] = theta;
+    x_est[1] = rate;
+    x_est[2] = in_wheel;
+    u_cmd = lqr_control(x_est, POISE_LQR_U_MAX, &u_sat);
+}
+
+static uint8_t initialized(void)
+{
+    return mode == MODE_KALMAN ? kf.initialized : cf.initialized;
+}
+
+static void handle_sensor(const uint8_t *b)
+{
+    float v[6];
+    for (uint8_t i = 0; i < 6; i++) {
+        v[i] = get_f32(b + 4 * i);
+        if (!isfinite(v[i])) {
+            disarm(); /* no trustworthy input: stop the motor */
+            send_error(ERR_BAD_VALUE, MSG_SENSOR);
+            return;
+        }
+    }
+    in_w = v[0];
+    in_a1x = v[1];
+    in_a1z = v[2];
+    in_a2x = v[3];
+    in_a2z = v[4];
+    in_wheel = v[5];
+    seq++;
+    CYCLES_MEASURE(cyc_angle, step_angle());
+    CYCLES_MEASURE(cyc_filter, step_filter());
+    CYCLES_MEASURE(cyc_control, step_control());
+    flags = (uint8_t)((flags & FLAG_FELL) | (initialized() ? FLAG_INITIALIZED : 0) |
+                      (acc_valid ? 0 : FLAG_ACC_INVALID) | (u_sat ? FLAG_SATURATED : 0));
+    if (armed && !(fabsf(theta) <= prm.fall_limit)) {
+        disarm();
+        flags |= FLAG_FELL;
+    }
+    u_out = armed ? u_cmd : 0.0f;
+    motor_set(u_out, POISE_LQR_U_MAX);
+    send_state();
+}
+
+static uint8_t params_valid(const params_t *p)
+{
+    const float *v = &p->dt;
+    for (uint8_t i = 0; i < 7; i++)
+        if (!isfinite(v[i]))
+            return 0;
+    return p->dt > 0.0f && p->q_theta >= 0.0f && p->q_bias >= 0.0f && p->r > 0.0f &&
+           p->comp_gain >= 0.0f && p->comp_gain < 1.0f && p->mu > 0.0f &&
+           fabsf(1.0f - p->mu) > 1e-6f && p->fall_limit > 0.0f;
+}
+
+static void handle_frame(uint8_t type, uint8_t len, const uint8_t *b)
+{
+    static const uint8_t expected_len[] = {
+        [MSG_SENSOR] = SENSOR_LEN, [MSG_ARM] = 0,        [MSG_DISARM] = 0,
+        [MSG_SET_MODE] = 1,        [MSG_SET_PARAMS] = PARAMS_LEN, [MSG_GET_STATE] = 0,
+        [MSG_RESET] = 0,           [MSG_GET_PARAMS] = 0,
+    };
+    if (type < MSG_SENSOR || type > MSG_GET_PARAMS) {
+        send_error(ERR_UNKNOWN_TYPE, type);
+        return;
+    }
+    if (len != expected_len[type]) {
+        send_error(ERR_BAD_LENGTH, type);
+        return;
+    }
+    switch (type) {
+    case MSG_SENSOR:
+        handle_sensor(b);
+        return;
+    case MSG_ARM:
+        if (!initialized() || !(fabsf(theta) <= prm.fall_limit)) {
+            send_error(ERR_ARM_REFUSED, type);
+            return;
+        }
+        armed = 1;
+        flags &= (uint8_t)~FLAG_FELL;
+        break;
+    case MSG_DISARM:
+        disarm();
+        break;
+    case MSG_SET_MODE:
+        if (armed) {
+            send_error(ERR_ARMED, type);
+            return;
+        }
+        if (b[0] > MODE_COMPLEMENTARY) {
+            send_error(ERR_BAD_VALUE, type);
+            return;
+        }
+        mode = b[0];
+        reset_estimator();
+        break;
+    case MSG_SET_PARAMS: {
+        if (armed) {
+            send_error(ERR_ARMED, type);
+            return;
+        }
+        params_t p;
+        float *v = &p.dt;
+        for (uint8_t i = 0; i < 7; i++)
+            v[i] = get_f32(b + 4 * i);
+        if (!params_valid(&p)) {
+            send_error(ERR_BAD_VALUE, type);
+            return;
+        }
+        prm = p;
+        derive_params();
+        reset_estimator();
+        send_params();
+        return;
+    }
+    case MSG_GET_PARAMS:
+        send_params();
+        return;
+    case MSG_RESET:
+        disarm();
+        reset_estimator();
+        flags = 0;
+        seq = 0;
+        break;
+    case MSG_GET_STATE:
+    default:
+        break;
+    }
+    send_state();
+}
+
+int main(void)
+{
+    prm.dt = POISE_DEFAULT_DT;
+    prm.q_theta = POISE_DEFAULT_Q_THETA;
+    prm.q_bias = POISE_DEFAULT_Q_BIAS;
+    prm.r = POISE_DEFAULT_R;
+    prm.comp_gain = POISE_DEFAULT_COMP_GAIN;
+    prm.mu = POISE_DEFAULT_MU;
+    prm.fall_limit = POISE_DEFAULT_FALL_LIMIT;
+    derive_params();
+    mode = MODE_KALMAN;
+    motor_init();
+    disarm(); /* safe default: motor off until ARM */
+    reset_estimator();
+    cycles_init();
+    uart_init();
+    proto_reset(&parser);
+    sei();
+    for (;;) {
+        uart_wait_rx();
+        while (uart_rx_ready()) {
+            proto_status_t st = proto_feed(&parser, uart_getc());
+            if (st == PROTO_FRAME)
+                handle_frame(parser.type, parser.len, parser.payload);
+            else if (st == PROTO_ERR_CRC)
+                send_error(ERR_BAD_CRC, parser.type);
+            else if (st == PROTO_ERR_LENGTH)
+                send_error(ERR_BAD_LENGTH, parser.type);
+        }
+    }
+}

@@ -1,0 +1,62 @@
+/*
+ * Binary frames (PROTOCOL.md): 0xA5, type, length, payload[length], CRC-16 (little endian).
+ * CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection, no final xor) over type,
+ * length and payload.
+ */
+#ifndef POISE_PROTOCOL_H
+#define POISE_PROTOCOL_H
+
+#include <stdint.h>
+
+#define PROTO_START 0xA5
+#define PROTO_MAX_PAYLOAD 64
+
+/* host -> device */
+#define MSG_SENSOR 0x01
+#define MSG_ARM 0x02
+#define MSG_DISARM 0x03
+#define MSG_SET_MODE 0x04
+#define MSG_SET_PARAMS 0x05
+#define MSG_GET_STATE 0x06
+#define MSG_RESET 0x07
+#define MSG_GET_PARAMS 0x08
+/* device -> host */
+#define MSG_STATE 0x81
+#define MSG_ERROR 0x82
+#define MSG_PARAMS 0x83
+
+/* ERROR codes */
+#define ERR_BAD_CRC 1
+#define ERR_BAD_LENGTH 2
+#define ERR_UNKNOWN_TYPE 3
+#define ERR_ARM_REFUSED 4
+#define ERR_ARMED 5
+#define ERR_BAD_VALUE 6
+
+#define SENSOR_LEN 24
+#define STATE_LEN 31
+#define PARAMS_LEN 28
+
+typedef enum { PROTO_NONE = 0, PROTO_FRAME, PROTO_ERR_CRC, PROTO_ERR_LENGTH } proto_status_t;
+
+typedef struct {
+    uint8_t state; /* parser state */
+    uint8_t type;
+    uint8_t len;
+    uint8_t pos;
+    uint16_t crc;
+    uint16_t rx_crc;
+    uint8_t payload[PROTO_MAX_PAYLOAD];
+} proto_parser_t;
+
+uint16_t proto_crc16(uint16_t crc, uint8_t byte);
+void proto_reset(proto_parser_t *p);
+/*
+ * Feed one byte. PROTO_FRAME: a complete frame with a good CRC is in p->type/len/payload.
+ * PROTO_ERR_CRC / PROTO_ERR_LENGTH: a frame was dropped (p->type says which type it claimed).
+ * After a frame or an error the parser hunts for the next start byte.
+ */
+proto_status_t proto_feed(proto_parser_t *p, uint8_t byte);
+void proto_send(uint8_t type, const uint8_t *payload, uint8_t len);
+
+#endif

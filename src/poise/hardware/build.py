@@ -1,0 +1,167 @@
+"""Build the poise firmware and its simavr harness; locate the sources; read the gain header.
+
+``make -C firmware BUILD=dir all`` builds ``poise.elf`` (avr-gcc, ``-Os -mmcu=atmega328p``)
+and ``poise-simavr`` (the host harness on libsimavr); see ``firmware/README.md``.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from poise.errors import PoiseError
+
+__all__ = [
+    "ToolchainMissingError",
+    "FirmwareBuild",
+    "firmware_dir",
+    "toolchain_problem",
+    "build_firmware",
+    "read_lqr_header",
+]
+
+
+class ToolchainMissingError(PoiseError):
+    """avr-gcc, make, a host C compiler, libsimavr or libelf is missing."""
+
+
+@dataclass(frozen=True)
+class FirmwareBuild:
+    """Paths of a firmware build: the AVR ``elf``, the host ``harness`` and the gain ``header``."""
+
+    elf: Path
+    harness: Path
+    header: Path
+
+
+def firmware_dir() -> Path:
+    """The ``firmware/`` directory: ``$POISE_FIRMWARE_DIR``, the source tree's, or ``./firmware``.
+
+    The package does not ship the firmware: an editable install finds it in its source tree;
+    an installed one in ``$POISE_FIRMWARE_DIR`` or in ``firmware/`` under the working directory
+    (a checkout's root).
+
+    Returns
+    -------
+    Path
+        Directory that should hold the firmware's ``Makefile`` (the first candidate that
+        does, else the source-tree path).
+    """
+    env = os.environ.get("POISE_FIRMWARE_DIR")
+    if env:
+        return Path(env)
+    tree = Path(__file__).resolve().parents[3] / "firmware"
+    for cand in (tree, Path.cwd() / "firmware"):
+        if (cand / "Makefile").is_file():
+            return cand
+    return tree
+
+
+def _pkg_config_ok(name: str) -> bool:
+    try:
+        return subprocess.run(["pkg-config", "--exists", name], check=False).returncode == 0
+    except OSError:
+        return False
+
+
+def toolchain_problem(fw_dir: Path | None = None) -> str | None:
+    """Why the firmware cannot be built and simulated here, or None if it can.
+
+    Parameters
+    ----------
+    fw_dir : Path, optional
+        Firmware directory (default :func:`firmware_dir`).
+
+    Returns
+    -------
+    str or None
+        A sentence naming what is missing (a tool, a library, the sources), or None.
+    """
+    fw = firmware_dir() if fw_dir is None else Path(fw_dir)
+    if not (fw / "Makefile").is_file():
+        return f"no firmware sources at {fw} (set POISE_FIRMWARE_DIR)"
+    missing = [
+        t for t in ("make", "avr-gcc", "avr-objcopy", "cc", "pkg-config") if not shutil.which(t)
+    ]
+    if missing:
+        return (
+            f"missing tool(s) {', '.join(missing)} (apt-get install gcc-avr avr-libc binutils-avr "
+            "simavr libsimavr-dev libelf-dev pkg-config)"
+        )
+    libs = [n for n in ("simavr", "libelf") if not _pkg_config_ok(n)]
+    if libs:
+        return f"pkg-config finds no {', '.join(libs)} (apt-get install libsimavr-dev libelf-dev)"
+    return None
+
+
+def build_firmware(
+    build_dir: str | Path | None = None, fw_dir: str | Path | None = None
+) -> FirmwareBuild:
+    """Build the firmware ELF and the simavr harness with ``make`` (incremental).
+
+    Parameters
+    ----------
+    build_dir : str or Path, optional
+        Output directory (default ``firmware/build``).
+    fw_dir : str or Path, optional
+        Firmware directory (default :func:`firmware_dir`).
+
+    Returns
+    -------
+    FirmwareBuild
+
+    Raises
+    ------
+    ToolchainMissingError
+        If :func:`toolchain_problem` reports a problem, or ``make`` fails (with its output).
+    """
+    fw = firmware_dir() if fw_dir is None else Path(fw_dir)
+    problem = toolchain_problem(fw)
+    if problem:
+        raise ToolchainMissingError(f"cannot build the firmware: {problem}")
+    out = (fw / "build") if build_dir is None else Path(build_dir)
+    res = subprocess.run(
+        ["make", "-C", str(fw), f"BUILD={out.resolve()}", "all"],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    if res.returncode != 0:
+        raise ToolchainMissingError(f"make failed ({res.returncode}):\n{res.stdout}\n{res.stderr}")
+    return FirmwareBuild(out / "poise.elf", out / "poise-simavr", fw / "generated" / "gains.h")
+
+
+_FLOAT = r"([-+0-9.eE]+)f"
+
+
+def read_lqr_header(path: str | Path) -> dict[str, Any]:
+    """Read ``POISE_LQR_K``, ``POISE_LQR_U_MAX`` and ``POISE_LQR_DT_S`` from a gains header.
+
+    Parameters
+    ----------
+    path : str or Path
+        A header written by ``poise design lqr --header``.
+
+    Returns
+    -------
+    dict
+        ``"K"`` (ndarray, shape (1, n)), ``"u_max"`` (V) and ``"dt"`` (s).
+
+    Raises
+    ------
+    PoiseError
+        If a value is missing.
+    """
+    text = Path(path).read_text(encoding="utf-8")
+    m_k = re.search(r"POISE_LQR_K\[1\]\[\d+\]\s*=\s*\{\s*\{([^}]*)\}", text)
+    m_u = re.search(r"POISE_LQR_U_MAX\s*=\s*" + _FLOAT, text)
+    m_dt = re.search(r"POISE_LQR_DT_S\s*=\s*" + _FLOAT, text)
+    if not (m_k and m_u and m_dt):
+        raise PoiseError(f"{path}: not a poise LQR header (POISE_LQR_K/U_MAX/DT_S missing)")
+    k = [float(v.strip().rstrip("f")) for v in m_k.group(1).split(",") if v.strip()]
+    return {"K": np.array([k]), "u_max": float(m_u.group(1)), "dt": float(m_dt.group(1))}

@@ -1,0 +1,456 @@
+"""The binary frame protocol between a host and the poise firmware (``firmware/PROTOCOL.md``).
+
+A frame is ``0xA5, type, length, payload[length], crc_lo, crc_hi``: the CRC is
+CRC-16/CCITT-FALSE (polynomial 0x1021, initial value 0xFFFF, no reflection, no final xor;
+check value 0x29B1 for ``b"123456789"``) over ``type, length, payload``, sent little endian.
+Numbers in payloads are little endian: IEEE-754 float32 in SI units, uint16 counters.
+
+This module encodes and decodes frames and their payloads; :class:`FrameDecoder` parses a
+byte stream as the firmware does (after a bad frame it hunts for the next start byte).
+"""
+
+from __future__ import annotations
+
+import binascii
+import math
+import struct
+from dataclasses import astuple, dataclass
+from enum import IntEnum, IntFlag
+
+from poise.errors import PoiseError
+
+__all__ = [
+    "START",
+    "MAX_PAYLOAD",
+    "MsgType",
+    "ErrorCode",
+    "Mode",
+    "StateFlag",
+    "FrameError",
+    "Frame",
+    "SensorSample",
+    "DeviceParams",
+    "DeviceState",
+    "DeviceErrorReport",
+    "crc16",
+    "encode_frame",
+    "decode_frame",
+    "FrameDecoder",
+]
+
+#: Start byte of every frame.
+START = 0xA5
+#: Largest payload in bytes (the firmware's buffer).
+MAX_PAYLOAD = 64
+
+
+class MsgType(IntEnum):
+    """Frame types: host → device below 0x80, device → host from 0x81."""
+
+    SENSOR = 0x01
+    ARM = 0x02
+    DISARM = 0x03
+    SET_MODE = 0x04
+    SET_PARAMS = 0x05
+    GET_STATE = 0x06
+    RESET = 0x07
+    GET_PARAMS = 0x08
+    STATE = 0x81
+    ERROR = 0x82
+    PARAMS = 0x83
+
+
+class ErrorCode(IntEnum):
+    """Codes of an ERROR frame (its second byte names the frame type concerned)."""
+
+    BAD_CRC = 1
+    BAD_LENGTH = 2
+    UNKNOWN_TYPE = 3
+    ARM_REFUSED = 4
+    ARMED = 5
+    BAD_VALUE = 6
+
+
+class Mode(IntEnum):
+    """Estimator the firmware runs."""
+
+    KALMAN = 0
+    COMPLEMENTARY = 1
+
+
+class StateFlag(IntFlag):
+    """Bits of a STATE frame's ``flags`` byte."""
+
+    INITIALIZED = 0x01  # the estimator has seen its first accelerometer angle
+    FELL = 0x02  # disarmed because |θ| passed the fall limit
+    SATURATED = 0x04  # the control law was clipped at ±u_max
+    ACC_INVALID = 0x08  # the gravity estimate was zero: no accelerometer correction
+
+
+class FrameError(PoiseError):
+    """A frame that cannot be decoded; ``kind`` names the problem.
+
+    Parameters
+    ----------
+    kind : str
+        One of ``"bad start byte"``, ``"bad length"``, ``"bad CRC"``, ``"truncated"``
+        (``"bad type"`` when encoding a type that is not one byte).
+    message : str
+        Details (bytes seen, lengths, CRCs).
+    """
+
+    def __init__(self, kind: str, message: str) -> None:
+        super().__init__(f"{kind}: {message}")
+        self.kind = kind
+
+
+SENSOR_FMT = "<6f"
+PARAMS_FMT = "<7f"
+STATE_FMT = "<H5fBBBHHH"
+ERROR_FMT = "<BB"
+
+
+def crc16(data: bytes, crc: int = 0xFFFF) -> int:
+    """CRC-16/CCITT-FALSE of ``data`` (poly 0x1021, init ``crc``), as the firmware computes it.
+
+    Parameters
+    ----------
+    data : bytes
+        The bytes covered (a frame's type, length and payload).
+    crc : int, default 0xFFFF
+        Initial value (or the CRC so far, to continue).
+
+    Returns
+    -------
+    int
+        The CRC, 0 … 0xFFFF.
+    """
+    return binascii.crc_hqx(bytes(data), crc)
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One decoded frame: ``type`` (int, a :class:`MsgType` value when known) and payload."""
+
+    type: int
+    payload: bytes = b""
+
+    def encode(self) -> bytes:
+        """The frame's bytes on the wire."""
+        return encode_frame(self.type, self.payload)
+
+
+def encode_frame(msg_type: int, payload: bytes = b"") -> bytes:
+    """Bytes of a frame of ``msg_type`` with ``payload``.
+
+    Parameters
+    ----------
+    msg_type : int
+        Frame type, 0 … 255.
+    payload : bytes
+        At most :data:`MAX_PAYLOAD` bytes.
+
+    Returns
+    -------
+    bytes
+        ``START, type, len, payload, crc_lo, crc_hi``.
+
+    Raises
+    ------
+    FrameError
+        ``"bad length"`` for a payload over :data:`MAX_PAYLOAD` bytes.
+    """
+    if not 0 <= int(msg_type) <= 0xFF:
+        raise FrameError("bad type", f"frame type must be one byte; got {msg_type}")
+    payload = bytes(payload)
+    if len(payload) > MAX_PAYLOAD:
+        raise FrameError(
+            "bad length", f"payload of {len(payload)} bytes exceeds the {MAX_PAYLOAD}-byte maximum"
+        )
+    body = bytes((int(msg_type), len(payload))) + payload
+    return bytes((START,)) + body + struct.pack("<H", crc16(body))
+
+
+def decode_frame(data: bytes) -> tuple[Frame, int]:
+    """Decode the frame at the start of ``data``.
+
+    Parameters
+    ----------
+    data : bytes
+        Bytes beginning with a start byte.
+
+    Returns
+    -------
+    frame : Frame
+    consumed : int
+        Bytes the frame used (``len(payload) + 5``); the rest of ``data`` is not looked at.
+
+    Raises
+    ------
+    FrameError
+        ``"bad start byte"`` (first byte not 0xA5), ``"truncated"`` (fewer bytes than the
+        header or its length announce), ``"bad length"`` (length over :data:`MAX_PAYLOAD`) or
+        ``"bad CRC"`` (the CRC does not match: the frame was corrupted).
+    """
+    data = bytes(data)
+    if not data:
+        raise FrameError("truncated", "no bytes")
+    if data[0] != START:
+        raise FrameError("bad start byte", f"expected 0x{START:02X}, got 0x{data[0]:02X}")
+    if len(data) < 3:
+        raise FrameError("truncated", f"{len(data)} bytes, a frame header needs 3")
+    length = data[2]
+    if length > MAX_PAYLOAD:
+        raise FrameError("bad length", f"length {length} exceeds the {MAX_PAYLOAD}-byte maximum")
+    need = length + 5
+    if len(data) < need:
+        raise FrameError("truncated", f"{len(data)} bytes, the frame announces {need}")
+    got = struct.unpack_from("<H", data, 3 + length)[0]
+    want = crc16(data[1 : 3 + length])
+    if got != want:
+        raise FrameError(
+            "bad CRC",
+            f"frame type 0x{data[1]:02X}: CRC 0x{got:04X} received, 0x{want:04X} computed",
+        )
+    return Frame(data[1], data[3 : 3 + length]), need
+
+
+class FrameDecoder:
+    """Stream parser with the firmware's state machine.
+
+    :meth:`feed` returns the complete frames and the :class:`FrameError` of every dropped one,
+    in order. After a good frame, a bad CRC or a bad length it hunts for the next start byte;
+    bytes outside a frame are skipped silently (counted in ``skipped``).
+    """
+
+    def __init__(self) -> None:
+        self._buf = bytearray()
+        self.skipped = 0
+
+    def feed(self, data: bytes) -> list[Frame | FrameError]:
+        """Parse ``data`` (appended to what is pending).
+
+        Parameters
+        ----------
+        data : bytes
+            Received bytes.
+
+        Returns
+        -------
+        list of Frame or FrameError
+            Events in stream order (a truncated frame stays pending until more bytes come).
+        """
+        self._buf += data
+        out: list[Frame | FrameError] = []
+        buf = self._buf
+        while buf:
+            if buf[0] != START:
+                i = buf.find(START)
+                n = len(buf) if i < 0 else i
+                self.skipped += n
+                del buf[:n]
+                continue
+            try:
+                frame, used = decode_frame(bytes(buf[: MAX_PAYLOAD + 5]))
+            except FrameError as exc:
+                if exc.kind == "truncated":
+                    break
+                out.append(exc)
+                # as the firmware: a bad length ends the frame at the length byte, a bad CRC
+                # after the announced payload and CRC
+                used = 3 if exc.kind == "bad length" else buf[2] + 5
+                del buf[:used]
+                continue
+            out.append(frame)
+            del buf[:used]
+        return out
+
+    @property
+    def pending(self) -> int:
+        """Bytes of an incomplete frame waiting for the rest."""
+        return len(self._buf)
+
+
+def _check_finite(values: tuple[float, ...], what: str) -> None:
+    bad = [v for v in values if not math.isfinite(v)]
+    if bad:
+        raise PoiseError(f"{what} values must be finite; got {bad}")
+
+
+@dataclass(frozen=True)
+class SensorSample:
+    """One SENSOR frame (SI): gyro rate about the pivot axis and the two accelerometers' x/z.
+
+    Attributes
+    ----------
+    gyro : float
+        Rate about the pivot axis (y) in rad/s.
+    acc1_x, acc1_z, acc2_x, acc2_z : float
+        Specific force (m/s²) of the IMUs at ``d1`` and ``d2``: x tangential, z from the pivot
+        towards the sensor (the axes of :mod:`poise.measure.dual_accel`).
+    wheel_speed : float
+        Reaction-wheel speed relative to the body in rad/s.
+    """
+
+    gyro: float
+    acc1_x: float
+    acc1_z: float
+    acc2_x: float
+    acc2_z: float
+    wheel_speed: float
+
+    def encode(self) -> bytes:
+        """The SENSOR frame's bytes (float32 each)."""
+        return encode_frame(MsgType.SENSOR, struct.pack(SENSOR_FMT, *astuple(self)))
+
+    @classmethod
+    def from_payload(cls, payload: bytes) -> SensorSample:
+        """Decode a SENSOR payload (24 bytes).
+
+        Parameters
+        ----------
+        payload : bytes
+            The frame's payload.
+        """
+        return cls(*struct.unpack(SENSOR_FMT, payload))
+
+
+@dataclass(frozen=True)
+class DeviceParams:
+    """Run-time parameters (SET_PARAMS / PARAMS frames), SI units.
+
+    Attributes
+    ----------
+    dt : float
+        Sample period in s.
+    q_theta, q_bias : float
+        Kalman process noise per step: rad² and (rad/s)².
+    r : float
+        Kalman measurement noise (accelerometer angle) in rad².
+    comp_gain : float
+        Complementary-filter gain ``c`` in [0, 1).
+    mu : float
+        Lever-arm ratio ``d1/d2`` of the two IMUs (> 0, ≠ 1).
+    fall_limit : float
+        ``|θ|`` in rad beyond which the device disarms.
+    """
+
+    dt: float
+    q_theta: float
+    q_bias: float
+    r: float
+    comp_gain: float
+    mu: float
+    fall_limit: float
+
+    def payload(self) -> bytes:
+        """The 28-byte payload (float32 each)."""
+        values = astuple(self)
+        _check_finite(values, "DeviceParams")
+        return struct.pack(PARAMS_FMT, *values)
+
+    @classmethod
+    def from_payload(cls, payload: bytes) -> DeviceParams:
+        """Decode a PARAMS / SET_PARAMS payload.
+
+        Parameters
+        ----------
+        payload : bytes
+            The frame's payload.
+        """
+        return cls(*struct.unpack(PARAMS_FMT, payload))
+
+    def as_float32(self) -> DeviceParams:
+        """These values rounded to float32, as the device stores them."""
+        return DeviceParams.from_payload(self.payload())
+
+
+@dataclass(frozen=True)
+class DeviceState:
+    """A STATE frame.
+
+    Attributes
+    ----------
+    seq : int
+        SENSOR frames processed (mod 2¹⁶).
+    theta : float
+        Tilt estimate from the upright in rad.
+    bias : float
+        Gyro-bias estimate in rad/s (0 for the complementary filter).
+    rate : float
+        Rate estimate θ̇ in rad/s (gyro minus bias).
+    theta_acc : float
+        Dual-accelerometer tilt (5.5) of the last sample in rad.
+    u : float
+        Motor command applied in V (0 when disarmed).
+    armed : bool
+    mode : Mode
+    flags : StateFlag
+    cycles_angle, cycles_filter, cycles_control : int
+        CPU cycles of the last sample's dual-accelerometer angle, filter step and control
+        step (Timer1; 0xFFFF: 65536 or more; 0 from a virtual device).
+    """
+
+    seq: int
+    theta: float
+    bias: float
+    rate: float
+    theta_acc: float
+    u: float
+    armed: bool
+    mode: Mode
+    flags: StateFlag
+    cycles_angle: int
+    cycles_filter: int
+    cycles_control: int
+
+    @classmethod
+    def from_payload(cls, payload: bytes) -> DeviceState:
+        """Decode a STATE payload (31 bytes).
+
+        Parameters
+        ----------
+        payload : bytes
+            The frame's payload.
+        """
+        v = struct.unpack(STATE_FMT, payload)
+        return cls(
+            v[0], v[1], v[2], v[3], v[4], v[5], bool(v[6]), Mode(v[7]), StateFlag(v[8]), *v[9:]
+        )
+
+    def payload(self) -> bytes:
+        """The 31-byte payload."""
+        return struct.pack(
+            STATE_FMT, self.seq & 0xFFFF, self.theta, self.bias, self.rate, self.theta_acc,
+            self.u, int(self.armed), int(self.mode), int(self.flags), self.cycles_angle,
+            self.cycles_filter, self.cycles_control,
+        )  # fmt: skip
+
+    @property
+    def initialized(self) -> bool:
+        """The estimator has seen its first accelerometer angle."""
+        return bool(self.flags & StateFlag.INITIALIZED)
+
+
+@dataclass(frozen=True)
+class DeviceErrorReport:
+    """An ERROR frame: ``code`` and the frame type it concerns (``detail``)."""
+
+    code: ErrorCode
+    detail: int
+
+    @classmethod
+    def from_payload(cls, payload: bytes) -> DeviceErrorReport:
+        """Decode an ERROR payload (2 bytes).
+
+        Parameters
+        ----------
+        payload : bytes
+            The frame's payload.
+        """
+        code, detail = struct.unpack(ERROR_FMT, payload)
+        return cls(ErrorCode(code), detail)
+
+    def payload(self) -> bytes:
+        """The 2-byte payload."""
+        return struct.pack(ERROR_FMT, int(self.code), self.detail)

@@ -1,0 +1,231 @@
+"""Software in the loop: the digital twin's plant and sensors, the firmware as estimator and
+controller.
+
+Each twin sensor sample is calibrated as :class:`poise.sim.twin_control.TwinEstimator` does
+(``x = (y − b)/s`` per axis with the thesis's constants, when the twin's sensors are
+``"calibrated"``), sent to the device as a SENSOR frame (gyro y, the two accelerometers' x/z,
+the encoder's wheel speed), and the device's STATE gives both the estimate and the motor
+command ``u`` of the firmware's own LQR law. The loop (:func:`poise.sim.simulate_closed_loop`)
+arms the device at its first armed control tick; the command of that one tick is 0 (it was
+computed while disarmed), later ticks apply the firmware's ``u``. With a
+:class:`~poise.hardware.SimulatedDevice` this runs the AVR code on simavr; with a
+:class:`~poise.hardware.VirtualDevice` its Python model.
+
+Device parameters: the firmware defaults (thesis Q, c = 0.97) with ``μ`` of the twin and, as
+the twin's own Kalman filter, ``R`` the variance of the dual-accelerometer angle
+(:func:`poise.sim.twin_control.dual_accel_angle_std`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from poise.hardware.device import Device
+from poise.hardware.protocol import DeviceParams, DeviceState, Mode, SensorSample
+from poise.hardware.virtual import default_params
+from poise.sensors.imu import ImuModel
+
+__all__ = ["FirmwareEstimator", "FirmwareController", "sil_params", "run_sil", "SIL_NAMES"]
+
+Array = NDArray[np.float64]
+
+#: Columns of :class:`FirmwareEstimator`'s output.
+SIL_NAMES = ("theta", "theta_dot", "wheel_speed", "theta_acc", "gyro_bias", "u")
+
+
+def sil_params(mu: float, dt: float) -> DeviceParams:
+    """Device parameters for the twin: firmware defaults, the twin's ``μ``, dual-accel ``R``.
+
+    Parameters
+    ----------
+    mu : float
+        ``d1 / d2`` of the twin's IMUs.
+    dt : float
+        Sensor period in s.
+
+    Returns
+    -------
+    DeviceParams
+    """
+    from poise.sim.twin_control import dual_accel_angle_std
+
+    p = default_params(dt=dt, mu=mu)
+    return DeviceParams(
+        p.dt, p.q_theta, p.q_bias, dual_accel_angle_std(mu) ** 2, p.comp_gain, p.mu, p.fall_limit
+    )
+
+
+class FirmwareEstimator:
+    """A :class:`poise.sim.closed_loop.Estimator` whose work the device does.
+
+    Parameters
+    ----------
+    device : Device
+        An open device.
+    imu1, imu2 : ImuModel
+        The twin's IMUs (their error models give the calibration constants).
+    calibrated : bool
+        Remove bias and scale with the calibration constants before sending.
+    mode : {"kalman", "complementary"}
+    params : DeviceParams, optional
+        Sent at every :meth:`reset` (default: the device's own).
+    """
+
+    names = SIL_NAMES
+
+    def __init__(
+        self,
+        device: Device,
+        imu1: ImuModel,
+        imu2: ImuModel,
+        *,
+        calibrated: bool = True,
+        mode: Mode | str = Mode.KALMAN,
+        params: DeviceParams | None = None,
+    ) -> None:
+        self.device = device
+        self.mode = Mode[mode.upper()] if isinstance(mode, str) else Mode(mode)
+        self.params = params
+        self.calibrated = bool(calibrated)
+        self._cal = [(m.bias.copy(), m.scale.copy()) for m in (imu1.acc, imu2.acc, imu1.gyr)]
+        self.states: list[DeviceState] = []
+
+    def reset(self) -> None:
+        """Reset and disarm the device, select the mode, send the parameters."""
+        self.device.reset()
+        self.device.set_mode(self.mode)
+        if self.params is not None:
+            self.device.set_params(self.params)
+        self.states = []
+
+    def _correct(self, y: Array, which: int) -> Array:
+        if not self.calibrated:
+            return y
+        b, s = self._cal[which]
+        return (y - b) / s
+
+    def step(self, measurement: Array) -> Array:
+        """``[θ̂, θ̇̂, φ̇, θ_acc, b̂, u]`` from one twin measurement (10 columns).
+
+        Parameters
+        ----------
+        measurement : array_like, shape (10,)
+            ``[acc1 (3), acc2 (3), gyr (3)]`` (m/s², rad/s) and the encoder speed (rad/s).
+
+        Returns
+        -------
+        ndarray, shape (6,)
+            Columns :data:`SIL_NAMES` (rad, rad/s, V), from the device's STATE frame.
+        """
+        m = np.asarray(measurement, dtype=np.float64)
+        a1 = self._correct(m[0:3], 0)
+        a2 = self._correct(m[3:6], 1)
+        g = self._correct(m[6:9], 2)
+        st = self.device.sensor(SensorSample(g[1], a1[0], a1[2], a2[0], a2[2], m[9]))
+        self.states.append(st)
+        return np.array([st.theta, st.rate, m[9], st.theta_acc, st.bias, st.u])
+
+
+class FirmwareController:
+    """A :class:`poise.sim.closed_loop.Controller` that applies the firmware's command.
+
+    The loop resets the controller at the start and at its first armed tick, and only steps
+    it while armed: :meth:`reset` marks the device to be armed, and the next :meth:`step` sends
+    ARM and returns the ``u`` column of the estimate (computed by the device from the same
+    sample; 0 on that first armed tick).
+
+    Parameters
+    ----------
+    estimator : FirmwareEstimator
+        The estimator that talks to the device.
+    """
+
+    def __init__(self, estimator: FirmwareEstimator) -> None:
+        self.estimator = estimator
+        self._arm_pending = True
+
+    def reset(self) -> None:
+        """Arm the device at the next :meth:`step`."""
+        self._arm_pending = True
+
+    def step(self, estimate: Array) -> float:
+        """The firmware's command in V (ARM first if pending; DeviceError if refused).
+
+        Parameters
+        ----------
+        estimate : ndarray, shape (6,)
+            :class:`FirmwareEstimator`'s output for this tick.
+
+        Returns
+        -------
+        float
+        """
+        if self._arm_pending:
+            self.estimator.device.arm()
+            self._arm_pending = False
+        return float(estimate[SIL_NAMES.index("u")])
+
+
+def run_sil(
+    device: Device,
+    *,
+    tilt_deg: float = 3.0,
+    duration: float = 4.0,
+    seed: int = 0,
+    mode: Mode | str = Mode.KALMAN,
+    twin: object | None = None,
+):
+    """The twin recovering from ``tilt_deg`` with the firmware as estimator and controller.
+
+    Parameters
+    ----------
+    device : Device
+        An open :class:`~poise.hardware.SimulatedDevice` or :class:`~poise.hardware.VirtualDevice`.
+    tilt_deg : float, default 3.0
+        Initial tilt in degrees (the body is held there for 1 s, the estimator running).
+    duration : float, default 4.0
+        Simulated time after the release in s.
+    seed : int, default 0
+        Sensor-noise seed.
+    mode : {"kalman", "complementary"}
+        Firmware estimator.
+    twin : DigitalTwin, optional
+        Default ``DigitalTwin()`` (the thesis prototype; its controller/estimator settings are
+        not used).
+
+    Returns
+    -------
+    ClosedLoopTrajectory
+        As :meth:`poise.sim.DigitalTwin.run`; ``estimate`` columns :data:`SIL_NAMES`,
+        ``info["fallen"]`` and ``info["device_states"]`` (one :class:`DeviceState` per sensor
+        sample).
+    """
+    from poise.sim.closed_loop import simulate_closed_loop
+    from poise.sim.twin import DigitalTwin, recovery
+    from poise.sim.twin_sensors import TwinSensors
+
+    tw = DigitalTwin() if twin is None else twin
+    assert isinstance(tw, DigitalTwin)
+    scenario = recovery(tilt_deg, duration)
+    sensors = TwinSensors(tw.sensor_spec, tw.preset.params.gravity)
+    est = FirmwareEstimator(
+        device, sensors.imu1, sensors.imu2,
+        calibrated=tw.config.calibration == "calibrated", mode=mode,
+        params=sil_params(tw.mu, tw.timing.sensor_dt),
+    )  # fmt: skip
+    ctrl = FirmwareController(est)
+    x0 = np.zeros(tw.plant.n_states)
+    x0[0] = scenario.tilt0
+    fall = tw.preset.fall_angle
+    traj = simulate_closed_loop(
+        tw.plant, x0, scenario.duration, tw.timing, sensors, est, ctrl, seed=seed,
+        arm_time=scenario.arm_time, hold=scenario.hold, actuator=tw.actuator,
+        stop=lambda x: abs(x[0]) >= fall or not np.all(np.isfinite(x)),
+    )  # fmt: skip
+    traj.info.update(
+        fallen=traj.stopped_early, scenario=scenario.name, controller="firmware-lqr",
+        estimator=f"firmware-{Mode(est.mode).name.lower()}", seed=seed,
+        device_states=est.states,
+    )  # fmt: skip
+    return traj

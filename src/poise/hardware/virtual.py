@@ -1,0 +1,303 @@
+"""A pure-Python model of the poise firmware: the same frames in, the same frames out.
+
+:class:`FirmwareModel` parses the byte stream with the firmware's state machine and runs the
+firmware's cycle on every SENSOR frame — dual-accelerometer tilt (5.5), the thesis's Kalman
+filter on [θ, bias] (5.6–5.9) or the complementary filter (3.39), LQR ``u = −K x`` saturated
+— with the arming rules of ``firmware/src/main.c``. It computes in double precision (the
+firmware in float32: results agree to float32 rounding) and reports zero cycle counts.
+:class:`poise.hardware.VirtualDevice` talks to it; use it where avr-gcc/simavr are missing.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from poise.fusion.kalman1d import THESIS_ACC_ANGLE_VAR, THESIS_GYRO_VAR
+from poise.hardware.protocol import (
+    MAX_PAYLOAD,
+    START,
+    DeviceErrorReport,
+    DeviceParams,
+    DeviceState,
+    ErrorCode,
+    Mode,
+    MsgType,
+    SensorSample,
+    StateFlag,
+    crc16,
+    encode_frame,
+)
+
+__all__ = ["FirmwareModel", "default_params", "KF_P0_THETA", "KF_P0_BIAS"]
+
+#: Initial Kalman covariance: θ std π rad, bias std 0.035 rad/s (ThetaBiasKFParams defaults).
+KF_P0_THETA = math.pi**2
+KF_P0_BIAS = 0.035**2
+
+_EXPECTED_LEN = {
+    MsgType.SENSOR: 24, MsgType.ARM: 0, MsgType.DISARM: 0, MsgType.SET_MODE: 1,
+    MsgType.SET_PARAMS: 28, MsgType.GET_STATE: 0, MsgType.RESET: 0, MsgType.GET_PARAMS: 0,
+}  # fmt: skip
+
+
+def default_params(dt: float = 0.01, mu: float = 0.1251 / 0.03) -> DeviceParams:
+    """The firmware's compile-time defaults (``firmware/src/config.h``).
+
+    Kalman: the thesis's ``Q = Δt σ²_gyro I`` and ``R = 0.1442 (°)²``
+    (:meth:`poise.fusion.ThetaBiasKFParams.thesis`); complementary ``c = 0.97``;
+    ``μ = 0.1251/0.03`` (thesis prototype); fall limit 30°.
+
+    Parameters
+    ----------
+    dt : float, default 0.01
+        Sample period in s (the LQR header's).
+    mu : float, default 4.17
+        ``d1 / d2``.
+
+    Returns
+    -------
+    DeviceParams
+    """
+    return DeviceParams(
+        dt=dt, q_theta=THESIS_GYRO_VAR * dt, q_bias=THESIS_GYRO_VAR * dt, r=THESIS_ACC_ANGLE_VAR,
+        comp_gain=0.97, mu=mu, fall_limit=math.radians(30.0),
+    )  # fmt: skip
+
+
+def _params_valid(p: DeviceParams) -> bool:
+    v = (p.dt, p.q_theta, p.q_bias, p.r, p.comp_gain, p.mu, p.fall_limit)
+    if not all(math.isfinite(x) for x in v):
+        return False
+    return (
+        p.dt > 0 and p.q_theta >= 0 and p.q_bias >= 0 and p.r > 0 and 0 <= p.comp_gain < 1
+        and p.mu > 0 and abs(1 - p.mu) > 1e-6 and p.fall_limit > 0
+    )  # fmt: skip
+
+
+class FirmwareModel:
+    """The firmware as a byte-stream transformer: :meth:`feed` bytes, get the reply bytes.
+
+    Parameters
+    ----------
+    K : array_like, shape (3,) or (1, 3)
+        LQR gain on ``[θ, θ̇, φ̇]`` (the firmware's ``POISE_LQR_K``).
+    u_max : float
+        Saturation of ``u`` in V (``POISE_LQR_U_MAX``).
+    params : DeviceParams, optional
+        Start-up parameters; default :func:`default_params`.
+    """
+
+    def __init__(self, K: ArrayLike, u_max: float, params: DeviceParams | None = None) -> None:
+        self.K = np.asarray(K, dtype=np.float64).reshape(-1)
+        if self.K.shape != (3,):
+            raise ValueError(f"K must hold 3 gains; got shape {np.shape(K)}")
+        self.u_max = float(u_max)
+        self.params = (default_params() if params is None else params).as_float32()
+        self.mode = Mode.KALMAN
+        self.armed = False
+        self.flags = StateFlag(0)
+        self.seq = 0
+        self._parser_reset()
+        self._reset_estimator()
+
+    # ------------------------------------------------------------------ state
+    def _reset_estimator(self) -> None:
+        self.kf = [0.0, 0.0, KF_P0_THETA, 0.0, KF_P0_BIAS]  # θ, b, p00, p01, p11
+        self.kf_init = False
+        self.cf_theta, self.cf_init = 0.0, False
+        self.theta = self.bias = self.rate = self.theta_acc = 0.0
+        self.u = 0.0
+        self.flags &= ~(StateFlag.INITIALIZED | StateFlag.ACC_INVALID | StateFlag.SATURATED)
+
+    def _initialized(self) -> bool:
+        return self.kf_init if self.mode == Mode.KALMAN else self.cf_init
+
+    def _disarm(self) -> None:
+        self.armed = False
+        self.u = 0.0
+
+    def state(self) -> DeviceState:
+        """The current state, as a STATE frame would carry it."""
+        return DeviceState(
+            self.seq, self.theta, self.bias, self.rate, self.theta_acc, self.u, self.armed,
+            self.mode, self.flags, 0, 0, 0,
+        )  # fmt: skip
+
+    # ------------------------------------------------------------------ algorithms
+    def _angle(self, s: SensorSample) -> tuple[float, bool]:
+        mu = self.params.mu
+        k = 1.0 / (1.0 - mu)
+        gx = (s.acc1_x - mu * s.acc2_x) * k
+        gz = (s.acc1_z - mu * s.acc2_z) * k
+        if gx == 0.0 and gz == 0.0:
+            return self.theta_acc, False
+        return math.atan2(-gx, gz), True
+
+    def _kalman(self, w: float, z: float, valid: bool) -> None:
+        p, h = self.params, self.params.dt
+        th, b, p00, p01, p11 = self.kf
+        th += h * (w - b)
+        p00 = p00 - 2.0 * h * p01 + h * h * p11 + p.q_theta
+        p01 = p01 - h * p11
+        p11 = p11 + p.q_bias
+        if valid:
+            if self.kf_init:
+                y = z - th
+                s = p00 + p.r
+                k0, k1 = p00 / s, p01 / s
+                th += k0 * y
+                b += k1 * y
+                a = 1.0 - k0
+                p00, p01, p11 = (
+                    a * a * p00 + k0 * k0 * p.r,
+                    a * (p01 - k1 * p00) + k0 * k1 * p.r,
+                    k1 * k1 * p00 - 2.0 * k1 * p01 + p11 + k1 * k1 * p.r,
+                )
+            else:
+                th, p00, p01, self.kf_init = z, p.r, 0.0, True
+        self.kf = [th, b, p00, p01, p11]
+
+    def _complementary(self, w: float, z: float, valid: bool) -> None:
+        self.cf_theta += self.params.dt * w
+        if valid:
+            if self.cf_init:
+                self.cf_theta += (1.0 - self.params.comp_gain) * (z - self.cf_theta)
+            else:
+                self.cf_theta, self.cf_init = z, True
+
+    def _sensor(self, s: SensorSample) -> bytes:
+        values = (s.gyro, s.acc1_x, s.acc1_z, s.acc2_x, s.acc2_z, s.wheel_speed)
+        if not all(math.isfinite(v) for v in values):
+            self._disarm()
+            return self._error(ErrorCode.BAD_VALUE, MsgType.SENSOR)
+        self.seq = (self.seq + 1) & 0xFFFF
+        z, valid = self._angle(s)
+        self.theta_acc = z
+        if self.mode == Mode.KALMAN:
+            self._kalman(s.gyro, z, valid)
+            self.theta, self.bias = self.kf[0], self.kf[1]
+        else:
+            self._complementary(s.gyro, z, valid)
+            self.theta, self.bias = self.cf_theta, 0.0
+        self.rate = s.gyro - self.bias
+        u = -float(self.K @ np.array([self.theta, self.rate, s.wheel_speed]))
+        sat = not abs(u) <= self.u_max
+        u = 0.0 if math.isnan(u) else max(-self.u_max, min(self.u_max, u))
+        flags = self.flags & StateFlag.FELL
+        if self._initialized():
+            flags |= StateFlag.INITIALIZED
+        if not valid:
+            flags |= StateFlag.ACC_INVALID
+        if sat:
+            flags |= StateFlag.SATURATED
+        self.flags = flags
+        if self.armed and not abs(self.theta) <= self.params.fall_limit:
+            self._disarm()
+            self.flags |= StateFlag.FELL
+        self.u = u if self.armed else 0.0
+        return self._state_frame()
+
+    # ------------------------------------------------------------------ frames
+    def _state_frame(self) -> bytes:
+        return encode_frame(MsgType.STATE, self.state().payload())
+
+    def _params_frame(self) -> bytes:
+        return encode_frame(MsgType.PARAMS, self.params.payload())
+
+    @staticmethod
+    def _error(code: ErrorCode, detail: int) -> bytes:
+        return encode_frame(MsgType.ERROR, DeviceErrorReport(code, int(detail)).payload())
+
+    def _handle(self, t: int, payload: bytes) -> bytes:
+        if t not in _EXPECTED_LEN:
+            return self._error(ErrorCode.UNKNOWN_TYPE, t)
+        if len(payload) != _EXPECTED_LEN[MsgType(t)]:
+            return self._error(ErrorCode.BAD_LENGTH, t)
+        if t == MsgType.SENSOR:
+            return self._sensor(SensorSample.from_payload(payload))
+        if t == MsgType.ARM:
+            if not self._initialized() or not abs(self.theta) <= self.params.fall_limit:
+                return self._error(ErrorCode.ARM_REFUSED, t)
+            self.armed = True
+            self.flags &= ~StateFlag.FELL
+        elif t == MsgType.DISARM:
+            self._disarm()
+        elif t == MsgType.SET_MODE:
+            if self.armed:
+                return self._error(ErrorCode.ARMED, t)
+            if payload[0] > Mode.COMPLEMENTARY:
+                return self._error(ErrorCode.BAD_VALUE, t)
+            self.mode = Mode(payload[0])
+            self._reset_estimator()
+        elif t == MsgType.SET_PARAMS:
+            if self.armed:
+                return self._error(ErrorCode.ARMED, t)
+            p = DeviceParams.from_payload(payload)
+            if not _params_valid(p):
+                return self._error(ErrorCode.BAD_VALUE, t)
+            self.params = p
+            self._reset_estimator()
+            return self._params_frame()
+        elif t == MsgType.GET_PARAMS:
+            return self._params_frame()
+        elif t == MsgType.RESET:
+            self._disarm()
+            self._reset_estimator()
+            self.flags = StateFlag(0)
+            self.seq = 0
+        return self._state_frame()
+
+    def _parser_reset(self) -> None:
+        self._pstate = 0  # 0 start, 1 type, 2 len, 3 payload, 4 crc0, 5 crc1
+        self._ptype = 0
+        self._plen = 0
+        self._payload = bytearray()
+        self._crc_rx = 0
+
+    def feed(self, data: bytes) -> bytes:
+        """Process received bytes as the firmware's parser does; return the reply bytes.
+
+        Parameters
+        ----------
+        data : bytes
+            Bytes from the host (any split into calls).
+
+        Returns
+        -------
+        bytes
+            The frames the firmware would send, concatenated.
+        """
+        out = bytearray()
+        for b in bytes(data):
+            st = self._pstate
+            if st == 0:
+                if b == START:
+                    self._pstate = 1
+            elif st == 1:
+                self._ptype, self._pstate = b, 2
+            elif st == 2:
+                self._plen = b
+                if b > MAX_PAYLOAD:
+                    out += self._error(ErrorCode.BAD_LENGTH, self._ptype)
+                    self._parser_reset()
+                    continue
+                self._payload = bytearray()
+                self._pstate = 3 if b else 4
+            elif st == 3:
+                self._payload.append(b)
+                if len(self._payload) == self._plen:
+                    self._pstate = 4
+            elif st == 4:
+                self._crc_rx, self._pstate = b, 5
+            else:
+                rx = self._crc_rx | (b << 8)
+                t, payload = self._ptype, bytes(self._payload)
+                self._parser_reset()
+                if rx != crc16(bytes((t, len(payload))) + payload):
+                    out += self._error(ErrorCode.BAD_CRC, t)
+                else:
+                    out += self._handle(t, payload)
+        return bytes(out)

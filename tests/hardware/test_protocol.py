@@ -1,0 +1,116 @@
+"""Frame encoding and decoding: round trips, CRC, and every kind of corrupt frame."""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+import pytest
+
+from poise.hardware.protocol import (
+    MAX_PAYLOAD,
+    START,
+    DeviceErrorReport,
+    DeviceParams,
+    DeviceState,
+    ErrorCode,
+    Frame,
+    FrameDecoder,
+    FrameError,
+    Mode,
+    MsgType,
+    SensorSample,
+    StateFlag,
+    crc16,
+    decode_frame,
+    encode_frame,
+)
+
+
+def _crc_bitwise(data: bytes) -> int:
+    """CRC-16/CCITT-FALSE bit by bit (independent of binascii)."""
+    crc = 0xFFFF
+    for b in data:
+        crc ^= b << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
+            crc &= 0xFFFF
+    return crc
+
+
+def test_crc_check_value_and_bitwise_reference(rng: np.random.Generator) -> None:
+    assert crc16(b"123456789") == 0x29B1  # the catalogue check value of CRC-16/CCITT-FALSE
+    for n in (0, 1, 7, 64):
+        data = rng.integers(0, 256, n, dtype=np.uint8).tobytes()
+        assert crc16(data) == _crc_bitwise(data)
+
+
+def test_frame_layout() -> None:
+    f = encode_frame(MsgType.ARM)
+    assert f[:3] == bytes([START, 0x02, 0])
+    assert struct.unpack("<H", f[3:])[0] == _crc_bitwise(b"\x02\x00")
+
+
+def test_round_trip_all_payloads(rng: np.random.Generator) -> None:
+    s = SensorSample(*rng.normal(size=6).astype(np.float32).tolist())
+    frame, used = decode_frame(s.encode() + b"trailing")
+    assert used == 5 + 24 and frame.type == MsgType.SENSOR
+    assert SensorSample.from_payload(frame.payload) == s
+    p = DeviceParams(0.01, 1e-7, 2e-7, 4e-5, 0.97, 4.17, 0.5).as_float32()
+    assert DeviceParams.from_payload(p.payload()) == p
+    st = DeviceState(
+        7, 0.5, -0.25, 1.5, 0.125, -3.0, True, Mode.COMPLEMENTARY,
+        StateFlag.INITIALIZED | StateFlag.SATURATED, 100, 200, 300,
+    )  # fmt: skip
+    assert DeviceState.from_payload(st.payload()) == st
+    e = DeviceErrorReport(ErrorCode.BAD_CRC, 0x01)
+    assert DeviceErrorReport.from_payload(e.payload()) == e
+
+
+def test_decode_rejects_bad_start_byte() -> None:
+    f = bytearray(encode_frame(MsgType.GET_STATE))
+    f[0] = 0x5A
+    with pytest.raises(FrameError, match="bad start byte") as ei:
+        decode_frame(bytes(f))
+    assert ei.value.kind == "bad start byte"
+
+
+@pytest.mark.parametrize("cut", [0, 1, 2, 5, 28])
+def test_decode_rejects_truncated(cut: int) -> None:
+    f = SensorSample(0, 0, 9.8, 0, 9.8, 0).encode()
+    with pytest.raises(FrameError, match="truncated"):
+        decode_frame(f[:cut])
+
+
+def test_decode_rejects_every_single_bit_flip() -> None:
+    f = SensorSample(0.1, -0.2, 9.8, 0.3, 9.7, 5.0).encode()
+    for i in range(1, len(f)):  # the start byte has its own test
+        for bit in range(8):
+            g = bytearray(f)
+            g[i] ^= 1 << bit
+            with pytest.raises(FrameError) as ei:
+                decode_frame(bytes(g))
+            assert ei.value.kind in ("bad CRC", "truncated", "bad length")
+
+
+def test_decode_rejects_oversize_length() -> None:
+    with pytest.raises(FrameError, match="bad length"):
+        decode_frame(bytes([START, 1, MAX_PAYLOAD + 1]) + bytes(MAX_PAYLOAD + 3))
+    with pytest.raises(FrameError, match="bad length"):
+        encode_frame(1, bytes(MAX_PAYLOAD + 1))
+
+
+def test_stream_decoder_resyncs_like_the_firmware() -> None:
+    good = encode_frame(MsgType.GET_STATE)
+    bad = bytearray(SensorSample(0, 0, 9.8, 0, 9.8, 0).encode())
+    bad[10] ^= 0x40
+    oversize = bytes([START, 0x01, 200])
+    stream = b"\x00\x11" + good + bytes(bad) + oversize + good
+    dec = FrameDecoder()
+    events = []
+    for i in range(0, len(stream), 3):  # arbitrary splits
+        events += dec.feed(stream[i : i + 3])
+    kinds = [e.kind if isinstance(e, FrameError) else e.type for e in events]
+    assert kinds == [MsgType.GET_STATE, "bad CRC", "bad length", MsgType.GET_STATE]
+    assert dec.skipped == 2 and dec.pending == 0
+    assert events[0] == Frame(MsgType.GET_STATE, b"")
