@@ -3,7 +3,8 @@ feedback, step metrics, capture regions, gain export and the chapter's demonstra
 
 - :mod:`~poise.control.lti` — models, poles, stability class, closed loop, Φ(t);
 - :mod:`~poise.control.structure` — controllability, observability, PBH modes;
-- :mod:`~poise.control.lqr` — LQR/DLQR, Bryson's rule, integral action, placement, LQE;
+- :mod:`~poise.control.lqr` — LQR/DLQR, Bryson's rule, integral action, placement;
+- :mod:`~poise.control.observer` — the Kalman observer gain (LQE/DLQE) for LQG;
 - :mod:`~poise.control.pid` — runtime PID;
 - :mod:`~poise.control.state_feedback` — runtime state feedback with observer;
 - :mod:`~poise.control.metrics` — step and effort metrics (= ``control.step_info``);
@@ -31,6 +32,8 @@ from poise.control.lti import *  # noqa: F403
 from poise.control.lti import __all__ as _lti_all
 from poise.control.metrics import *  # noqa: F403
 from poise.control.metrics import __all__ as _metrics_all
+from poise.control.observer import *  # noqa: F403
+from poise.control.observer import __all__ as _observer_all
 from poise.control.pid import *  # noqa: F403
 from poise.control.pid import __all__ as _pid_all
 from poise.control.state_feedback import *  # noqa: F403
@@ -43,6 +46,7 @@ __all__ = [
     *_lti_all,
     *_structure_all,
     *_lqr_all,
+    *_observer_all,
     *_pid_all,
     *_sf_all,
     *_metrics_all,
