@@ -25,6 +25,7 @@ _COMMANDS = (
     ("poise.cli.fuse", "fuse"),
     ("poise.cli.bench", "bench"),
     ("poise.cli.tune", "tune"),
+    ("poise.cli.firmware", "firmware"),
 )
 
 
