@@ -1,4 +1,4 @@
-"""Hardware link to the poise firmware: frame protocol, simulated and virtual devices.
+"""Hardware link to the poise firmware: frame protocol; serial, simulated and virtual devices.
 
 - :mod:`~poise.hardware.protocol`: frames (start byte, type, length, payload, CRC-16) and
   their payloads, :class:`FrameError`, a stream decoder.
@@ -6,21 +6,30 @@
   the ``firmware/sim`` harness) and :class:`VirtualDevice` (a pure-Python model of it).
 - :mod:`~poise.hardware.virtual`: that model, :class:`FirmwareModel`.
 - :mod:`~poise.hardware.build`: building the firmware (``make``), the toolchain check.
-- :mod:`~poise.hardware.sil`: software in the loop, the twin's plant with the firmware.
+- :mod:`~poise.hardware.link`: :class:`SerialDevice`, a real board over its serial port
+  (pyserial; the Arduino UNO's USB serial at 1 Mbaud, ``firmware/PROTOCOL.md``), with the
+  same API; it waits out the UNO's auto-reset and never arms by itself.
+- :mod:`~poise.hardware.pty_server`: :class:`PtyFirmwareServer`, a firmware served on a
+  pseudo-terminal, to test serial hosts without a board (POSIX).
+- :mod:`~poise.hardware.sil`: software (or hardware) in the loop, the twin's plant with the
+  firmware; estimation only (device never armed) for a real board without ``--arm``.
+- :mod:`~poise.hardware.cycles`: the firmware's cycle cost per step from its Timer1 counts.
 
-No serial link module: pyserial is not a dependency of poise. A real board speaks the same
-frames over its USB serial port at 1 Mbaud (``firmware/PROTOCOL.md``).
+Command line: ``poise firmware build | bench | sil | monitor``.
 """
 
 from poise.hardware.build import (
     FirmwareBuild,
+    FirmwareSize,
     ToolchainMissingError,
     build_firmware,
     firmware_dir,
+    firmware_size,
     read_lqr_header,
     toolchain_problem,
 )
 from poise.hardware.device import Device, DeviceError, DeviceTimeout, SimulatedDevice, VirtualDevice
+from poise.hardware.link import SerialDevice, list_serial_ports
 from poise.hardware.protocol import (
     DeviceErrorReport,
     DeviceParams,
@@ -37,11 +46,13 @@ from poise.hardware.protocol import (
     decode_frame,
     encode_frame,
 )
+from poise.hardware.pty_server import PtyFirmwareServer
 from poise.hardware.virtual import FirmwareModel, default_params
 
 __all__ = [
-    "Device", "DeviceError", "DeviceTimeout", "FirmwareBuild", "SimulatedDevice",
-    "ToolchainMissingError", "VirtualDevice", "build_firmware", "firmware_dir",
+    "Device", "DeviceError", "DeviceTimeout", "FirmwareBuild", "FirmwareSize", "SimulatedDevice",
+    "SerialDevice", "PtyFirmwareServer", "list_serial_ports", "ToolchainMissingError",
+    "VirtualDevice", "build_firmware", "firmware_dir", "firmware_size",
     "read_lqr_header", "toolchain_problem", "DeviceErrorReport", "DeviceParams", "DeviceState",
     "ErrorCode", "Frame", "FrameDecoder", "FrameError", "Mode", "MsgType", "SensorSample",
     "StateFlag", "crc16", "decode_frame", "encode_frame", "FirmwareModel", "default_params",

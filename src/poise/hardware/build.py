@@ -25,6 +25,8 @@ __all__ = [
     "toolchain_problem",
     "build_firmware",
     "read_lqr_header",
+    "FirmwareSize",
+    "firmware_size",
 ]
 
 
@@ -165,3 +167,71 @@ def read_lqr_header(path: str | Path) -> dict[str, Any]:
         raise PoiseError(f"{path}: not a poise LQR header (POISE_LQR_K/U_MAX/DT_S missing)")
     k = [float(v.strip().rstrip("f")) for v in m_k.group(1).split(",") if v.strip()]
     return {"K": np.array([k]), "u_max": float(m_u.group(1)), "dt": float(m_dt.group(1))}
+
+
+#: ATmega328P: 32 KiB flash (the UNO's optiboot takes the last 512 B), 2 KiB SRAM.
+FLASH_BYTES = 32768
+BOOTLOADER_BYTES = 512
+SRAM_BYTES = 2048
+
+
+@dataclass(frozen=True)
+class FirmwareSize:
+    """Section sizes of an AVR ELF in bytes (``avr-size``).
+
+    Attributes
+    ----------
+    text, data, bss : int
+        Code and constants, initialised data, zeroed data.
+    """
+
+    text: int
+    data: int
+    bss: int
+
+    @property
+    def flash(self) -> int:
+        """Flash used: ``text + data`` (the initial values of ``data`` live in flash)."""
+        return self.text + self.data
+
+    @property
+    def ram(self) -> int:
+        """Static RAM used: ``data + bss`` (the stack comes on top)."""
+        return self.data + self.bss
+
+    def summary(self) -> str:
+        """One line: flash and RAM against the UNO's budget."""
+        avail = FLASH_BYTES - BOOTLOADER_BYTES
+        return (
+            f"flash {self.flash} B of {avail} B ({100 * self.flash / avail:.1f} %, optiboot "
+            f"excluded), RAM {self.ram} B of {SRAM_BYTES} B ({100 * self.ram / SRAM_BYTES:.1f} %"
+            " static, before the stack)"
+        )
+
+
+def firmware_size(elf: str | Path) -> FirmwareSize:
+    """Sizes of an AVR ELF from ``avr-size`` (Berkeley format).
+
+    Parameters
+    ----------
+    elf : str or Path
+        The firmware ELF (``FirmwareBuild.elf``).
+
+    Returns
+    -------
+    FirmwareSize
+
+    Raises
+    ------
+    ToolchainMissingError
+        ``avr-size`` is missing (package binutils-avr) or fails.
+    """
+    tool = shutil.which("avr-size")
+    if tool is None:
+        raise ToolchainMissingError("avr-size not found (apt-get install binutils-avr)")
+    res = subprocess.run([tool, str(elf)], capture_output=True, text=True, check=False)
+    lines = res.stdout.strip().splitlines()
+    if res.returncode != 0 or len(lines) < 2:
+        raise ToolchainMissingError(f"avr-size {elf} failed: {res.stderr.strip()}")
+    text, data, bss = (int(v) for v in lines[1].split()[:3])
+    return FirmwareSize(text, data, bss)

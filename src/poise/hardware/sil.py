@@ -9,7 +9,13 @@ command ``u`` of the firmware's own LQR law. The loop (:func:`poise.sim.simulate
 arms the device at its first armed control tick; the command of that one tick is 0 (it was
 computed while disarmed), later ticks apply the firmware's ``u``. With a
 :class:`~poise.hardware.SimulatedDevice` this runs the AVR code on simavr; with a
-:class:`~poise.hardware.VirtualDevice` its Python model.
+:class:`~poise.hardware.VirtualDevice` its Python model; with a
+:class:`~poise.hardware.SerialDevice` the board's (hardware in the loop).
+
+Estimation only (``run_sil(..., arm=False)``, the default of ``poise firmware sil`` on a real
+board): the device is never armed, so its motor output stays 0; the twin is driven by the
+firmware's law ``u = −K x`` (the header's gains) evaluated on the host from the device's
+estimate.
 
 Device parameters: the firmware defaults (thesis Q, c = 0.97) with ``μ`` of the twin and, as
 the twin's own Kalman filter, ``R`` the variance of the dual-accelerometer angle
@@ -21,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from poise.hardware.device import Device
+from poise.hardware.device import Device, DeviceError
 from poise.hardware.protocol import DeviceParams, DeviceState, Mode, SensorSample
 from poise.hardware.virtual import default_params
 from poise.sensors.imu import ImuModel
@@ -131,26 +137,49 @@ class FirmwareController:
     """A :class:`poise.sim.closed_loop.Controller` that applies the firmware's command.
 
     The loop resets the controller at the start and at its first armed tick, and only steps
-    it while armed: :meth:`reset` marks the device to be armed, and the next :meth:`step` sends
-    ARM and returns the ``u`` column of the estimate (computed by the device from the same
-    sample; 0 on that first armed tick).
+    it while armed. Armed mode (``arm=True``): :meth:`reset` marks the device to be armed, and
+    the next :meth:`step` sends ARM and returns the ``u`` column of the estimate (computed by
+    the device from the same sample; 0 on that first armed tick). Estimation-only mode
+    (``arm=False``, for a real board whose motor must not run): the device is never armed and
+    must report ``u = 0``; the command is the firmware's law ``u = −K x`` saturated at
+    ``±u_max``, evaluated on the host from the device's estimate.
 
     Parameters
     ----------
     estimator : FirmwareEstimator
         The estimator that talks to the device.
+    arm : bool, default True
+        Arm the device and apply its command; False: never arm, apply the host's law.
+    K : array_like, shape (3,) or (1, 3), optional
+        Gain on ``[θ, θ̇, φ̇]`` for ``arm=False`` (default the firmware's header).
+    u_max : float, optional
+        Saturation in V for ``arm=False`` (default the header's).
     """
 
-    def __init__(self, estimator: FirmwareEstimator) -> None:
+    def __init__(
+        self,
+        estimator: FirmwareEstimator,
+        *,
+        arm: bool = True,
+        K: np.ndarray | None = None,
+        u_max: float | None = None,
+    ) -> None:
         self.estimator = estimator
+        self.arm = bool(arm)
         self._arm_pending = True
+        if not self.arm:
+            from poise.hardware.device import _default_gains
+
+            dk, du = _default_gains()
+            self.K = np.asarray(dk if K is None else K, dtype=np.float64).reshape(-1)
+            self.u_max = float(du if u_max is None else u_max)
 
     def reset(self) -> None:
-        """Arm the device at the next :meth:`step`."""
+        """Arm the device at the next :meth:`step` (armed mode only)."""
         self._arm_pending = True
 
     def step(self, estimate: Array) -> float:
-        """The firmware's command in V (ARM first if pending; DeviceError if refused).
+        """The command in V: the firmware's (ARM first if pending) or the host's law.
 
         Parameters
         ----------
@@ -160,7 +189,22 @@ class FirmwareController:
         Returns
         -------
         float
+
+        Raises
+        ------
+        DeviceError
+            ARM refused; or, estimation only, the device reports itself armed or ``u ≠ 0``.
         """
+        if not self.arm:
+            st = self.estimator.states[-1] if self.estimator.states else None
+            if st is not None and (st.armed or st.u != 0.0):
+                self.estimator.device.disarm()
+                raise DeviceError(
+                    f"estimation-only run, but the device reports armed={st.armed}, u={st.u} V"
+                )
+            x = estimate[[0, 1, 2]]
+            u = -float(self.K @ x)
+            return max(-self.u_max, min(self.u_max, u))
         if self._arm_pending:
             self.estimator.device.arm()
             self._arm_pending = False
@@ -175,6 +219,7 @@ def run_sil(
     seed: int = 0,
     mode: Mode | str = Mode.KALMAN,
     twin: object | None = None,
+    arm: bool = True,
 ):
     """The twin recovering from ``tilt_deg`` with the firmware as estimator and controller.
 
@@ -193,6 +238,11 @@ def run_sil(
     twin : DigitalTwin, optional
         Default ``DigitalTwin()`` (the thesis prototype; its controller/estimator settings are
         not used).
+    arm : bool, default True
+        Arm the device and apply its command. False: estimation only — the device is never
+        armed (its motor output stays 0, checked at every tick) and the firmware's law
+        ``u = −K x`` (the header's gains) is evaluated on the host from its estimate: the way
+        to run a real board in the loop without its motor.
 
     Returns
     -------
@@ -214,7 +264,7 @@ def run_sil(
         calibrated=tw.config.calibration == "calibrated", mode=mode,
         params=sil_params(tw.mu, tw.timing.sensor_dt),
     )  # fmt: skip
-    ctrl = FirmwareController(est)
+    ctrl = FirmwareController(est, arm=arm)
     x0 = np.zeros(tw.plant.n_states)
     x0[0] = scenario.tilt0
     fall = tw.preset.fall_angle
@@ -224,7 +274,8 @@ def run_sil(
         stop=lambda x: abs(x[0]) >= fall or not np.all(np.isfinite(x)),
     )  # fmt: skip
     traj.info.update(
-        fallen=traj.stopped_early, scenario=scenario.name, controller="firmware-lqr",
+        fallen=traj.stopped_early, scenario=scenario.name,
+        controller="firmware-lqr" if arm else "host-lqr (firmware gains, device disarmed)",
         estimator=f"firmware-{Mode(est.mode).name.lower()}", seed=seed,
         device_states=est.states,
     )  # fmt: skip

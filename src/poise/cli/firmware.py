@@ -1,0 +1,306 @@
+"""``poise firmware``: build the AVR firmware, measure its cycle cost, run it in the loop with
+the digital twin, and monitor a board over its serial port.
+
+Devices: ``simavr`` (the firmware on a simulated ATmega328P; needs the AVR toolchain),
+``virtual`` (its pure-Python model) or a serial port (a board running the firmware, e.g.
+``/dev/ttyACM0``). Safety: a real board is never armed unless ``--arm`` is given.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import math
+import time
+from pathlib import Path
+
+import click
+
+from poise.cli._fusion_common import friendly, progress
+
+__all__ = ["firmware"]
+
+_SIM_DEVICES = ("simavr", "virtual")
+
+
+def _serial_options(fn):
+    fn = click.option(
+        "--timeout", type=click.FloatRange(min=0.01), default=1.0, show_default=True,
+        help="Seconds to wait for each reply from a serial port.",
+    )(fn)  # fmt: skip
+    fn = click.option(
+        "--reset-delay", type=click.FloatRange(min=0.0), default=2.0, show_default=True,
+        help="Seconds to wait after opening a serial port (the UNO resets and runs its "
+        "bootloader); 0 for a board without auto-reset.",
+    )(fn)  # fmt: skip
+    fn = click.option(
+        "--baud", type=click.IntRange(min=1), default=1_000_000, show_default=True,
+        help="Serial line rate (the firmware's is 1000000).",
+    )(fn)  # fmt: skip
+    return fn
+
+
+def _open_serial(port: str, baud: int, timeout: float, reset_delay: float):
+    from poise.hardware.link import SerialDevice
+
+    if reset_delay > 0:
+        progress(f"opening {port} at {baud} baud, waiting {reset_delay:g} s for the board ...")
+    return SerialDevice(port, baud, timeout, reset_delay=reset_delay)
+
+
+def _open_device(name: str, build_dir: Path | None, baud: int, timeout: float, delay: float):
+    from poise.hardware import SimulatedDevice, VirtualDevice, build_firmware
+
+    if name == "virtual":
+        return VirtualDevice()
+    if name == "simavr":
+        progress("building the firmware and the simavr harness ...")
+        return SimulatedDevice(build_firmware(build_dir))
+    return _open_serial(name, baud, timeout, delay)
+
+
+@click.group("firmware")
+def firmware() -> None:
+    """The Arduino firmware: build it, count its cycles, run it in the loop, monitor a board.
+
+    DEVICE is 'simavr' (the firmware on a simulated ATmega328P), 'virtual' (its Python
+    model) or a serial port of a board running it (e.g. /dev/ttyACM0, COM3). A real board is
+    never armed unless --arm is given.
+    """
+
+
+# ---------------------------------------------------------------------------------- build
+@firmware.command("build")
+@click.option(
+    "--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
+    help="Build directory [default: firmware/build].",
+)  # fmt: skip
+@friendly
+def build_cmd(out: Path | None) -> None:
+    """Build the firmware (ELF, HEX) and the simavr harness; print their sizes.
+
+    Needs make, gcc-avr, avr-libc, binutils-avr, a host C compiler, libsimavr-dev,
+    libelf-dev and pkg-config (Debian/Ubuntu package names).
+    """
+    from poise.hardware.build import build_firmware, firmware_size
+
+    progress("make ...")
+    b = build_firmware(out)
+    size = firmware_size(b.elf)
+    click.echo(f"firmware ELF:   {b.elf}")
+    click.echo(f"firmware HEX:   {b.elf.with_suffix('.hex')}")
+    click.echo(f"simavr harness: {b.harness}")
+    click.echo(f"gain header:    {b.header}")
+    click.echo(f"size: text {size.text} B, data {size.data} B, bss {size.bss} B")
+    click.echo(size.summary())
+
+
+# ---------------------------------------------------------------------------------- bench
+@firmware.command("bench")
+@click.option(
+    "--samples", type=click.IntRange(min=2), default=400, show_default=True,
+    help="Twin sensor samples per estimator (100 Hz, LQR recovery from 3 deg).",
+)  # fmt: skip
+@click.option("--seed", type=int, default=0, show_default=True, help="Sensor-noise seed.")
+@click.option(
+    "--build-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+    help="Firmware build directory [default: firmware/build].",
+)  # fmt: skip
+@friendly
+def bench_cmd(samples: int, seed: int, build_dir: Path | None) -> None:
+    """Cycle counts of the firmware's steps on a simulated ATmega328P (simavr, 16 MHz).
+
+    The firmware times its dual-accelerometer angle, filter and control steps with Timer1;
+    printed with the Kalman/complementary ratio beside the thesis's 3.24 (Fig. 29).
+    """
+    from poise.hardware import SimulatedDevice, build_firmware
+    from poise.hardware.cycles import format_cycle_report, measure_cycles, twin_sensor_samples
+
+    progress("building the firmware and the simavr harness ...")
+    b = build_firmware(build_dir)
+    progress(f"simulating the twin for {samples} samples ...")
+    data = twin_sensor_samples(max(samples * 0.01 - 1.0, 0.1), seed)
+    if len(data) < samples:
+        data = twin_sensor_samples(samples * 0.01, seed)
+    data = data[:samples]
+    progress(f"running {samples} samples through the firmware, Kalman then complementary ...")
+    with SimulatedDevice(b) as dev:
+        report = measure_cycles(dev, data)
+    click.echo(
+        f"poise firmware on a simulated ATmega328P @ 16 MHz (simavr): {len(data)} raw twin "
+        f"samples (LQR recovery from 3 deg, seed {seed})\n"
+    )
+    click.echo(format_cycle_report(report))
+
+
+# ---------------------------------------------------------------------------------- sil
+def _fmt(v: float, unit: str, spec: str = ".3g") -> str:
+    return "not reached" if not math.isfinite(v) else f"{v:{spec}} {unit}"
+
+
+@firmware.command("sil")
+@click.option(
+    "--device", "device_name", default="virtual", show_default=True, metavar="DEVICE",
+    help="simavr, virtual, or a serial PORT (hardware in the loop).",
+)  # fmt: skip
+@click.option(
+    "--filter", "filter_name", type=click.Choice(["kalman", "complementary"]),
+    default="kalman", show_default=True, help="The firmware's estimator.",
+)  # fmt: skip
+@click.option(
+    "--tilt-deg", type=float, default=3.0, show_default=True, help="Initial tilt in degrees."
+)
+@click.option(
+    "--duration", type=click.FloatRange(min=0.05), default=4.0, show_default=True,
+    help="Simulated time after the release in s (the body is held 1 s before).",
+)  # fmt: skip
+@click.option(
+    "--arm/--no-arm", "arm", default=None,
+    help="Arm the device and apply its own command [default: --arm on simavr/virtual, "
+    "--no-arm on a serial port: estimation only, the board's motor output stays 0 and the "
+    "firmware's law runs on the host].",
+)  # fmt: skip
+@click.option("--seed", type=int, default=0, show_default=True, help="Sensor-noise seed.")
+@click.option(
+    "--build-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+    help="Firmware build directory for simavr [default: firmware/build].",
+)  # fmt: skip
+@_serial_options
+@friendly
+def sil_cmd(
+    device_name: str, filter_name: str, tilt_deg: float, duration: float, arm: bool | None,
+    seed: int, build_dir: Path | None, baud: int, reset_delay: float, timeout: float,
+) -> None:  # fmt: skip
+    """The twin recovering from a tilt with the firmware as estimator (and controller).
+
+    Prints the recovery metrics (settling, overshoot, peak |u|) and the cycle costs the
+    device reports.
+    """
+    import numpy as np
+
+    from poise.hardware.sil import run_sil
+    from poise.sim.comparison import run_metrics
+    from poise.sim.twin import recovery
+
+    real = device_name not in _SIM_DEVICES
+    arm = (not real) if arm is None else arm
+    if real and arm:
+        click.echo(f"WARNING: --arm: the board on {device_name} will be armed and drive its "
+                   "motor. Keep clear of the wheel.", err=True)  # fmt: skip
+    scenario = recovery(tilt_deg, duration)
+    with _open_device(device_name, build_dir, baud, timeout, reset_delay) as dev:
+        progress(
+            f"running {scenario.name} for {duration:g} s (+1 s hold) on {device_name} "
+            f"({filter_name}) ..."
+        )
+        traj = run_sil(dev, tilt_deg=tilt_deg, duration=duration, seed=seed,
+                       mode=filter_name, arm=arm)  # fmt: skip
+    m = run_metrics(traj, scenario)
+    states = traj.info["device_states"]
+    click.echo(f"device:     {device_name}" + (" (serial port)" if real else ""))
+    click.echo(f"estimator:  firmware {filter_name}")
+    if arm:
+        click.echo("controller: the firmware's LQR (device armed, its command applied)")
+    else:
+        click.echo(
+            "controller: the firmware's LQR gains evaluated on the host; estimation only: the "
+            "device was never armed, its motor output stayed 0"
+            + ("" if real else " (pass --arm to apply its own command)")
+        )
+    click.echo(f"scenario:   {scenario.name}, {duration:g} s after a 1 s hold, seed {seed}")
+    click.echo(f"{len(states)} SENSOR frames, {len(traj.t)} control ticks\n")
+    if m.fallen:
+        click.echo(f"FELL: peak tilt {m.peak_tilt_deg:.1f} deg, peak |u| {m.u_peak:.2f} V")
+    else:
+        click.echo("recovery (true tilt of the twin):")
+        click.echo(f"  settling time to 2 %:    {_fmt(m.settling_2pct, 's')}")
+        click.echo(f"  settling time to 5 %:    {_fmt(m.settling_5pct, 's')}")
+        click.echo(f"  overshoot:               {m.overshoot_pct:.1f} % of the initial tilt")
+        click.echo(f"  residual tilt (last s):  {m.residual_tilt_rms_deg:.3f} deg RMS")
+        click.echo(f"  peak |u|:                {m.u_peak:.2f} V (RMS {m.u_rms:.2f} V)")
+    click.echo(f"  estimate error (tilt):   {m.est_rmse_deg:.3f} deg RMS, {m.est_max_deg:.3f} max")
+    cyc = np.array([[s.cycles_angle, s.cycles_filter, s.cycles_control] for s in states])
+    if cyc.size and cyc.max() > 0:
+        mean = cyc[1:].mean(axis=0) if len(cyc) > 1 else cyc.mean(axis=0)
+        click.echo("\ncycle cost reported by the device (mean per sample, 16 MHz):")
+        for name, c in zip(("dual-accel angle", f"{filter_name} filter", "LQR"), mean,
+                           strict=True):  # fmt: skip
+            click.echo(f"  {name:<22}{c:8.0f} cycles  {c / 16:6.0f} us")
+        click.echo(f"  {'total':<22}{mean.sum():8.0f} cycles  {mean.sum() / 16:6.0f} us")
+    else:
+        click.echo("\ncycle cost: not reported (the virtual device does not count cycles)")
+
+
+# ---------------------------------------------------------------------------------- monitor
+_CSV_COLUMNS = (
+    "t_s", "seq", "theta_rad", "rate_rad_s", "bias_rad_s", "theta_acc_rad", "u_V", "armed",
+    "mode", "flags", "cycles_angle", "cycles_filter", "cycles_control",
+)  # fmt: skip
+
+
+@firmware.command("monitor")
+@click.argument("port")
+@click.option(
+    "--count", type=click.IntRange(min=0), default=0, show_default=True,
+    help="States to read (0: until Ctrl-C).",
+)  # fmt: skip
+@click.option(
+    "--rate", type=click.FloatRange(min=0.1, max=1000.0), default=20.0, show_default=True,
+    help="GET_STATE polls per second.",
+)  # fmt: skip
+@click.option(
+    "--csv", "csv_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+    help="Also write the states to this CSV file (SI units).",
+)  # fmt: skip
+@click.option("--quiet", is_flag=True, help="Do not print the rows (with --csv).")
+@_serial_options
+@friendly
+def monitor_cmd(
+    port: str, count: int, rate: float, csv_path: Path | None, quiet: bool, baud: int,
+    reset_delay: float, timeout: float,
+) -> None:  # fmt: skip
+    """Read the state of the board on PORT (GET_STATE polling): its angles, live.
+
+    Never arms the board (and sends DISARM when it closes the port). Rows: host time, sample
+    counter, tilt, rate and bias estimates, accelerometer tilt (degrees), motor command,
+    armed, estimator, flags.
+    """
+    period = 1.0 / rate
+    with contextlib.ExitStack() as stack:
+        dev = stack.enter_context(_open_serial(port, baud, timeout, reset_delay))
+        writer = None
+        if csv_path is not None:
+            fh = stack.enter_context(csv_path.open("w", newline="", encoding="utf-8"))
+            writer = csv.writer(fh)
+            writer.writerow(_CSV_COLUMNS)
+        if not quiet:
+            click.echo(f"{'t [s]':>8} {'seq':>6} {'theta':>9} {'rate':>9} {'bias':>8} "
+                       f"{'theta_acc':>9} {'u [V]':>7} armed mode          flags")  # fmt: skip
+            click.echo(f"{'':>8} {'':>6} {'[deg]':>9} {'[deg/s]':>9} {'[deg/s]':>8} {'[deg]':>9}")
+        t0 = time.monotonic()
+        n = 0
+        try:
+            while count == 0 or n < count:
+                st = dev.get_state()
+                t = time.monotonic() - t0
+                n += 1
+                if writer is not None:
+                    writer.writerow([f"{t:.4f}", st.seq, st.theta, st.rate, st.bias,
+                                     st.theta_acc, st.u, int(st.armed), st.mode.name.lower(),
+                                     int(st.flags), st.cycles_angle, st.cycles_filter,
+                                     st.cycles_control])  # fmt: skip
+                if not quiet:
+                    flags = "|".join(f.name.lower() for f in type(st.flags) if f in st.flags)
+                    click.echo(
+                        f"{t:8.3f} {st.seq:6d} {math.degrees(st.theta):9.3f} "
+                        f"{math.degrees(st.rate):9.3f} {math.degrees(st.bias):8.3f} "
+                        f"{math.degrees(st.theta_acc):9.3f} {st.u:7.2f} {int(st.armed):5d} "
+                        f"{st.mode.name.lower():<13} {flags or '-'}"
+                    )
+                next_t = t0 + n * period
+                delay = next_t - time.monotonic()
+                if delay > 0 and (count == 0 or n < count):
+                    time.sleep(delay)
+        except KeyboardInterrupt:
+            progress("interrupted")
+        progress(f"{n} states read from {port}" + (f", written to {csv_path}" if writer else ""))

@@ -1,0 +1,189 @@
+"""``poise firmware build | bench | sil | monitor``: help, outputs against the library, the
+arming defaults, and errors. Serial ports are pseudo-terminals served by PtyFirmwareServer;
+the simavr commands skip (with the reason) without the AVR toolchain."""
+
+from __future__ import annotations
+
+import csv
+import math
+import re
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from poise.cli import main
+from poise.hardware import (
+    FrameDecoder,
+    FrameError,
+    MsgType,
+    PtyFirmwareServer,
+    SensorSample,
+    VirtualDevice,
+    toolchain_problem,
+)
+from poise.hardware.sil import run_sil
+from poise.sim.comparison import run_metrics
+from poise.sim.twin import recovery
+
+pytest.importorskip("serial")
+
+REPO_FIRMWARE = Path(__file__).resolve().parents[2] / "firmware"
+PROBLEM = toolchain_problem(REPO_FIRMWARE)
+needs_toolchain = pytest.mark.skipif(
+    PROBLEM is not None, reason=f"firmware toolchain unavailable: {PROBLEM}"
+)
+G = 9.81
+
+
+def _run(*args: object):
+    return CliRunner().invoke(main, ["firmware", *map(str, args)], catch_exceptions=False)
+
+
+class Spy:
+    """Record the frame types a server receives."""
+
+    def __init__(self, srv: PtyFirmwareServer) -> None:
+        self.types: list[int] = []
+        dec, feed = FrameDecoder(), srv.model.feed
+
+        def spy(data: bytes) -> bytes:
+            self.types += [e.type for e in dec.feed(data) if not isinstance(e, FrameError)]
+            return feed(data)
+
+        srv.model.feed = spy  # type: ignore[method-assign]
+
+
+@pytest.fixture
+def server():
+    with PtyFirmwareServer() as srv:
+        yield srv
+
+
+@pytest.mark.parametrize("sub", [[], ["build"], ["bench"], ["sil"], ["monitor"]])
+def test_help(sub: list[str]) -> None:
+    r = _run(*sub, "--help")
+    assert r.exit_code == 0 and "Usage:" in r.output
+    if sub == ["sil"]:
+        assert "--no-arm" in r.output and "estimation only" in r.output
+
+
+def test_build_names_missing_toolchain(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    monkeypatch.setenv("PATH", str(tmp_path))  # no make, no avr-gcc
+    monkeypatch.setenv("POISE_FIRMWARE_DIR", str(REPO_FIRMWARE))
+    r = _run("build", "--out", tmp_path / "b")
+    assert r.exit_code == 1
+    assert "missing tool(s)" in r.output and "avr-gcc" in r.output
+    assert "gcc-avr" in r.output and "libsimavr-dev" in r.output  # the packages to install
+    monkeypatch.setenv("POISE_FIRMWARE_DIR", str(tmp_path))
+    r = _run("build")
+    assert r.exit_code == 1 and "no firmware sources" in r.output
+
+
+@needs_toolchain
+def test_build_prints_sizes(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from poise.hardware import firmware_size
+
+    monkeypatch.setenv("POISE_FIRMWARE_DIR", str(REPO_FIRMWARE))
+    r = _run("build", "--out", tmp_path)
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "poise.elf").is_file() and (tmp_path / "poise-simavr").is_file()
+    size = firmware_size(tmp_path / "poise.elf")
+    assert f"flash {size.text + size.data} B of 32256 B" in r.stdout
+    assert f"RAM {size.data + size.bss} B of 2048 B" in r.stdout
+
+
+@needs_toolchain
+def test_bench_cycle_table(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("POISE_FIRMWARE_DIR", str(REPO_FIRMWARE))
+    r = _run("bench", "--samples", 40, "--build-dir", tmp_path)
+    assert r.exit_code == 0, r.output
+    rows = dict(re.findall(r"^(\w[\w\- ]*?(?:filter|\(5\.5\)|saturation))\s+([\d.]+)", r.stdout,
+                           re.M))  # fmt: skip
+    kal, comp = float(rows["kalman filter"]), float(rows["complementary filter"])
+    ratio = float(re.search(r"filter step only:\s+([\d.]+)", r.stdout).group(1))
+    assert ratio == pytest.approx(kal / comp, abs=0.006)  # the printed ratio is of the means
+    assert "40 raw twin samples" in r.stdout and "thesis (Fig. 29" in r.stdout
+    assert "running 40 samples" in r.stderr  # progress on stderr
+
+
+def _metric(text: str, label: str) -> str:
+    return re.search(rf"{label}\s+(.+)", text).group(1)
+
+
+def test_sil_virtual_matches_library() -> None:
+    r = _run("sil", "--device", "virtual", "--duration", 1.5, "--seed", 3)
+    assert r.exit_code == 0, r.output
+    with VirtualDevice() as dev:
+        traj = run_sil(dev, tilt_deg=3.0, duration=1.5, seed=3)
+    m = run_metrics(traj, recovery(3.0, 1.5))
+    assert not m.fallen
+    assert _metric(r.stdout, "overshoot:") == f"{m.overshoot_pct:.1f} % of the initial tilt"
+    assert _metric(r.stdout, r"peak \|u\|:").startswith(f"{m.u_peak:.2f} V")
+    settle = "not reached" if math.isnan(m.settling_5pct) else f"{m.settling_5pct:.3g} s"
+    assert _metric(r.stdout, "settling time to 5 %:") == settle
+    assert "device armed" in r.stdout and "not reported" in r.stdout
+
+
+def test_sil_serial_port_defaults_to_no_arm(server) -> None:
+    spy = Spy(server)
+    r = _run("sil", "--device", server.path, "--duration", 0.5, "--reset-delay", 0)
+    assert r.exit_code == 0, r.output
+    assert MsgType.ARM not in spy.types and MsgType.SENSOR in spy.types
+    assert "never armed" in r.stdout and "motor output stayed 0" in r.stdout
+    assert "(serial port)" in r.stdout and not server.model.armed
+
+
+def test_sil_serial_port_arms_only_when_asked(server) -> None:
+    spy = Spy(server)
+    r = _run("sil", "--device", server.path, "--duration", 0.5, "--reset-delay", 0, "--arm")
+    assert r.exit_code == 0, r.output
+    assert MsgType.ARM in spy.types
+    assert "WARNING" in r.stderr and "motor" in r.stderr
+    assert spy.types[-1] == MsgType.DISARM and not server.model.armed  # disarmed on close
+
+
+@needs_toolchain
+def test_sil_simavr_reports_cycles(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("POISE_FIRMWARE_DIR", str(REPO_FIRMWARE))
+    r = _run("sil", "--device", "simavr", "--build-dir", tmp_path, "--duration", 0.5,
+             "--filter", "complementary")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    costs = re.findall(r"^  (dual-accel angle|complementary filter|LQR)\s+(\d+) cycles", r.stdout,
+                       re.M)  # fmt: skip
+    assert len(costs) == 3 and all(int(c) > 0 for _, c in costs)
+
+
+def test_monitor_reads_states_to_csv(server, tmp_path: Path) -> None:
+    # the board has run a few cycles: a tilted, turning body
+    th = math.radians(5.0)
+    s = SensorSample(0.2, -G * math.sin(th), G * math.cos(th), -G * math.sin(th),
+                     G * math.cos(th), 1.5)  # fmt: skip
+    for _ in range(3):
+        server.model.feed(s.encode())
+    want = server.model.state()
+    out = tmp_path / "states.csv"
+    r = _run("monitor", server.path, "--count", 4, "--rate", 200, "--csv", out,
+             "--reset-delay", 0)  # fmt: skip
+    assert r.exit_code == 0, r.output
+    rows = list(csv.DictReader(out.open()))
+    assert len(rows) == 4
+    for row in rows:
+        assert int(row["seq"]) == want.seq == 3
+        assert float(row["theta_rad"]) == pytest.approx(want.theta, rel=1e-6)
+        assert float(row["rate_rad_s"]) == pytest.approx(want.rate, rel=1e-6)
+        assert row["armed"] == "0" and row["mode"] == "kalman"
+    lines = [ln for ln in r.stdout.splitlines() if re.match(r"\s+\d+\.\d+\s+3\s", ln)]
+    assert len(lines) == 4
+    assert f"{math.degrees(want.theta):.3f}" in lines[0]
+    assert "4 states read" in r.stderr
+
+
+def test_monitor_errors(server) -> None:
+    r = _run("monitor")
+    assert r.exit_code == 2 and "PORT" in r.output
+    r = _run("monitor", "/dev/poise-no-such-port", "--reset-delay", 0)
+    assert r.exit_code == 1 and "no serial port '/dev/poise-no-such-port'" in r.output
+    server.paused.set()
+    r = _run("monitor", server.path, "--reset-delay", 0, "--timeout", 0.05, "--count", 1)
+    assert r.exit_code == 1 and server.path in r.output and "GET_STATE" in r.output
