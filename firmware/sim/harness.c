@@ -2,7 +2,7 @@
  * poise-simavr: run the poise firmware on a simulated ATmega328P (libsimavr) with its UART0
  * bridged to this process's stdin/stdout, byte for byte (binary; see ../PROTOCOL.md).
  *
- *   poise-simavr [--mcu NAME] [--freq HZ] [--cycles] [--quiet] firmware.elf
+ *   poise-simavr [--mcu NAME] [--freq HZ] [--cycles] [--quiet] [--idle-realtime] firmware.elf
  *
  * Bytes read from stdin go into the simulated UART's receive FIFO (respecting its XON/XOFF
  * flow control, so none is dropped); every byte the firmware writes to UDR0 goes to stdout.
@@ -10,6 +10,10 @@
  * sleeps while it waits for a byte), the receive FIFO is empty and no input is pending, the
  * harness blocks on stdin. On end of input it lets the firmware finish, flushes stdout and
  * exits 0; with --cycles it prints the total simulated cycles (and time) on stderr.
+ * With --idle-realtime, time also passes while the firmware is idle and no input comes: every
+ * millisecond of wall time without input advances the simulation by a millisecond (as on a
+ * real board), so timeouts in the firmware (its link watchdog) can fire; the default keeps
+ * simulated time frozen while idle, so runs are deterministic.
  * simavr's own messages go to stderr, never to stdout.
  */
 #include <errno.h>
@@ -38,6 +42,16 @@ static uint8_t out_buf[OUT_CAP];
 static size_t out_len;
 static int xoff = 1; /* wait for the first XON: bytes sent before RXEN is set are dropped */
 static int quiet;
+static int idle_realtime;
+
+/* A one-shot cycle timer: it only bounds how far a sleeping CPU jumps ahead. */
+static avr_cycle_count_t idle_tick(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    (void)avr;
+    (void)when;
+    (void)param;
+    return 0;
+}
 
 static void die(const char *fmt, ...)
 {
@@ -117,11 +131,11 @@ static avr_uart_t *find_uart(avr_t *avr, char name)
 
 static int fifo_empty(const avr_uart_t *u) { return u->input.read == u->input.write; }
 
-/* Read what stdin has (blocking if asked); returns 0 at end of input. */
-static int read_input(int block)
+/* Read what stdin has (waiting up to timeout_ms, -1 forever); 0 at end of input. */
+static int read_input(int timeout_ms)
 {
     struct pollfd pfd = {.fd = STDIN_FILENO, .events = POLLIN};
-    int r = poll(&pfd, 1, block ? -1 : 0);
+    int r = poll(&pfd, 1, timeout_ms);
     if (r < 0) {
         if (errno == EINTR)
             return 1;
@@ -144,7 +158,8 @@ static int read_input(int block)
 
 static void usage(void)
 {
-    fputs("usage: poise-simavr [--mcu NAME] [--freq HZ] [--cycles] [--quiet] firmware.elf\n",
+    fputs("usage: poise-simavr [--mcu NAME] [--freq HZ] [--cycles] [--quiet] [--idle-realtime] "
+          "firmware.elf\n",
           stderr);
     exit(2);
 }
@@ -164,6 +179,8 @@ int main(int argc, char **argv)
             report_cycles = 1;
         else if (strcmp(argv[i], "--quiet") == 0)
             quiet = 1;
+        else if (strcmp(argv[i], "--idle-realtime") == 0)
+            idle_realtime = 1;
         else if (argv[i][0] == '-')
             usage();
         else
@@ -217,8 +234,21 @@ int main(int argc, char **argv)
             int idle = fifo_empty(uart);
             if (idle)
                 flush_out();
-            if (!read_input(idle))
+            if (!read_input(idle ? (idle_realtime ? 1 : -1) : 0))
                 eof = 1;
+            else if (idle && idle_realtime && in_pos == in_len) {
+                /* 1 ms of wall time without input: let 1 ms of simulated time pass */
+                avr_cycle_count_t ms = avr->frequency / 1000;
+                avr_cycle_count_t target = avr->cycle + ms;
+                avr_cycle_timer_register(avr, ms, idle_tick, NULL);
+                while (avr->cycle < target && avr->state == cpu_Sleeping && in_pos == in_len) {
+                    int st = avr_run(avr);
+                    if (st == cpu_Done || st == cpu_Crashed)
+                        break;
+                }
+                avr_cycle_timer_cancel(avr, idle_tick, NULL);
+                continue;
+            }
         }
         if (eof && in_pos == in_len && avr->state == cpu_Sleeping && fifo_empty(uart))
             break;

@@ -35,6 +35,14 @@
 #define POISE_KF_P0_THETA 9.8696044f
 #define POISE_KF_P0_BIAS (0.035f * 0.035f)
 
+/*
+ * Link watchdog (main.c): disarm when no SENSOR frame came for about 64 ms (WDP1: 2K cycles of
+ * the 128 kHz watchdog oscillator), 6 periods of the 100 Hz loop. The oscillator is not exact
+ * (datasheet: it varies with voltage and temperature), so this is a safety net, not a clock.
+ */
+#define POISE_WATCHDOG_MS 64
+#define POISE_WATCHDOG_PRESCALER _BV(WDP1)
+
 /* Complementary filter gain c (3.39; thesis 5.2: 0.97). */
 #define POISE_DEFAULT_COMP_GAIN 0.97f
 

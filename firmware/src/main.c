@@ -7,6 +7,7 @@
  * with the Timer1 cycle count of each of the three steps. See PROTOCOL.md.
  */
 #include <avr/interrupt.h>
+#include <avr/wdt.h>
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
@@ -28,6 +29,7 @@
 #define FLAG_FELL 0x02
 #define FLAG_SATURATED 0x04
 #define FLAG_ACC_INVALID 0x08
+#define FLAG_TIMEOUT 0x10
 
 typedef struct {
     float dt, q_theta, q_bias, r, comp_gain, mu, fall_limit;
@@ -39,9 +41,12 @@ static float inv_one_minus_mu, one_minus_c;
 
 static kalman_t kf;
 static complementary_t cf;
-static uint8_t mode, armed, flags;
+static uint8_t mode;
+/* Written by the watchdog interrupt too (it disarms): volatile. */
+static volatile uint8_t armed, flags;
+static volatile float u_out;
 static uint16_t seq;
-static float theta, bias, rate, theta_acc, u_out;
+static float theta, bias, rate, theta_acc;
 static uint16_t cyc_angle, cyc_filter, cyc_control;
 static proto_parser_t parser;
 
@@ -75,6 +80,31 @@ static void disarm(void)
     armed = 0;
     u_out = 0.0f;
     motor_set(0.0f, POISE_LQR_U_MAX);
+}
+
+/*
+ * Link watchdog: the AVR watchdog in interrupt mode (no reset), restarted by every SENSOR
+ * frame and by ARM. If no SENSOR frame arrives for POISE_WATCHDOG_MS while armed (the host
+ * died, the cable came out), the interrupt disarms: the motor stops and the next STATE frame
+ * reports FLAG_TIMEOUT.
+ */
+static void watchdog_start(void)
+{
+    uint8_t sreg = SREG;
+    cli();
+    wdt_reset();
+    MCUSR &= (uint8_t)~_BV(WDRF);
+    WDTCSR = _BV(WDCE) | _BV(WDE);  /* timed sequence: change enable */
+    WDTCSR = _BV(WDIE) | POISE_WATCHDOG_PRESCALER; /* interrupt mode only */
+    SREG = sreg;
+}
+
+ISR(WDT_vect)
+{
+    if (armed) {
+        disarm();
+        flags |= FLAG_TIMEOUT;
+    }
 }
 
 static void send_error(uint8_t code, uint8_t detail)
@@ -168,11 +198,12 @@ static void handle_sensor(const uint8_t *b)
     in_a2x = v[3];
     in_a2z = v[4];
     in_wheel = v[5];
+    wdt_reset(); /* the host is alive */
     seq++;
     CYCLES_MEASURE(cyc_angle, step_angle());
     CYCLES_MEASURE(cyc_filter, step_filter());
     CYCLES_MEASURE(cyc_control, step_control());
-    flags = (uint8_t)((flags & FLAG_FELL) | (initialized() ? FLAG_INITIALIZED : 0) |
+    flags = (uint8_t)((flags & (FLAG_FELL | FLAG_TIMEOUT)) | (initialized() ? FLAG_INITIALIZED : 0) |
                       (acc_valid ? 0 : FLAG_ACC_INVALID) | (u_sat ? FLAG_SATURATED : 0));
     if (armed && !(fabsf(theta) <= prm.fall_limit)) {
         disarm();
@@ -218,8 +249,9 @@ static void handle_frame(uint8_t type, uint8_t len, const uint8_t *b)
             send_error(ERR_ARM_REFUSED, type);
             return;
         }
+        wdt_reset();
         armed = 1;
-        flags &= (uint8_t)~FLAG_FELL;
+        flags &= (uint8_t)~(FLAG_FELL | FLAG_TIMEOUT);
         break;
     case MSG_DISARM:
         disarm();
@@ -286,6 +318,7 @@ int main(void)
     disarm(); /* safe default: motor off until ARM */
     reset_estimator();
     cycles_init();
+    watchdog_start();
     uart_init();
     proto_reset(&parser);
     sei();

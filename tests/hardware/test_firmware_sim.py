@@ -12,6 +12,7 @@ import pytest
 from poise.hardware import (
     MsgType,
     SimulatedDevice,
+    StateFlag,
     VirtualDevice,
     decode_frame,
     encode_frame,
@@ -110,3 +111,34 @@ def test_toolchain_problem_names_the_missing_tool(monkeypatch: pytest.MonkeyPatc
     assert msg is not None and "avr-gcc" in msg and "apt-get install gcc-avr" in msg
     with pytest.raises(build_mod.ToolchainMissingError, match="avr-gcc"):
         build_mod.build_firmware(fw_dir=REPO_FIRMWARE)
+
+
+def test_link_watchdog_disarms_when_the_host_goes_quiet(firmware_build, twin_run) -> None:
+    """Armed, then no SENSOR frame for longer than the ~64 ms watchdog: the motor is cut."""
+    import time
+
+    samples, _, _ = twin_run
+    with SimulatedDevice(firmware_build, idle_realtime=True) as dev:
+        for s in samples[:3]:
+            dev.sensor(s)
+        assert dev.arm().armed
+        time.sleep(0.3)  # the host stops sending (simulated time passes with wall time)
+        st = dev.get_state()
+        assert not st.armed and st.u == 0.0 and st.flags & StateFlag.TIMEOUT
+        st = dev.sensor(samples[8])  # still disarmed, the flag kept until ARM
+        assert not st.armed and st.u == 0.0 and st.flags & StateFlag.TIMEOUT
+        st = dev.arm()
+        assert st.armed and not st.flags & StateFlag.TIMEOUT
+
+
+def test_simulated_time_is_frozen_while_idle_by_default(firmware_build, twin_run) -> None:
+    """Without --idle-realtime the runs are deterministic: waiting on the host costs nothing."""
+    import time
+
+    samples, _, _ = twin_run
+    with SimulatedDevice(firmware_build) as dev:
+        for s in samples[:3]:
+            dev.sensor(s)
+        dev.arm()
+        time.sleep(0.2)
+        assert dev.get_state().armed

@@ -298,6 +298,10 @@ class SimulatedDevice(Device):
         Where to build (default ``firmware/build``).
     timeout : float, default 10.0
         Seconds to wait for a reply.
+    idle_realtime : bool, default False
+        Let simulated time pass while the firmware waits for input, one millisecond per
+        millisecond of wall time (as on a real board), so its link watchdog can fire. The default
+        freezes simulated time while idle: runs are deterministic, whatever the host's speed.
 
     Raises
     ------
@@ -310,11 +314,15 @@ class SimulatedDevice(Device):
         build: FirmwareBuild | None = None,
         build_dir: str | Path | None = None,
         timeout: float = 10.0,
+        idle_realtime: bool = False,
     ) -> None:
         super().__init__(timeout)
         self.build = build_firmware(build_dir) if build is None else build
+        args = [str(self.build.harness), "--quiet"]
+        if idle_realtime:
+            args.append("--idle-realtime")
         self._proc: subprocess.Popen[bytes] | None = subprocess.Popen(
-            [str(self.build.harness), "--quiet", str(self.build.elf)],
+            [*args, str(self.build.elf)],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, bufsize=0,
         )  # fmt: skip
 
@@ -373,6 +381,9 @@ class SimulatedDevice(Device):
 
 class VirtualDevice(Device):
     """The same API on :class:`~poise.hardware.virtual.FirmwareModel` (pure Python).
+
+    The model has no clock, so it has no link watchdog (the AVR firmware's disarm after about
+    64 ms without a SENSOR frame; see ``firmware/README.md``).
 
     Parameters
     ----------

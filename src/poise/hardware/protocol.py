@@ -85,6 +85,7 @@ class StateFlag(IntFlag):
     FELL = 0x02  # disarmed because |θ| passed the fall limit
     SATURATED = 0x04  # the control law was clipped at ±u_max
     ACC_INVALID = 0x08  # the gravity estimate was zero: no accelerometer correction
+    TIMEOUT = 0x10  # disarmed by the link watchdog: no SENSOR frame for ~64 ms while armed
 
 
 class FrameError(PoiseError):
