@@ -88,7 +88,10 @@ def toolchain_problem(fw_dir: Path | None = None) -> str | None:
     """
     fw = firmware_dir() if fw_dir is None else Path(fw_dir)
     if not (fw / "Makefile").is_file():
-        return f"no firmware sources at {fw} (set POISE_FIRMWARE_DIR)"
+        return (
+            f"no firmware sources at {fw}: the installed package does not ship them; run from "
+            "a poise checkout (its firmware/ directory) or set POISE_FIRMWARE_DIR to it"
+        )
     missing = [
         t for t in ("make", "avr-gcc", "avr-objcopy", "cc", "pkg-config") if not shutil.which(t)
     ]
