@@ -41,7 +41,14 @@ SIL_NAMES = ("theta", "theta_dot", "wheel_speed", "theta_acc", "gyro_bias", "u")
 
 
 def sil_params(mu: float, dt: float) -> DeviceParams:
-    """Device parameters for the twin: firmware defaults, the twin's ``μ``, dual-accel ``R``.
+    """Device parameters for the twin: the twin's ``μ`` and its Kalman tuning.
+
+    The twin's own estimator (:class:`poise.sim.twin_control.TwinEstimator`) uses
+    :class:`~poise.fusion.kalman1d.ThetaBiasKFParams` with ``R`` the dual-accelerometer angle
+    variance; the same ``Q`` and ``R`` go to the device, so the firmware in the loop and the
+    twin's Python estimator are the same filter. (The firmware's compile-time defaults are the
+    thesis's ``Q = Δt σ²_gyro I``, which is 100× the angle and 3500× the bias process noise of
+    a white gyro noise with that variance, and makes the bias estimate, hence the tilt, jitter.)
 
     Parameters
     ----------
@@ -54,12 +61,13 @@ def sil_params(mu: float, dt: float) -> DeviceParams:
     -------
     DeviceParams
     """
+    from poise.fusion.kalman1d import ThetaBiasKFParams
     from poise.sim.twin_control import dual_accel_angle_std
 
     p = default_params(dt=dt, mu=mu)
-    return DeviceParams(
-        p.dt, p.q_theta, p.q_bias, dual_accel_angle_std(mu) ** 2, p.comp_gain, p.mu, p.fall_limit
-    )
+    std = dual_accel_angle_std(mu)
+    q = ThetaBiasKFParams(accel_angle_std=std).process_noise(dt)
+    return DeviceParams(p.dt, q[0, 0], q[1, 1], std**2, p.comp_gain, p.mu, p.fall_limit)
 
 
 class FirmwareEstimator:
