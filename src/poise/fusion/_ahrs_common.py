@@ -208,6 +208,24 @@ def initialise(ax, ay, az, mx, my, mz, use_mag):  # noqa: ANN001, ANN201
 
 # ------------------------------------------------------------------------------ Python side
 @njit(cache=True, inline="always")
+def read_gyr(gyr, i, lx, ly, lz, age, dt, hold_max):  # noqa: ANN001, ANN201
+    """``(flag, use, rx, ry, rz, lx, ly, lz, age)`` of gyro sample ``i``: :func:`gyro_rate`
+    with its failure as the ``_INVALID_GYR`` bit."""
+    ok, use, rx, ry, rz, lx, ly, lz, age = gyro_rate(
+        gyr[i, 0], gyr[i, 1], gyr[i, 2], lx, ly, lz, age, dt, hold_max
+    )
+    return (0 if ok else _INVALID_GYR), use, rx, ry, rz, lx, ly, lz, age
+
+
+@njit(cache=True, inline="always")
+def read_acc(acc, i, acc_max, acc_reject):  # noqa: ANN001, ANN201
+    """``(ax, ay, az, flag, norm)`` of accelerometer sample ``i`` (:func:`acc_status`)."""
+    ax, ay, az = acc[i, 0], acc[i, 1], acc[i, 2]
+    ast, an = acc_status(ax, ay, az, acc_max, acc_reject)
+    return ax, ay, az, ast, an
+
+
+@njit(cache=True, inline="always")
 def read_mag(mag, i, has_mag):  # noqa: ANN001, ANN201
     """``(ok, mx, my, mz, flag)``: magnetometer sample ``i`` normalised, or not usable (missing,
     NaN/Inf or zero: flag ``_INVALID_MAG``; 6-D mode: no flag) with zeros."""

@@ -39,17 +39,16 @@ from dataclasses import dataclass
 from numba import njit
 
 from poise.fusion._ahrs_common import (
-    _INVALID_GYR,
     _INVALID_MAG,
     DEFAULT_ACC_MAX,
     MAG_MIN_HORIZONTAL,
     AhrsState,
     KernelFilter,
-    acc_status,
     check_gain,
     first_attitude,
-    gyro_rate,
     heading_rotate,
+    read_acc,
+    read_gyr,
     read_mag,
     step_length,
 )
@@ -128,14 +127,9 @@ def _mahony_impl(  # noqa: ANN201
     dt = dts[0]
     for i in range(n):
         dt, h, fl = step_length(dts, i, dt, max_gap)
-        gyr_ok, use, gx, gy, gz, lx, ly, lz, age = gyro_rate(
-            gyr[i, 0], gyr[i, 1], gyr[i, 2], lx, ly, lz, age, dt, hold_max
-        )
-        if not gyr_ok:
-            fl |= _INVALID_GYR
-        ax, ay, az = acc[i, 0], acc[i, 1], acc[i, 2]
-        ast, an = acc_status(ax, ay, az, acc_max, acc_reject)
-        fl |= ast
+        gfl, use, gx, gy, gz, lx, ly, lz, age = read_gyr(gyr, i, lx, ly, lz, age, dt, hold_max)
+        ax, ay, az, ast, an = read_acc(acc, i, acc_max, acc_reject)
+        fl |= gfl | ast
         mok, mx, my, mz, mfl = read_mag(mag, i, has_mag)
         fl |= mfl
         if not init:
@@ -164,7 +158,7 @@ def _mahony_impl(  # noqa: ANN201
                     ez += kmag * (mx * vy - my * vx)
                 else:
                     fl |= _INVALID_MAG
-            if gyr_ok and ki > 0.0:
+            if gfl == 0 and ki > 0.0:
                 ix += ki * ex * h
                 iy += ki * ey * h
                 iz += ki * ez * h
