@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import click
 from click.testing import CliRunner
 
 from poise.cli import main
@@ -54,7 +55,10 @@ def test_help_on_every_command() -> None:
     runner = CliRunner()
     res = runner.invoke(main, ["--help"])
     assert res.exit_code == 0
-    for name in main.commands:
+    names = main.list_commands(click.Context(main))
+    assert set(names) >= {"demo", "design", "calibrate", "noise", "fuse", "bench", "tune"}
+    for name in names:
+        assert name in res.output
         sub = runner.invoke(main, [name, "--help"])
         assert sub.exit_code == 0, (name, sub.output)
         assert "Usage" in sub.output

@@ -6,8 +6,39 @@ import click
 
 from poise import __version__
 
+#: Module and command attribute of every subcommand, by name. A command's module is imported
+#: only when that command runs (or ``--help`` lists it), so ``poise fuse`` does not load
+#: python-control and the twin, and ``poise design`` does not load Dask.
+_COMMANDS = {
+    "demo": ("poise.cli.demo", "demo"),
+    "design": ("poise.cli.design", "design"),
+    "calibrate": ("poise.cli.calibrate", "calibrate"),
+    "noise": ("poise.cli.calibrate", "noise"),
+    "fuse": ("poise.cli.fuse", "fuse"),
+    "bench": ("poise.cli.bench", "bench"),
+    "tune": ("poise.cli.tune", "tune"),
+    "firmware": ("poise.cli.firmware", "firmware"),
+}
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+
+class _LazyGroup(click.Group):
+    """A group whose subcommands are imported from :data:`_COMMANDS` on first use."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        """Names of the subcommands, sorted (``ctx``: the click context)."""
+        return sorted({*self.commands, *_COMMANDS})
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        """The subcommand ``cmd_name``, importing its module (``ctx``: the click context)."""
+        if cmd_name not in self.commands and cmd_name in _COMMANDS:
+            import importlib
+
+            module, attr = _COMMANDS[cmd_name]
+            self.add_command(getattr(importlib.import_module(module), attr), cmd_name)
+        return self.commands.get(cmd_name)
+
+
+@click.group(cls=_LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="poise")
 def main() -> None:
     """poise — attitude measurement and control on the Earth's surface.
@@ -15,33 +46,5 @@ def main() -> None:
     Run ``poise COMMAND --help`` for the options of each command.
     """
 
-
-#: (module, command attribute) of every subcommand, in ``--help`` order.
-_COMMANDS = (
-    ("poise.cli.demo", "demo"),
-    ("poise.cli.design", "design"),
-    ("poise.cli.calibrate", "calibrate"),
-    ("poise.cli.calibrate", "noise"),
-    ("poise.cli.fuse", "fuse"),
-    ("poise.cli.bench", "bench"),
-    ("poise.cli.tune", "tune"),
-    ("poise.cli.firmware", "firmware"),
-)
-
-
-def _register() -> None:
-    import importlib
-
-    for module, attr in _COMMANDS:
-        try:
-            mod = importlib.import_module(module)
-        except ModuleNotFoundError as exc:  # a command whose module is not written yet
-            if exc.name != module:
-                raise
-            continue
-        main.add_command(getattr(mod, attr))
-
-
-_register()
 
 __all__ = ["main"]

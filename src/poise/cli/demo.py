@@ -13,13 +13,14 @@ import json
 import math
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 import numpy as np
 
-from poise.sim.comparison import Summary
-from poise.sim.experiments import DemoResult, ErrorRow, TwinDemoResult
+if TYPE_CHECKING:  # the twin and python-control load only when the demo runs
+    from poise.sim.comparison import Summary
+    from poise.sim.experiments import DemoResult, ErrorRow, TwinDemoResult
 
 
 def _table(title: str, rows: list[ErrorRow], timing: bool) -> str:

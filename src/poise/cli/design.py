@@ -14,8 +14,6 @@ from typing import Any
 import click
 import numpy as np
 
-from poise.control.design import lqr_design_report, pid_design_report
-from poise.control.export import to_json, write_c_header
 from poise.errors import PoiseError
 from poise.plants.presets import PRESET_NAMES
 
@@ -157,6 +155,9 @@ def lqr_cmd(
     tilt_deg: float, t_end: float, capture: bool, as_json: bool, header: Path | None,
 ) -> None:  # fmt: skip
     """LQR (Bryson's rule by default; u = -K x) for a plant preset."""
+    from poise.control.design import lqr_design_report
+    from poise.control.export import to_json, write_c_header
+
     q = _floats(q_text, "--q")
     rep = _run(
         lambda: lqr_design_report(plant, q_diag=q, r=r_value, dt=dt, continuous=continuous,
@@ -215,6 +216,9 @@ def pid_cmd(
     header: Path | None,
 ) -> None:  # fmt: skip
     """PID on the tilt for a plant preset (gains are negative for a current/voltage input)."""
+    from poise.control.design import pid_design_report
+    from poise.control.export import to_json, write_c_header
+
     rep = _run(
         lambda: pid_design_report(plant, kp=kp, ki=ki, kd=kd, derivative_filter=tf_, dt=dt,
                                   pole=pole, tilt_deg=tilt_deg, t_end=t_end, capture=capture)
