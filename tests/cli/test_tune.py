@@ -98,3 +98,41 @@ def test_errors(trial_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(tune_mod, "CONNECT_TIMEOUT", "0.5s")
     r = _run(trial_dir, "--filter", "mahony", *GRID, "--scheduler", "tcp://127.0.0.1:9")
     assert r.exit_code == 1 and "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in r.output
+
+
+def _loto(*args: object) -> object:
+    return CliRunner().invoke(main, ["tune", "loto", *map(str, args)], catch_exceptions=False)
+
+
+def test_loto(trial_dir: Path, tmp_path: Path) -> None:
+    from poise.fusion.crossval import leave_one_trial_out
+
+    pytest.importorskip("vqf")
+    js = tmp_path / "l.json"
+    r = _loto(trial_dir, "--filter", "mahony", *GRID, "--workers", "0", "--peers", "vqf",
+              "--json", js)  # fmt: skip
+    assert r.exit_code == 0, r.output
+    d = json.loads(js.read_text())
+    ref = leave_one_trial_out(tune(sorted(trial_dir.glob("*.hdf5")), "mahony",
+                                   {"kp": [0.3, 1.2], "ki": [0.0, 0.01]}))  # fmt: skip
+    assert [f["values"] for f in d["loto"]["folds"]] == [f.values for f in ref.folds]
+    held = d["loto"]["summary"]["total_rmse_deg"]["held_out"]
+    assert held == pytest.approx(ref.held_out_mean(), rel=1e-12)
+    assert d["fixed"]["label"] == "mahony defaults" and "vqf" in d["loto"]["references"]
+    assert f"held-out mean total RMSE {held:.3f}°" in r.stdout and "vs vqf " in r.stdout
+    assert "[8/8" in r.stderr and "[2/2" in r.stderr  # 4 candidates × 2 trials, then defaults
+
+
+def test_loto_errors(trial_dir: Path) -> None:
+    r = _loto(trial_dir, "--filter", "mahony", *GRID, "--workers", "0", "--trials", "01")
+    assert r.exit_code == 2 and "at least 2 trials" in r.output
+    r = _loto(trial_dir, "--filter", "mahony", *GRID, "--workers", "0", "--peers", "vqq")
+    assert r.exit_code == 2 and "unknown peer(s) vqq" in r.output
+    r = _loto(trial_dir, "--filter", "mahony", *GRID, "--metric", "rms")
+    assert r.exit_code == 2
+    r = _loto(trial_dir, "--filter", "mahony", "--grid", "kp=1", "-p", "kp=2", "--workers", "0")
+    assert r.exit_code == 2 and "both fixed" in r.output
+    r = _loto(trial_dir, "--filter", "mahony", "--grid", "kp=0.5,1", "--workers", "0",
+              "--peers", "none", "--no-defaults", "--metric", "heading")  # fmt: skip
+    assert r.exit_code == 0 and "heading RMSE (degrees)" in r.stdout and "vs " not in r.stdout
+    assert "mahony defaults" not in r.stdout
