@@ -17,6 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
+from poise.fusion import _mag_calib_kernels as MC
 from poise.fusion._ahrs_common import tilt_quat
 from poise.rotation.kernels import qexp_rotvec, qmul, qnormalize
 
@@ -52,7 +53,13 @@ REST_ACC_TH = 23
 REST_TIME = 24
 REST_TAU = 25
 REST_NOISE = 26
-N_PRM = 27
+MAG_CALIBRATION = 27
+MAG_CAL_WINDOW = 28
+MAG_CAL_FAST_WINDOW = 29
+MAG_CAL_FIT_TH = 30
+MAG_CAL_MIN_SPREAD = 31
+MAG_CAL_MIN_GAIN = 32
+N_PRM = 33
 
 # -- auxiliary state (index into aux) --------------------------------------------------------
 A_INIT = 0  # 1 once the tilt is initialised from an accelerometer sample
@@ -222,10 +229,12 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
     b,  # noqa: ANN001
     p,  # noqa: ANN001
     aux,  # noqa: ANN001
+    mc,  # noqa: ANN001
     out_q,  # noqa: ANN001
     out_b,  # noqa: ANN001
     out_flags,  # noqa: ANN001
     out_pdiag,  # noqa: ANN001
+    out_moff,  # noqa: ANN001
     st_h,  # noqa: ANN001
     st_q_prior,  # noqa: ANN001
     st_p_prior,  # noqa: ANN001
@@ -248,6 +257,13 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
     """
     n = gyr.shape[0]
     want_pdiag = out_pdiag.shape[0] == n
+    want_moff = out_moff.shape[0] == n
+    calibrate = prm[MAG_CALIBRATION] != 0.0
+    cal_win = prm[MAG_CAL_WINDOW]
+    cal_fast_win = prm[MAG_CAL_FAST_WINDOW]
+    cal_th = prm[MAG_CAL_FIT_TH]
+    cal_spread = prm[MAG_CAL_MIN_SPREAD]
+    cal_gain = prm[MAG_CAL_MIN_GAIN]
     store = st_q_prior.shape[0] == n
     vary = dts.shape[0] > 1
     pcol = np.empty(6)
@@ -457,6 +473,20 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
             if not mag_ok:
                 flags |= F_INVALID_MAG
             else:
+                if calibrate:
+                    # hard iron: sphere fit of the raw samples, the offset removed
+                    MC.calib_step(
+                        mc, mx, my, mz, h, cal_win, cal_fast_win, cal_th, cal_spread,
+                        cal_gain,
+                    )  # fmt: skip
+                    if mc[MC.C_CHANGED] != 0.0:
+                        # the field seen through the new offset: learn its statistics anew
+                        mc[MC.C_CHANGED] = 0.0
+                        aux[A_MAG_INIT] = 0.0
+                mx -= mc[MC.C_OFF]
+                my -= mc[MC.C_OFF + 1]
+                mz -= mc[MC.C_OFF + 2]
+                mn = math.sqrt(mx * mx + my * my + mz * mz)
                 ex_ = r00 * mx + r01 * my + r02 * mz
                 ey_ = r10 * mx + r11 * my + r12 * mz
                 ez_ = r20 * mx + r21 * my + r22 * mz
@@ -550,6 +580,9 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
         if want_pdiag:
             for i in range(6):
                 out_pdiag[k, i] = p[i, i]
+        if want_moff:
+            for i in range(3):
+                out_moff[k, i] = mc[MC.C_OFF + i]
         if store:
             for i in range(6):
                 for j in range(6):

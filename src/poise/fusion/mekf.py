@@ -94,9 +94,10 @@ import math
 from dataclasses import astuple, dataclass, field, fields
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from poise.conventions import GRAVITY
+from poise.fusion import _mag_calib_kernels as MC
 from poise.fusion import _mekf_kernels as K
 from poise.fusion._mekf_rts import rts_backward_impl
 from poise.fusion.base import DEFAULT_GYR_HOLD_MAX, FLAG_NAMES, AttitudeFilter, FilterResult
@@ -177,6 +178,27 @@ class MekfParams:
         Time constant in s of the rest low-pass filters (default 0.5).
     rest_noise : float
         Noise density in rad/s/√Hz of the zero-rate pseudo-measurement (default 0.002).
+    mag_calibration : bool
+        Estimate a hard-iron offset online (a field offset fixed to the board) and remove it
+        before the heading update (default True; :mod:`poise.fusion._mag_calib_kernels`).
+    mag_cal_window, mag_cal_fast_window : float
+        Lengths in s of the slow and the fast sphere-fit windows (defaults 30 and 4, at most
+        60: the slow one for a low-noise offset, the fast one to follow a magnet that appears
+        or goes within a few seconds of turning).
+    mag_cal_fit_th : float
+        Largest relative rms residual of the sphere fit, ``rms(|m − b| − r) / r``, for a fit
+        to be used (default 0.05: a consumer magnetometer's noise of about 1 % of the Earth
+        field plus a few % of indoor inhomogeneity; an Earth-fixed magnet does not fit).
+    mag_cal_min_spread : float
+        Smallest rms spread of the window's samples about their mean, relative to r, for a
+        fit to be used (default 0.3: the sensor turned by tens of degrees).
+    mag_cal_min_gain : float
+        How much better, as a relative rms of the field norm, a fit must explain the samples
+        than the offset in use to replace it (default 0.05: an offset of ≈ 10 % of the field,
+        a magnet at ≈ 2 cm, turned through ±40°). Smaller offsets are left to the
+        disturbance rejection: indoor inhomogeneity fits offsets of a few % on a calibrated
+        sensor (0.03 adopts a 2 µT offset on BROAD's tapping trial and costs 0.3° there; no
+        shared trial without a magnet adopts one at 0.05).
     """
 
     gyr_noise: float = 0.001
@@ -206,6 +228,12 @@ class MekfParams:
     rest_time: float = 1.5
     rest_tau: float = 0.5
     rest_noise: float = 0.002
+    mag_calibration: bool = True
+    mag_cal_window: float = 30.0
+    mag_cal_fast_window: float = 4.0
+    mag_cal_fit_th: float = 0.05
+    mag_cal_min_spread: float = 0.3
+    mag_cal_min_gain: float = 0.05
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -215,6 +243,16 @@ class MekfParams:
             if f.name == "declination":
                 if not math.isfinite(v):
                     raise ValueError(f"MekfParams.declination must be finite; got {v!r}")
+            elif f.name in ("mag_cal_window", "mag_cal_fast_window") and not (
+                MC.BLOCK <= v <= MC.BLOCK * MC.N_BLOCKS
+            ):
+                raise ValueError(
+                    f"MekfParams.{f.name} must be between {MC.BLOCK} and "
+                    f"{MC.BLOCK * MC.N_BLOCKS} s; got {v!r}"
+                )
+            elif f.name == "mag_calibration":
+                if not isinstance(v, bool) and v not in (0, 1):
+                    raise ValueError(f"MekfParams.mag_calibration must be a bool; got {v!r}")
             elif f.name in ("gyr_rate_noise",):
                 if v < 0:
                     raise ValueError(f"MekfParams.{f.name} must be ≥ 0; got {v!r}")
@@ -245,17 +283,33 @@ class MekfState:
     aux : ndarray, shape (30,)
         Low-pass, detector and initialisation state, and the last valid gyro sample with its
         age (layout in :mod:`poise.fusion._mekf_kernels`).
+    mag_cal : ndarray, shape (1826,)
+        Online hard-iron calibration: the offset in use (first three entries, in the
+        magnetometer's units, body frame) and the sphere-fit windows (layout in
+        :mod:`poise.fusion._mag_calib_kernels`).
     """
 
     q: Array = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
     bias: Array = field(default_factory=lambda: np.zeros(3))
     P: Array = field(default_factory=lambda: np.zeros((6, 6)))
     aux: Array = field(default_factory=lambda: _initial_aux())
+    mag_cal: Array = field(default_factory=lambda: _initial_mag_cal())
 
     @property
     def initialised(self) -> bool:
         """True once an accelerometer sample has set the tilt."""
         return bool(self.aux[K.A_INIT])
+
+    @property
+    def mag_offset(self) -> Array:
+        """Hard-iron offset in use, magnetometer units, body frame, shape (3,)."""
+        return self.mag_cal[MC.C_OFF : MC.C_OFF + 3].copy()
+
+
+def _initial_mag_cal() -> Array:
+    mc = np.zeros(MC.N_MCAL)
+    mc[MC.C_SRC_T] = math.inf  # the starting offset (zero, or a given one) is trusted
+    return mc
 
 
 def _initial_aux() -> Array:
@@ -337,9 +391,32 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
         """Current gyro bias estimate in rad/s, body frame, shape (3,)."""
         return self._state.bias.copy()
 
+    @property
+    def mag_offset(self) -> Array:
+        """Hard-iron offset in use (magnetometer units, body frame), shape (3,)."""
+        return self._state.mag_offset
+
+    def set_mag_offset(self, offset: ArrayLike) -> None:
+        """Start the online calibration from a known hard-iron offset.
+
+        Use it for a magnetometer whose raw samples are given uncalibrated but whose offset is
+        known (e.g. ``poise calibrate mag``'s); samples already corrected need nothing (the
+        online estimate starts at zero). The sphere-fit windows are cleared.
+
+        Parameters
+        ----------
+        offset : array_like, shape (3,)
+            Offset in the magnetometer's units, body frame; subtracted from every sample.
+        """
+        b = np.asarray(offset, dtype=np.float64)
+        if b.shape != (3,) or not np.all(np.isfinite(b)):
+            raise ValueError(f"mag offset must be 3 finite numbers; got {offset!r}")
+        self._state.mag_cal[:] = _initial_mag_cal()
+        self._state.mag_cal[MC.C_OFF : MC.C_OFF + 3] = b
+
     def _kernel(
         self, gyr: Array, acc: Array, mag: Array | None, dt: Array, *, pdiag: bool, store: bool
-    ) -> tuple[Array, Array, NDArray[np.uint8], Array, tuple[Array, Array, Array, Array]]:
+    ) -> tuple[Array, Array, NDArray[np.uint8], Array, Array, tuple[Array, Array, Array, Array]]:
         n = len(gyr)
         use_mag = mag is not None
         m = mag if use_mag else np.zeros((0, 3))
@@ -347,15 +424,16 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
         out_b = np.empty((n, 3))
         bits = np.empty(n, dtype=np.uint8)
         pd = np.empty((n if pdiag else 0, 6))
+        moff = np.empty((n if use_mag and (pdiag or store) else 0, 3))
         ns = n if store else 0
         st = (np.empty(ns), np.empty((ns, 4)), np.empty((ns, 6, 6)), np.empty((ns, 6, 6)))
         s = self._state
         K.mekf_batch_impl(
             gyr, acc, m, use_mag, dt, self.dt, self.max_gap, self.gyr_hold_max,
-            self._prm, s.q, s.bias, s.P, s.aux,
-            out_q, out_b, bits, pd, *st,
+            self._prm, s.q, s.bias, s.P, s.aux, s.mag_cal,
+            out_q, out_b, bits, pd, moff, *st,
         )  # fmt: skip
-        return out_q, out_b, bits, pd, st
+        return out_q, out_b, bits, pd, moff, st
 
     def _update_one(self, gyr: Array, acc: Array, mag: Array | None, dt: float) -> None:
         self._kernel(
@@ -364,8 +442,11 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
         )  # fmt: skip
 
     def _run_batch(self, gyr: Array, acc: Array, mag: Array | None, dt: Array) -> FilterResult:
-        q, b, bits, pd, _ = self._kernel(gyr, acc, mag, dt, pdiag=True, store=False)
-        return FilterResult(q, b, flags_from_bits(bits), extra={"p_diag": pd})
+        q, b, bits, pd, moff, _ = self._kernel(gyr, acc, mag, dt, pdiag=True, store=False)
+        extra = {"p_diag": pd}
+        if mag is not None:
+            extra["mag_offset"] = moff
+        return FilterResult(q, b, flags_from_bits(bits), extra=extra)
 
 
 @register("mekf-smooth")
@@ -382,7 +463,7 @@ class MekfSmoother(Mekf):
     """
 
     def _run_batch(self, gyr: Array, acc: Array, mag: Array | None, dt: Array) -> FilterResult:
-        q, b, bits, _, (h, q_prior, p_prior, p_post) = self._kernel(
+        q, b, bits, _, moff, (h, q_prior, p_prior, p_post) = self._kernel(
             gyr, acc, mag, dt, pdiag=False, store=True
         )
         n = len(q)
@@ -390,6 +471,7 @@ class MekfSmoother(Mekf):
         b_s = np.empty((n, 3))
         pd_s = np.empty((n, 6))
         rts_backward_impl(h, q, b, q_prior, p_prior, p_post, q_s, b_s, pd_s)
-        return FilterResult(
-            q_s, b_s, flags_from_bits(bits), extra={"p_diag": pd_s, "quat_forward": q}
-        )
+        extra = {"p_diag": pd_s, "quat_forward": q}
+        if mag is not None:
+            extra["mag_offset"] = moff
+        return FilterResult(q_s, b_s, flags_from_bits(bits), extra=extra)
