@@ -239,9 +239,9 @@ def calib_step(mc, mx, my, mz, h, t_slow, t_fast, fit_th, min_spread, min_gain):
                 use = 2
                 mc[C_NVALID] = n_fast  # the slow window's older blocks: another offset
                 s_time = n_fast * BLOCK
-    if use == 0 and s_good and s_time >= 1.5 * mc[C_SRC_T]:
-        if (sx - b0x) ** 2 + (sy - b0y) ** 2 + (sz - b0z) ** 2 <= (0.1 * sr) ** 2:
-            use = 1
+    near = (sx - b0x) ** 2 + (sy - b0y) ** 2 + (sz - b0z) ** 2 <= (0.1 * sr) ** 2
+    if use == 0 and s_good and s_time >= 1.5 * mc[C_SRC_T] and near:
+        use = 1
     if use == 0:
         return
     if use == 2:
