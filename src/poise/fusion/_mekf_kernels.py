@@ -235,6 +235,7 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
     out_flags,  # noqa: ANN001
     out_pdiag,  # noqa: ANN001
     out_moff,  # noqa: ANN001
+    out_poff,  # noqa: ANN001
     st_h,  # noqa: ANN001
     st_q_prior,  # noqa: ANN001
     st_p_prior,  # noqa: ANN001
@@ -258,6 +259,7 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
     n = gyr.shape[0]
     want_pdiag = out_pdiag.shape[0] == n
     want_moff = out_moff.shape[0] == n
+    want_poff = out_poff.shape[0] == n
     calibrate = prm[MAG_CALIBRATION] != 0.0
     cal_win = prm[MAG_CAL_WINDOW]
     cal_fast_win = prm[MAG_CAL_FAST_WINDOW]
@@ -583,6 +585,10 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
         if want_moff:
             for i in range(3):
                 out_moff[k, i] = mc[MC.C_OFF + i]
+        if want_poff:
+            out_poff[k, 0] = p[0, 1]
+            out_poff[k, 1] = p[0, 2]
+            out_poff[k, 2] = p[1, 2]
         if store:
             for i in range(6):
                 for j in range(6):

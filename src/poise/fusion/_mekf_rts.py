@@ -57,6 +57,7 @@ def rts_backward_impl(  # noqa: ANN201
     q_s,  # noqa: ANN001
     b_s,  # noqa: ANN001
     pdiag_s,  # noqa: ANN001
+    poff_s,  # noqa: ANN001
 ):
     r"""Rauch–Tung–Striebel backward pass over the error state (Earth-frame attitude error).
 
@@ -87,6 +88,7 @@ def rts_backward_impl(  # noqa: ANN201
         for j in range(6):
             ps[i, j] = p_post[n - 1, i, j]
         pdiag_s[n - 1, i] = ps[i, i]
+    poff_s[n - 1, 0], poff_s[n - 1, 1], poff_s[n - 1, 2] = ps[0, 1], ps[0, 2], ps[1, 2]
     for k in range(n - 2, -1, -1):
         h = h_steps[k + 1]
         qp = q_prior[k + 1]
@@ -144,3 +146,4 @@ def rts_backward_impl(  # noqa: ANN201
             for j in range(6):
                 ps[i, j] = ps_new[i, j]
             pdiag_s[k, i] = ps[i, i]
+        poff_s[k, 0], poff_s[k, 1], poff_s[k, 2] = ps[0, 1], ps[0, 2], ps[1, 2]

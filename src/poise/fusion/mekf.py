@@ -102,9 +102,16 @@ from poise.fusion import _mekf_kernels as K
 from poise.fusion._mekf_rts import rts_backward_impl
 from poise.fusion.base import DEFAULT_GYR_HOLD_MAX, FLAG_NAMES, AttitudeFilter, FilterResult
 from poise.fusion.registry import register
-from poise.rotation.frames import Frame
+from poise.rotation.frames import Frame, frame_matrix
 
-__all__ = ["MekfParams", "MekfState", "Mekf", "MekfSmoother", "flags_from_bits"]
+__all__ = [
+    "MekfParams",
+    "MekfState",
+    "Mekf",
+    "MekfSmoother",
+    "attitude_covariance",
+    "flags_from_bits",
+]
 
 Array = NDArray[np.float64]
 
@@ -345,6 +352,42 @@ def flags_from_bits(bits: NDArray[np.uint8]) -> dict[str, NDArray[np.bool_]]:
     return {name: (bits & bit) != 0 for name, bit in _BITS.items()}
 
 
+def attitude_covariance(result: FilterResult) -> Array:
+    r"""Per-sample covariance of the attitude error from a :class:`Mekf` or
+    :class:`MekfSmoother` run, in rad², expressed in the result's Earth frame.
+
+    The error is the small rotation :math:`\delta\theta` with
+    :math:`q_{true} = \exp(\delta\theta) \otimes \hat q` about the Earth frame's axes: in
+    ENU, entries ``[0, 0]`` and ``[1, 1]`` are the tilt variances about East and North and
+    ``[2, 2]`` the heading variance (what ROS's ``sensor_msgs/Imu.orientation_covariance``
+    holds, there about the body axes for an ENU fixed frame).
+
+    Parameters
+    ----------
+    result : FilterResult
+        From :meth:`Mekf.run` or :meth:`MekfSmoother.run` (``extra["p_diag"]`` and
+        ``extra["p_att_offdiag"]``).
+
+    Returns
+    -------
+    ndarray, shape (N, 3, 3)
+    """
+    try:
+        d = result.extra["p_diag"]
+        o = result.extra["p_att_offdiag"]
+    except KeyError as e:
+        raise ValueError(f"the result holds no MEKF covariance ({e.args[0]} missing)") from None
+    c = np.empty((len(d), 3, 3))
+    c[:, 0, 0], c[:, 1, 1], c[:, 2, 2] = d[:, 0], d[:, 1], d[:, 2]
+    c[:, 0, 1] = c[:, 1, 0] = o[:, 0]
+    c[:, 0, 2] = c[:, 2, 0] = o[:, 1]
+    c[:, 1, 2] = c[:, 2, 1] = o[:, 2]
+    if result.frame is not Frame.ENU:
+        m = frame_matrix(Frame.ENU, result.frame)
+        c = m @ c @ m.T
+    return c
+
+
 @register("mekf")
 class Mekf(AttitudeFilter[MekfParams, MekfState]):
     """Multiplicative Kalman filter with gyro bias, heading-only magnetometer, rest detection.
@@ -416,7 +459,9 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
 
     def _kernel(
         self, gyr: Array, acc: Array, mag: Array | None, dt: Array, *, pdiag: bool, store: bool
-    ) -> tuple[Array, Array, NDArray[np.uint8], Array, Array, tuple[Array, Array, Array, Array]]:
+    ) -> tuple[
+        Array, Array, NDArray[np.uint8], Array, Array, Array, tuple[Array, Array, Array, Array]
+    ]:
         n = len(gyr)
         use_mag = mag is not None
         m = mag if use_mag else np.zeros((0, 3))
@@ -425,15 +470,16 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
         bits = np.empty(n, dtype=np.uint8)
         pd = np.empty((n if pdiag else 0, 6))
         moff = np.empty((n if use_mag and (pdiag or store) else 0, 3))
+        poff = np.empty((n if pdiag else 0, 3))
         ns = n if store else 0
         st = (np.empty(ns), np.empty((ns, 4)), np.empty((ns, 6, 6)), np.empty((ns, 6, 6)))
         s = self._state
         K.mekf_batch_impl(
             gyr, acc, m, use_mag, dt, self.dt, self.max_gap, self.gyr_hold_max,
             self._prm, s.q, s.bias, s.P, s.aux, s.mag_cal,
-            out_q, out_b, bits, pd, moff, *st,
+            out_q, out_b, bits, pd, moff, poff, *st,
         )  # fmt: skip
-        return out_q, out_b, bits, pd, moff, st
+        return out_q, out_b, bits, pd, moff, poff, st
 
     def _update_one(self, gyr: Array, acc: Array, mag: Array | None, dt: float) -> None:
         self._kernel(
@@ -442,8 +488,8 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
         )  # fmt: skip
 
     def _run_batch(self, gyr: Array, acc: Array, mag: Array | None, dt: Array) -> FilterResult:
-        q, b, bits, pd, moff, _ = self._kernel(gyr, acc, mag, dt, pdiag=True, store=False)
-        extra = {"p_diag": pd}
+        q, b, bits, pd, moff, poff, _ = self._kernel(gyr, acc, mag, dt, pdiag=True, store=False)
+        extra = {"p_diag": pd, "p_att_offdiag": poff}
         if mag is not None:
             extra["mag_offset"] = moff
         return FilterResult(q, b, flags_from_bits(bits), extra=extra)
@@ -463,15 +509,16 @@ class MekfSmoother(Mekf):
     """
 
     def _run_batch(self, gyr: Array, acc: Array, mag: Array | None, dt: Array) -> FilterResult:
-        q, b, bits, _, moff, (h, q_prior, p_prior, p_post) = self._kernel(
+        q, b, bits, _, moff, _, (h, q_prior, p_prior, p_post) = self._kernel(
             gyr, acc, mag, dt, pdiag=False, store=True
         )
         n = len(q)
         q_s = np.empty((n, 4))
         b_s = np.empty((n, 3))
         pd_s = np.empty((n, 6))
-        rts_backward_impl(h, q, b, q_prior, p_prior, p_post, q_s, b_s, pd_s)
-        extra = {"p_diag": pd_s, "quat_forward": q}
+        po_s = np.empty((n, 3))
+        rts_backward_impl(h, q, b, q_prior, p_prior, p_post, q_s, b_s, pd_s, po_s)
+        extra = {"p_diag": pd_s, "p_att_offdiag": po_s, "quat_forward": q}
         if mag is not None:
             extra["mag_offset"] = moff
         return FilterResult(q_s, b_s, flags_from_bits(bits), extra=extra)
