@@ -1,8 +1,10 @@
-"""``poise bench broad DIR``: poise's estimators (and the peers) on the BROAD trials.
+"""``poise bench broad DIR`` and ``poise bench synthetic``: poise's estimators (and the peers).
 
-Prints per-trial total, heading and inclination RMSE (BROAD's definitions, movement samples
-only), then the means over the trials (TAGP) with samples/s; ``--json`` writes everything.
-Progress goes to stderr.
+``broad`` prints per-trial total, heading and inclination RMSE (BROAD's definitions, movement
+samples only) on the BROAD trials, then the means over the trials (TAGP) with samples/s;
+``synthetic`` prints the same RMSEs per category of the synthetic disturbance suite
+(:mod:`poise.fusion.synthetic`), mean over seeds, with the ratio to vqf. ``--json`` writes
+everything. Progress goes to stderr.
 """
 
 from __future__ import annotations
@@ -153,6 +155,130 @@ def broad_cmd(
     with warnings_to_stderr():
         res = run_bench(paths, estimators, progress=on_trial, on_score=on_score)
     click.echo(res.table(per_trial=("total", "heading", "inclination")))
+    if json_path is not None:
+        res.write_json(json_path)
+        click.echo(f"wrote {json_path}")
+
+
+@bench.command("synthetic")
+@click.option(
+    "--seeds",
+    type=click.IntRange(min=1),
+    default=3,
+    show_default=True,
+    help="Number of seeds (0 … N−1); each builds one trial per category.",
+)
+@click.option(
+    "--categories",
+    "categories",
+    multiple=True,
+    metavar="A,B,...",
+    help="Categories to run [default: all]: attached_magnet, room_magnet, office_field, "
+    "tapping, vibration, fast_rotation, rest, pendulum, pendulum_stale.",
+)
+@click.option(
+    "--filters",
+    "filters",
+    multiple=True,
+    metavar="A,B,...",
+    help="poise filters to run [default: mekf,complementary]; 'none' for peers only.",
+)
+@click.option(
+    "--peers",
+    "peers",
+    is_flag=False,
+    flag_value="vqf,fusion",
+    default=None,
+    metavar="[A,B]",
+    help="Add peers (alone: vqf,fusion; or name them, e.g. vqf,fusion,ahrs-mahony).",
+)
+@click.option(
+    "--dims",
+    type=click.Choice(["9", "6", "both"]),
+    default="both",
+    show_default=True,
+    help="9-D (magnetometer), 6-D (heading-aligned before scoring) or both.",
+)
+@click.option(
+    "--duration",
+    "duration_s",
+    type=click.FloatRange(min=4.0),
+    default=None,
+    help="Approximate trial length in s [default: 60; 10 with --quick].",
+)
+@click.option("--quick", is_flag=True, help="Short trials (10 s) for a fast look.")
+@click.option(
+    "--variant",
+    type=click.Choice(["consumer", "matched"]),
+    default="consumer",
+    show_default=True,
+    help="Consumer MEMS error model, or white noise matched to the filters.",
+)
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path))
+@friendly
+def synthetic_cmd(
+    seeds: int,
+    categories: tuple[str, ...],
+    filters: tuple[str, ...],
+    peers: str | None,
+    dims: str,
+    duration_s: float | None,
+    quick: bool,
+    variant: str,
+    json_path: Path | None,
+) -> None:
+    """Score estimators on the synthetic disturbance suite (exact truth), per category.
+
+    Prints, per category, the total / heading / inclination RMSE in degrees (BROAD's
+    definitions, movement samples, mean over the seeds) and the ratio of the total RMSE to
+    vqf's (6-D estimators to vqf-6d's) when vqf runs.
+    """
+    from poise.fusion.estimators import PeerEstimator, available_peers
+    from poise.fusion.synthetic import CATEGORIES, default_estimators, run_synthetic
+
+    cats = split_names(categories) or list(CATEGORIES)
+    unknown = [c for c in cats if c not in CATEGORIES]
+    if unknown:
+        raise click.BadParameter(
+            f"unknown categor{'y' if len(unknown) == 1 else 'ies'} {', '.join(unknown)}; "
+            f"known: {', '.join(CATEGORIES)}",
+            param_hint="'--categories'",
+        )
+    names = split_names(filters) or ["mekf", "complementary"]
+    if names == ["none"]:
+        names = []
+    for n in names:
+        filter_class(n)
+    peer_names = split_names((peers,)) if peers else []
+    missing = [p for p in peer_names if p not in available_peers()]
+    for p in missing:
+        PeerEstimator(p)  # raises a clear error for an unknown or missing peer
+    d = {"9": (9,), "6": (6,), "both": (9, 6)}[dims]
+    estimators = default_estimators(names, peer_names, dims=d)
+    if not estimators:
+        raise click.UsageError("nothing to benchmark: give --filters and/or --peers")
+    dur = duration_s if duration_s is not None else (10.0 if quick else 60.0)
+    progress(
+        f"bench synthetic: {len(estimators)} estimator(s) × {len(cats)} categor"
+        f"{'y' if len(cats) == 1 else 'ies'} × {seeds} seed(s), ~{dur:g} s per trial"
+    )
+
+    def on_trial(i: int, n: int, name: str) -> None:
+        progress(f"[{i}/{n}] {name}")
+
+    with warnings_to_stderr():
+        res = run_synthetic(
+            estimators,
+            seeds=range(seeds),
+            categories=cats,
+            duration_s=dur,
+            variant=variant,
+            progress=on_trial,
+        )
+    click.echo(res.table())
+    failed = [s for s in res.bench.scores if s.error]
+    for s in failed:
+        progress(f"FAILED {s.estimator} on {s.trial}: {s.error}")
     if json_path is not None:
         res.write_json(json_path)
         click.echo(f"wrote {json_path}")
