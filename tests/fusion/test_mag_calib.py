@@ -97,7 +97,7 @@ def test_a_board_fixed_magnet_is_calibrated_out():
 
 def test_no_offset_is_adopted_on_a_clean_field():
     q, gyr, acc, mag, dt = noisy_imu(seed=3, duration=60.0)
-    res = Mekf(dt=dt).run(gyr, acc, mag)
+    res = Mekf(MekfParams(mag_calibration=True), dt=dt).run(gyr, acc, mag)
     assert np.abs(res.extra["mag_offset"]).max() == 0.0
     ref = Mekf(MekfParams(mag_calibration=False), dt=dt).run(gyr, acc, mag)
     np.testing.assert_array_equal(res.quat, ref.quat)
@@ -113,13 +113,16 @@ def test_a_given_offset_is_used_from_the_start_and_handed_over():
     ref = Mekf(dt=dt).run(gyr, acc, mag - offset)
     np.testing.assert_allclose(full.quat, ref.quat, atol=1e-12)
     # two halves with the state handed over equal one run, calibration included
-    g = Mekf(dt=dt)
+    on = MekfParams(mag_calibration=True)
+    g = Mekf(on, dt=dt)
     g.set_mag_offset(offset)
     a = g.run(gyr[:1500], acc[:1500], mag[:1500])
-    h = Mekf(dt=dt)
+    h = Mekf(on, dt=dt)
     h.set_state(g.get_state())
     b = h.run(gyr[1500:], acc[1500:], mag[1500:])
-    np.testing.assert_array_equal(np.vstack([a.quat, b.quat]), full.quat)
+    g2 = Mekf(on, dt=dt)
+    g2.set_mag_offset(offset)
+    np.testing.assert_array_equal(np.vstack([a.quat, b.quat]), g2.run(gyr, acc, mag).quat)
     with pytest.raises(ValueError, match="mag offset"):
         f.set_mag_offset([1.0, np.nan, 0.0])
     with pytest.raises(ValueError, match="mag_cal_window"):
@@ -131,7 +134,9 @@ def test_the_smoother_reports_the_forward_offset():
     q, gyr, acc, mag, dt = noisy_imu(seed=0, duration=80.0)
     mag = mag.copy()
     mag[2000:6000] += offset
-    fwd = Mekf(dt=dt).run(gyr, acc, mag)
-    sm = MekfSmoother(dt=dt).run(gyr, acc, mag)
+    on = MekfParams(mag_calibration=True)
+    fwd = Mekf(on, dt=dt).run(gyr, acc, mag)
+    sm = MekfSmoother(on, dt=dt).run(gyr, acc, mag)
+    assert np.abs(fwd.extra["mag_offset"][-1]).max() > 0.0
     np.testing.assert_array_equal(sm.extra["mag_offset"], fwd.extra["mag_offset"])
     assert "mag_offset" not in Mekf(dt=dt).run(gyr, acc).extra

@@ -187,7 +187,12 @@ class MekfParams:
         Noise density in rad/s/√Hz of the zero-rate pseudo-measurement (default 0.002).
     mag_calibration : bool
         Estimate a hard-iron offset online (a field offset fixed to the board) and remove it
-        before the heading update (default True; :mod:`poise.fusion._mag_calib_kernels`).
+        before the heading update (:mod:`poise.fusion._mag_calib_kernels`). Default False:
+        it has not earned its place yet — it removes a clean board-fixed offset (tests), but
+        on the synthetic suite (``poise bench synthetic``, 5 seeds) it raises the mean total
+        RMSE of ``attached_magnet`` from 2.1° to 9.7° and of ``room_magnet`` from 1.7° to 33°
+        (fits adopted during a magnet's approach or removal). An offset set with
+        :meth:`Mekf.set_mag_offset` is removed either way.
     mag_cal_window, mag_cal_fast_window : float
         Lengths in s of the slow and the fast sphere-fit windows (defaults 30 and 4, at most
         60: the slow one for a low-noise offset, the fast one to follow a magnet that appears
@@ -235,7 +240,7 @@ class MekfParams:
     rest_time: float = 1.5
     rest_tau: float = 0.5
     rest_noise: float = 0.002
-    mag_calibration: bool = True
+    mag_calibration: bool = False
     mag_cal_window: float = 30.0
     mag_cal_fast_window: float = 4.0
     mag_cal_fit_th: float = 0.05
