@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 #: Length in s of one block of sums (the windows are whole blocks; fits run once a block).
@@ -191,10 +190,11 @@ def window_residual(w, bx, by, bz):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True)
-def calib_step(mc, mx, my, mz, h, t_slow, t_fast, fit_th, min_spread, min_gain):  # noqa: ANN001, ANN201, PLR0913
+def calib_step(mc, mx, my, mz, h, t_slow, t_fast, fit_th, min_spread, min_gain, w):  # noqa: ANN001, ANN201, PLR0913
     """Add a raw sample and, at the end of a block, refit the two windows.
 
-    ``t_slow``, ``t_fast`` are the window lengths in s. A good fit (module docstring)
+    ``t_slow``, ``t_fast`` are the window lengths in s; ``w`` is scratch of :data:`NW`
+    floats. A good fit (module docstring)
     replaces the offset in use ``b0`` when it explains the field markedly better,
     ``sqrt(rel(b0)² − rel(b)²) ≥ min_gain`` (a change: a magnet came or went), or, within
     10 % of r of ``b0``, when its window is 1.5 × as long as the fit in use's (a refinement
@@ -217,7 +217,6 @@ def calib_step(mc, mx, my, mz, h, t_slow, t_fast, fit_th, min_spread, min_gain):
     nv = int(mc[C_NVALID])
     n_slow = min(max(int(round(t_slow / BLOCK)), 1), N_BLOCKS)
     n_fast = min(max(int(round(t_fast / BLOCK)), 1), N_BLOCKS)
-    w = np.empty(NW)
     b0x, b0y, b0z = mc[C_OFF], mc[C_OFF + 1], mc[C_OFF + 2]
     use = 0  # 1 slow, 2 fast
     s_good = False

@@ -270,6 +270,7 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
     vary = dts.shape[0] > 1
     pcol = np.empty(6)
     kcol = np.empty(6)
+    mwin = np.empty(MC.NW)
     dx = np.zeros(6)
     mm = np.empty((3, 3))
     am = np.empty((3, 3))
@@ -479,7 +480,7 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                     # hard iron: sphere fit of the raw samples, the offset removed
                     MC.calib_step(
                         mc, mx, my, mz, h, cal_win, cal_fast_win, cal_th, cal_spread,
-                        cal_gain,
+                        cal_gain, mwin,
                     )  # fmt: skip
                     if mc[MC.C_CHANGED] != 0.0:
                         # the field seen through the new offset: learn its statistics anew

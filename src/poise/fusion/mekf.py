@@ -32,7 +32,9 @@ Each sample :math:`k`:
    standard deviation σ correlated over :math:`\tau_c`). The update is skipped (flag
    ``acc_rejected``) while the filtered norm differs from ``gravity`` by more than
    ``acc_reject``: a sustained acceleration (a vehicle's turn) the low-pass cannot remove.
-4. **Magnetometer (heading only)**: :math:`m_E = R(\hat q) m`; norm and dip
+4. **Magnetometer (heading only)**: with ``mag_calibration`` the raw sample first feeds the
+   online hard-iron fit (:mod:`poise.fusion._mag_calib_kernels`); the offset in use (zero, a
+   given one, or a fitted one) is subtracted. Then :math:`m_E = R(\hat q) m`; norm and dip
    (:math:`\mathrm{atan2}(-m_{E,z}, |m_{E,xy}|)`) are low-passed (``mag_cur_tau``) and compared
    with reference values learned while undisturbed (running mean, then time constant
    ``mag_ref_tau``). Disturbed when the norm is off by more than ``mag_norm_th`` (relative)
