@@ -104,7 +104,8 @@ from poise.fusion import _mekf_kernels as K
 from poise.fusion._mekf_rts import rts_backward_impl
 from poise.fusion.base import DEFAULT_GYR_HOLD_MAX, FLAG_NAMES, AttitudeFilter, FilterResult
 from poise.fusion.registry import register
-from poise.rotation.frames import Frame, frame_matrix
+from poise.fusion.uncertainty import attitude_covariance
+from poise.rotation.frames import Frame
 
 __all__ = [
     "MekfParams",
@@ -357,42 +358,6 @@ def flags_from_bits(bits: NDArray[np.uint8]) -> dict[str, NDArray[np.bool_]]:
     dict of str to ndarray of bool, shape (N,)
     """
     return {name: (bits & bit) != 0 for name, bit in _BITS.items()}
-
-
-def attitude_covariance(result: FilterResult) -> Array:
-    r"""Per-sample covariance of the attitude error from a :class:`Mekf` or
-    :class:`MekfSmoother` run, in rad², expressed in the result's Earth frame.
-
-    The error is the small rotation :math:`\delta\theta` with
-    :math:`q_{true} = \exp(\delta\theta) \otimes \hat q` about the Earth frame's axes: in
-    ENU, entries ``[0, 0]`` and ``[1, 1]`` are the tilt variances about East and North and
-    ``[2, 2]`` the heading variance (what ROS's ``sensor_msgs/Imu.orientation_covariance``
-    holds, there about the body axes for an ENU fixed frame).
-
-    Parameters
-    ----------
-    result : FilterResult
-        From :meth:`Mekf.run` or :meth:`MekfSmoother.run` (``extra["p_diag"]`` and
-        ``extra["p_att_offdiag"]``).
-
-    Returns
-    -------
-    ndarray, shape (N, 3, 3)
-    """
-    try:
-        d = result.extra["p_diag"]
-        o = result.extra["p_att_offdiag"]
-    except KeyError as e:
-        raise ValueError(f"the result holds no MEKF covariance ({e.args[0]} missing)") from None
-    c = np.empty((len(d), 3, 3))
-    c[:, 0, 0], c[:, 1, 1], c[:, 2, 2] = d[:, 0], d[:, 1], d[:, 2]
-    c[:, 0, 1] = c[:, 1, 0] = o[:, 0]
-    c[:, 0, 2] = c[:, 2, 0] = o[:, 1]
-    c[:, 1, 2] = c[:, 2, 1] = o[:, 2]
-    if result.frame is not Frame.ENU:
-        m = frame_matrix(Frame.ENU, result.frame)
-        c = m @ c @ m.T
-    return c
 
 
 @register("mekf")
