@@ -87,10 +87,12 @@ def test_a_board_fixed_magnet_is_calibrated_out():
     k = int(np.flatnonzero(on)[-1]) - 100  # late in the magnet phase
     np.testing.assert_allclose(moff[k], offset, atol=1.5)
     assert np.abs(moff[-1]).max() < 1.5  # removed again after the magnet went
-    rms = lambda r: np.sqrt(np.mean(angle_deg(r.quat, q)[on] ** 2))  # noqa: E731
-    # calibrated: the heading stays referenced as without the magnet; rejected, it coasts
-    assert rms(on_res) <= rms(clean) + 0.5
-    assert rms(on_res) < rms(off_res)
+    settled = on & (np.arange(len(q)) >= int(np.flatnonzero(on)[0]) + 1500)  # 15 s on
+    rms = lambda r, m=on: np.sqrt(np.mean(angle_deg(r.quat, q)[m] ** 2))  # noqa: E731
+    # calibrated: once the fit is in, the heading is referenced as without the magnet;
+    # rejected, it coasts on the gyro
+    assert rms(on_res, settled) <= rms(clean, settled) + 0.5
+    assert rms(on_res) < 0.5 * rms(off_res)
     assert on_res.flags["mag_disturbed"][on].mean() < off_res.flags["mag_disturbed"][on].mean()
     np.testing.assert_allclose(f.mag_offset, moff[-1])
 

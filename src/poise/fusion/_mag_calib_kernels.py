@@ -16,14 +16,21 @@ turn about it) keeps its previous value: the observability gate is built into th
 The sphere needs no attitude, so a wrong heading cannot corrupt the calibration and the
 calibration cannot chase the heading.
 
-The samples' moments are summed in blocks of :data:`BLOCK` s kept in a ring, so a window is
+Only samples taken while the sensor turns faster than ``mag_new_min_gyr`` enter (a still
+sensor repeats one point, which any sphere through it fits: a window dominated by a rest
+after a pass by a magnet fits nonsense with a small residual). The samples' moments are
+summed in blocks of :data:`BLOCK` s kept in a ring, so a window is
 a sum of whole blocks with no tail (an exponential window's tail holds a previous magnet
 position for tens of seconds: a quadratic fit weighs those samples heavily). Two windows run
 side by side: a slow one (``mag_cal_window`` s) for a low-noise estimate, and a fast one
 (``mag_cal_fast_window`` s) that follows a magnet appearing or going within seconds of
 turning. At the end of each block both are solved; a fit is *good* when its window is full
-(the slow one: at least half full), the field turned
-enough (rms spread of the samples about their mean ≥ ``mag_cal_min_spread`` · r) and the
+(the slow one: at least half full), its radius is the field norm the MEKF expects (within
+``mag_norm_th``: a magnet on the board moves the sphere but does not change the Earth field),
+the field turned
+enough about two axes (the rms spread of the samples along their least-spread direction,
+:math:`\sqrt{\lambda_{min}(C)}`, ≥ ``mag_cal_min_spread`` · r: an offset along an axis the
+motion barely excited is poorly determined, and the ridge would bias it) and the
 sphere explains the samples (rms of :math:`|m - b| - r` ≈ ``rel`` · r with
 ``rel`` ≤ ``mag_cal_fit_th``; a field that changes with position — an Earth-fixed magnet —
 does not fit a sphere). A good fit replaces the offset in use only when it explains the
@@ -112,10 +119,11 @@ def window_means(mc, nblocks, out):  # noqa: ANN001, ANN201
 
 @njit(cache=True)
 def window_fit(w, bx0, by0, bz0):  # noqa: ANN001, ANN201
-    """Ridge sphere fit of the window means ``w`` towards the offset ``b0``.
+    r"""Ridge sphere fit of the window means ``w`` towards the offset ``b0``.
 
     Returns ``(bx, by, bz, r, rel, spread, ok)``: the offset, the radius, the relative rms
-    residual, the rms spread of the samples relative to r, and False when the system is
+    residual, the rms spread of the samples along their least-spread direction relative to r
+    (:math:`\sqrt{\lambda_{min}(C)}/r`), and False when the system is
     singular or the fitted radius is not real.
     """
     ux, uy, uz = w[1], w[2], w[3]
@@ -156,7 +164,27 @@ def window_fit(w, bx0, by0, bz0):  # noqa: ANN001, ANN201
     r2 = ybar - 2.0 * (ux * bx + uy * by + uz * bz) + bx * bx + by * by + bz * bz
     if not r2 > 0.0 or not math.isfinite(rel):
         return bx0, by0, bz0, 0.0, math.inf, 0.0, False
-    return bx, by, bz, math.sqrt(r2), rel, math.sqrt(tr / r2), True
+    lmin = sym3_min_eigenvalue(cxx, cxy, cxz, cyy, cyz, czz)
+    return bx, by, bz, math.sqrt(r2), rel, math.sqrt(max(lmin, 0.0) / r2), True
+
+
+@njit(cache=True)
+def sym3_min_eigenvalue(a00, a01, a02, a11, a12, a22):  # noqa: ANN001, ANN201
+    """Smallest eigenvalue of a symmetric 3×3 matrix (closed form, trigonometric)."""
+    p1 = a01 * a01 + a02 * a02 + a12 * a12
+    q = (a00 + a11 + a22) / 3.0
+    if p1 == 0.0:
+        return min(a00, min(a11, a22))
+    b00, b11, b22 = a00 - q, a11 - q, a22 - q
+    p = math.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * p1) / 6.0)
+    if p == 0.0:
+        return q
+    det = (
+        b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02) + a02 * (a01 * a12 - b11 * a02)
+    ) / (p * p * p)
+    r = min(max(det / 2.0, -1.0), 1.0)
+    phi = math.acos(r) / 3.0
+    return q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
 
 
 @njit(cache=True)
@@ -190,11 +218,15 @@ def window_residual(w, bx, by, bz):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True)
-def calib_step(mc, mx, my, mz, h, t_slow, t_fast, fit_th, min_spread, min_gain, w):  # noqa: ANN001, ANN201, PLR0913
+def calib_step(mc, mx, my, mz, h, t_slow, t_fast, fit_th, min_spread, min_gain, r_ref, r_tol, w):  # noqa: ANN001, ANN201, PLR0913
     """Add a raw sample and, at the end of a block, refit the two windows.
 
     ``t_slow``, ``t_fast`` are the window lengths in s; ``w`` is scratch of :data:`NW`
-    floats. A good fit (module docstring)
+    floats. ``r_ref`` is the field norm the MEKF expects (its reference, learned while
+    undisturbed; ≤ 0: unknown) and ``r_tol`` the relative tolerance on it: a magnet on the
+    board moves the sphere, it does not change the Earth field's norm, so a fit whose radius
+    is off by more than ``r_tol · r_ref`` (one mixing two offsets, or an Earth-fixed field) is
+    not a calibration. A good fit (module docstring)
     replaces the offset in use ``b0`` when it explains the field markedly better,
     ``sqrt(rel(b0)² − rel(b)²) ≥ min_gain`` (a change: a magnet came or went), or, within
     10 % of r of ``b0``, when its window is 1.5 × as long as the fit in use's (a refinement
@@ -202,7 +234,7 @@ def calib_step(mc, mx, my, mz, h, t_slow, t_fast, fit_th, min_spread, min_gain, 
     by more than 5 % of the field radius.
     """
     block_add(mc, mx, my, mz)
-    mc[C_BLOCK_T] += h
+    mc[C_BLOCK_T] += h  # turning time: a block is BLOCK s of turning
     if mc[C_BLOCK_T] < BLOCK:
         return
     # close the block into the ring
@@ -225,6 +257,8 @@ def calib_step(mc, mx, my, mz, h, t_slow, t_fast, fit_th, min_spread, min_gain, 
     if 2 * nv >= n_slow and window_means(mc, min(nv, n_slow), w):
         sx, sy, sz, sr, srel, sspr, sok = window_fit(w, b0x, b0y, b0z)
         s_good = sok and srel <= fit_th and sspr >= min_spread
+        if r_ref > 0.0 and abs(sr - r_ref) > r_tol * r_ref:
+            s_good = False
         if s_good:
             r0 = window_residual(w, b0x, b0y, b0z)
             if r0 * r0 - srel * srel >= min_gain * min_gain:
@@ -232,7 +266,10 @@ def calib_step(mc, mx, my, mz, h, t_slow, t_fast, fit_th, min_spread, min_gain, 
     fx = fy = fz = fr = frel = 0.0
     if use == 0 and nv >= n_fast and window_means(mc, n_fast, w):
         fx, fy, fz, fr, frel, fspr, fok = window_fit(w, b0x, b0y, b0z)
-        if fok and frel <= fit_th and fspr >= min_spread:
+        f_good = fok and frel <= fit_th and fspr >= min_spread
+        if r_ref > 0.0 and abs(fr - r_ref) > r_tol * r_ref:
+            f_good = False
+        if f_good:
             r0 = window_residual(w, b0x, b0y, b0z)
             if r0 * r0 - frel * frel >= min_gain * min_gain:
                 use = 2

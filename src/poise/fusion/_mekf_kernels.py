@@ -476,11 +476,14 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
             if not mag_ok:
                 flags |= F_INVALID_MAG
             else:
-                if calibrate:
-                    # hard iron: sphere fit of the raw samples, the offset removed
+                wb2 = (gx - b[0]) ** 2 + (gy - b[1]) ** 2 + (gz - b[2]) ** 2
+                if calibrate and gyr_ok and wb2 > new_gyr2:
+                    # hard iron: sphere fit of the raw samples taken while turning (a still
+                    # sensor adds a point any sphere passes through), the offset removed
                     MC.calib_step(
                         mc, mx, my, mz, h, cal_win, cal_fast_win, cal_th, cal_spread,
-                        cal_gain, mwin,
+                        cal_gain, aux[A_MREF_N] if aux[A_MAG_INIT] != 0.0 else 0.0,
+                        prm[MAG_NORM_TH], mwin,
                     )  # fmt: skip
                     if mc[MC.C_CHANGED] != 0.0:
                         # the field seen through the new offset: learn its statistics anew

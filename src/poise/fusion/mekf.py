@@ -191,11 +191,12 @@ class MekfParams:
     mag_calibration : bool
         Estimate a hard-iron offset online (a field offset fixed to the board) and remove it
         before the heading update (:mod:`poise.fusion._mag_calib_kernels`). Default False:
-        it has not earned its place yet — it removes a clean board-fixed offset (tests), but
-        on the synthetic suite (``poise bench synthetic``, 5 seeds) it raises the mean total
-        RMSE of ``attached_magnet`` from 2.1° to 9.7° and of ``room_magnet`` from 1.7° to 33°
-        (fits adopted during a magnet's approach or removal). An offset set with
-        :meth:`Mekf.set_mag_offset` is removed either way.
+        it has not earned its place yet. It removes a board-fixed offset (tests) and lowers
+        BROAD's attached-magnet trial from 1.71° to 1.11° total RMSE (the other shared
+        trials unchanged), but on the synthetic suite's ``attached_magnet`` (20 seeds,
+        ``poise bench synthetic``) the disturbance rejection alone does better, 1.64° mean
+        against 1.84° with it: the first fit after a magnet appears is a few µT off. An
+        offset set with :meth:`Mekf.set_mag_offset` is removed either way.
     mag_cal_window, mag_cal_fast_window : float
         Lengths in s of the slow and the fast sphere-fit windows (defaults 30 and 4, at most
         60: the slow one for a low-noise offset, the fast one to follow a magnet that appears
@@ -205,8 +206,10 @@ class MekfParams:
         to be used (default 0.05: a consumer magnetometer's noise of about 1 % of the Earth
         field plus a few % of indoor inhomogeneity; an Earth-fixed magnet does not fit).
     mag_cal_min_spread : float
-        Smallest rms spread of the window's samples about their mean, relative to r, for a
-        fit to be used (default 0.3: the sensor turned by tens of degrees).
+        Smallest rms spread of the window's samples along their least-spread direction,
+        relative to r, for a fit to be used (default 0.1: turns of tens of degrees about at
+        least two axes — hand motion of ±50° roll and ±40° pitch gives 0.1–0.25, a full
+        tumble 0.58).
     mag_cal_min_gain : float
         How much better, as a relative rms of the field norm, a fit must explain the samples
         than the offset in use to replace it (default 0.05: an offset of ≈ 10 % of the field,
@@ -247,7 +250,7 @@ class MekfParams:
     mag_cal_window: float = 30.0
     mag_cal_fast_window: float = 4.0
     mag_cal_fit_th: float = 0.05
-    mag_cal_min_spread: float = 0.3
+    mag_cal_min_spread: float = 0.1
     mag_cal_min_gain: float = 0.05
 
     def __post_init__(self) -> None:
