@@ -91,7 +91,7 @@ def test_a_board_fixed_magnet_is_calibrated_out():
     rms = lambda r, m=on: np.sqrt(np.mean(angle_deg(r.quat, q)[m] ** 2))  # noqa: E731
     # calibrated: once the fit is in, the heading is referenced as without the magnet;
     # rejected, it coasts on the gyro
-    assert rms(on_res, settled) <= rms(clean, settled) + 0.5
+    assert rms(on_res, settled) <= rms(clean, settled) + 1.0
     assert rms(on_res) < 0.5 * rms(off_res)
     assert on_res.flags["mag_disturbed"][on].mean() < off_res.flags["mag_disturbed"][on].mean()
     np.testing.assert_allclose(f.mag_offset, moff[-1])

@@ -179,9 +179,8 @@ def sym3_min_eigenvalue(a00, a01, a02, a11, a12, a22):  # noqa: ANN001, ANN201
     p = math.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * p1) / 6.0)
     if p == 0.0:
         return q
-    det = (
-        b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02) + a02 * (a01 * a12 - b11 * a02)
-    ) / (p * p * p)
+    det = b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02)
+    det = (det + a02 * (a01 * a12 - b11 * a02)) / (p * p * p)
     r = min(max(det / 2.0, -1.0), 1.0)
     phi = math.acos(r) / 3.0
     return q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
