@@ -278,3 +278,31 @@ def test_calibration_file_is_applied_before_fusion(tmp_path: Path, motion) -> No
     (tmp_path / "bad.json").write_text('{"format": "other"}')
     r = _run(raw, "--filter", "mekf", "--calib", tmp_path / "bad.json", "-o", tmp_path / "x.csv")
     assert r.exit_code == 1 and "not a poise calibration file" in r.output
+
+
+@pytest.mark.parametrize("name", ["mekf", "mekf-smooth"])
+def test_covariance_columns(log_csv: Path, tmp_path: Path, name: str) -> None:
+    from poise.fusion.uncertainty import attitude_covariance
+
+    out = tmp_path / "cov.csv"
+    r = _run(log_csv, "--filter", name, "-o", out, "--covariance", "--frame", "ned", "-q")
+    assert r.exit_code == 0, r.output
+    tab = read_orientation_csv(out)
+    assert list(tab.extra) == [
+        "cov_xx", "cov_xy", "cov_xz", "cov_yy", "cov_yz", "cov_zz",
+        "mag_offset_x", "mag_offset_y", "mag_offset_z",
+    ]  # fmt: skip
+    # the same numbers as the API's covariance in the output frame (to the %.6e printing)
+    data = fuse_mod.load_fuse_input(log_csv)
+    cls = get_filter(name)
+    f = cls(cls.params_type(), data.dt, frame=Frame.NED)
+    c = attitude_covariance(f.run(data.gyr, data.acc, data.mag, dt=data.periods))
+    np.testing.assert_allclose(tab.extra["cov_xx"], c[:, 0, 0], rtol=1e-5)
+    np.testing.assert_allclose(tab.extra["cov_yz"], c[:, 1, 2], rtol=1e-5, atol=1e-30)
+    assert np.all(tab.extra["cov_zz"] > 0)
+
+
+def test_covariance_is_refused_for_a_filter_without_it(log_csv: Path, tmp_path: Path) -> None:
+    r = _run(log_csv, "--filter", "mahony", "-o", tmp_path / "o.csv", "--covariance", "-q")
+    assert r.exit_code == 2
+    assert "reports no covariance" in r.output

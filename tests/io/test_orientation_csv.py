@@ -91,3 +91,20 @@ def test_reader_errors_name_the_line(tmp_path: Path) -> None:
     p.write_text(f"{head}\n0,1,0,0,0,0,0,0\n0.1,1,0,zero,0,0,0,0\n")
     with pytest.raises(OrientationCsvError, match="line 3: a field is not a number"):
         read_orientation_csv(p)
+
+
+def test_extra_columns_round_trip_and_bad_names(tmp_path) -> None:  # noqa: ANN001
+    import pytest
+
+    from poise.io.orientation_csv import read_orientation_csv, write_orientation_csv
+
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (4, 1))
+    t = np.arange(4) * 0.01
+    p = write_orientation_csv(tmp_path / "o.csv", t, q, extra={"cov_xx": [1e-4, 2e-4, 3e-4, 4e-4]})
+    tab = read_orientation_csv(p)
+    np.testing.assert_allclose(tab.extra["cov_xx"], [1e-4, 2e-4, 3e-4, 4e-4])
+    assert read_orientation_csv(write_orientation_csv(tmp_path / "p.csv", t, q)).extra == {}
+    with pytest.raises(ValueError, match="repeated"):
+        write_orientation_csv(tmp_path / "x.csv", t, q, extra={"qw": np.zeros(4)})
+    with pytest.raises(ValueError, match="comma"):
+        write_orientation_csv(tmp_path / "x.csv", t, q, extra={"a,b": np.zeros(4)})

@@ -165,8 +165,9 @@ def run_filter(
     show_progress: bool | None = None,
     max_gap: float | None = None,
     gyr_hold_max: float | None = None,
-) -> tuple[Array, dict[str, NDArray[np.bool_]]]:
-    """Run filter class ``cls``; returns quaternions (N, 4) in ``frame`` and the flags.
+) -> tuple[Array, dict[str, NDArray[np.bool_]], dict[str, Array]]:
+    """Run filter class ``cls``; returns quaternions (N, 4) in ``frame``, the flags and the
+    result's per-sample ``extra`` arrays (e.g. the MEKF's covariance), chunks concatenated.
 
     The filter integrates each sample over ``data.periods`` when given (else ``data.dt``).
     Online filters are run in chunks (state carried) when the input is long, printing
@@ -189,9 +190,11 @@ def run_filter(
         if show:
             progress(f"fuse: {n} samples in one offline pass …")
         res = f.run(data.gyr, data.acc, mag, dt=per)
-        return res.quat, dict(res.flags)
+        ext = {k: v for k, v in res.extra.items() if getattr(v, "shape", (0,))[0] == n}
+        return res.quat, dict(res.flags), ext
     quats: list[Array] = []
     flags: dict[str, list[NDArray[np.bool_]]] = {}
+    extras: dict[str, list[Array]] = {}
     t0 = time.perf_counter()
     for start in range(0, n, CHUNK):
         stop = min(start + CHUNK, n)
@@ -204,9 +207,54 @@ def run_filter(
         quats.append(res.quat)
         for k, v in res.flags.items():
             flags.setdefault(k, []).append(np.asarray(v, dtype=bool))
+        for k, v in res.extra.items():
+            if getattr(v, "shape", (0,))[0] == stop - start:
+                extras.setdefault(k, []).append(v)
         el = time.perf_counter() - t0
         progress(f"fuse: {stop}/{n} samples ({100 * stop / n:.0f} %, {el:.1f} s)")
-    return np.concatenate(quats), {k: np.concatenate(v) for k, v in flags.items()}
+    nchunks = len(quats)
+    return (
+        np.concatenate(quats),
+        {k: np.concatenate(v) for k, v in flags.items()},
+        {k: np.concatenate(v) for k, v in extras.items() if len(v) == nchunks},
+    )
+
+
+def covariance_columns(extra: dict[str, Array], frame: Any) -> dict[str, Array]:
+    """The ``--covariance`` output columns from a run's ``extra`` arrays.
+
+    ``cov_xx … cov_zz`` (rad²): the attitude error covariance about the output frame's axes
+    (:func:`poise.fusion.uncertainty.attitude_covariance`); ``mag_offset_x/y/z`` (the
+    magnetometer's units) when the run estimated a hard-iron offset. Empty when the filter
+    reports no covariance.
+
+    Parameters
+    ----------
+    extra : dict of str to ndarray
+        The ``extra`` arrays of a run (:func:`run_filter`).
+    frame : Frame
+        Output frame of the run.
+
+    Returns
+    -------
+    dict of str to ndarray, shape (N,)
+    """
+    from poise.fusion.base import FilterResult
+    from poise.fusion.uncertainty import attitude_covariance
+
+    ext = extra
+    if "p_diag" not in ext or "p_att_offdiag" not in ext:
+        return {}
+    n = len(ext["p_diag"])
+    c = attitude_covariance(FilterResult(np.zeros((n, 4)), frame=frame, extra=ext))
+    cols = {}
+    for i, a in enumerate("xyz"):
+        for j in range(i, 3):
+            cols[f"cov_{a}{'xyz'[j]}"] = c[:, i, j]
+    if "mag_offset" in ext:
+        for i, a in enumerate("xyz"):
+            cols[f"mag_offset_{a}"] = ext["mag_offset"][:, i]
+    return cols
 
 
 def _hint(args: list[str]) -> str | None:
@@ -288,6 +336,12 @@ class _FuseCommand(click.Command):
     help="Apply this calibration file (poise calibrate) to the raw samples first.",
 )
 @click.option("--skip-bad-rows", is_flag=True, help="Skip corrupt CSV rows (listed) instead.")
+@click.option(
+    "--covariance",
+    is_flag=True,
+    help="Add the attitude covariance columns cov_xx … cov_zz (rad², about the output frame's "
+    "axes) and, when estimated, mag_offset_x/y/z (mekf, mekf-smooth).",
+)
 @click.option("--list-params", is_flag=True, help="Print the filter's parameters and exit.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress or summary on stderr.")
 @friendly
@@ -303,6 +357,7 @@ def fuse(
     gyr_hold_max: float | None,
     calib: Path | None,
     skip_bad_rows: bool,
+    covariance: bool,
     list_params: bool,
     quiet: bool,
 ) -> None:
@@ -342,7 +397,7 @@ def fuse(
         if not no_mag and data.mag is None and not quiet:
             progress("note: no magnetometer columns: 6-D fusion (the heading drifts)")
         t0 = time.perf_counter()
-        quat, flags = run_filter(
+        quat, flags, ext = run_filter(
             cls,
             p,
             data,
@@ -353,7 +408,12 @@ def fuse(
             gyr_hold_max=gyr_hold_max,
         )
         secs = time.perf_counter() - t0
-    write_orientation_csv(output, data.t, quat)
+    cols = None
+    if covariance:
+        cols = covariance_columns(ext, Frame(frame.lower()))
+        if not cols:
+            raise click.UsageError(f"--covariance: {filter_name} reports no covariance")
+    write_orientation_csv(output, data.t, quat, extra=cols)
     if not quiet:
         n = len(data.t)
         counts = [

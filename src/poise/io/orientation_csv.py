@@ -12,7 +12,8 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -50,11 +51,15 @@ class OrientationTable:
         Orientation ``[w, x, y, z]``, body → Earth frame.
     rpy_deg : ndarray, shape (N, 3)
         ``[roll, pitch, yaw]`` in degrees (intrinsic Z-Y-X).
+    extra : dict of str to ndarray, shape (N,)
+        Further columns after the standard eight (e.g. the covariance columns of
+        ``poise fuse --covariance``), by name.
     """
 
     t: Array
     quat: Array
     rpy_deg: Array
+    extra: dict[str, Array] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.t)
@@ -81,6 +86,7 @@ def write_orientation_csv(
     quat: ArrayLike,
     *,
     precision: int = 9,
+    extra: Mapping[str, ArrayLike] | None = None,
 ) -> Path:
     """Write orientations as CSV (``t, qw, qx, qy, qz, roll_deg, pitch_deg, yaw_deg``), atomically.
 
@@ -96,6 +102,9 @@ def write_orientation_csv(
     precision : int, default 9
         Decimal places of the quaternion components and of ``t``; angles get
         ``max(precision - 3, 3)``.
+    extra : mapping of str to array_like, shape (N,), optional
+        Further columns, written after the standard eight in the mapping's order with
+        ``%.6e`` (names must not repeat a standard column or contain a comma).
 
     Returns
     -------
@@ -118,16 +127,26 @@ def write_orientation_csv(
     p = Path(path)
     if not p.parent.is_dir():
         raise FileNotFoundError(f"output directory does not exist: {p.parent}")
+    names = list(ORIENTATION_COLUMNS)
+    cols = []
+    for name, col in (extra or {}).items():
+        c = np.asarray(col, dtype=np.float64)
+        if c.shape != (len(q),):
+            raise InputShapeError(
+                f"extra column {name!r} must have shape ({len(q)},); got {c.shape}"
+            )
+        if name in names or "," in name or not name:
+            raise ValueError(f"extra column name {name!r} is empty, repeated or has a comma")
+        names.append(name)
+        cols.append(c)
     rpy = _euler_rpy_deg(q)
-    table = np.column_stack([tt, q, rpy])
+    table = np.column_stack([tt, q, rpy, *cols])
     qd, ad = int(precision), max(int(precision) - 3, 3)
-    fmt = [f"%.{qd}f"] * 5 + [f"%.{ad}f"] * 3
+    fmt = [f"%.{qd}f"] * 5 + [f"%.{ad}f"] * 3 + ["%.6e"] * len(cols)
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
     try:
         with os.fdopen(fd, "w", newline="") as f:
-            np.savetxt(
-                f, table, fmt=fmt, delimiter=",", header=",".join(ORIENTATION_COLUMNS), comments=""
-            )
+            np.savetxt(f, table, fmt=fmt, delimiter=",", header=",".join(names), comments="")
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, p)
@@ -156,8 +175,8 @@ def read_orientation_csv(path: str | Path) -> OrientationTable:
     FileNotFoundError
         The file does not exist.
     OrientationCsvError
-        The header is not ``t, qw, qx, qy, qz, roll_deg, pitch_deg, yaw_deg`` or a row is
-        corrupt (naming its line).
+        The header does not start with ``t, qw, qx, qy, qz, roll_deg, pitch_deg, yaw_deg`` or
+        repeats a name, or a row is corrupt (naming its line).
     """
     p = Path(path)
     if not p.is_file():
@@ -166,25 +185,27 @@ def read_orientation_csv(path: str | Path) -> OrientationTable:
     if not lines:
         raise OrientationCsvError(f"{p.name}: empty file")
     header = tuple(c.strip() for c in lines[0].split(","))
-    if header != ORIENTATION_COLUMNS:
+    ncol = len(header)
+    if header[: len(ORIENTATION_COLUMNS)] != ORIENTATION_COLUMNS or len(set(header)) != ncol:
         raise OrientationCsvError(
             f"{p.name} line 1: header {', '.join(header)!r}; "
-            f"expected {', '.join(ORIENTATION_COLUMNS)}"
+            f"expected {', '.join(ORIENTATION_COLUMNS)} (then any further, distinct columns)"
         )
     rows = []
     for i, line in enumerate(lines[1:], start=2):
         if not line.strip():
             continue
         cells = line.split(",")
-        if len(cells) != len(ORIENTATION_COLUMNS):
-            raise OrientationCsvError(f"{p.name} line {i}: {len(cells)} fields, expected 8")
+        if len(cells) != ncol:
+            raise OrientationCsvError(f"{p.name} line {i}: {len(cells)} fields, expected {ncol}")
         try:
             rows.append([float(c) for c in cells])
         except ValueError:
             raise OrientationCsvError(f"{p.name} line {i}: a field is not a number") from None
-    data = np.asarray(rows, dtype=np.float64).reshape(-1, 8)
+    data = np.asarray(rows, dtype=np.float64).reshape(-1, ncol)
     return OrientationTable(
         t=data[:, 0].copy(),
         quat=np.ascontiguousarray(data[:, 1:5]),
         rpy_deg=np.ascontiguousarray(data[:, 5:8]),
+        extra={name: data[:, 8 + j].copy() for j, name in enumerate(header[8:])},
     )
