@@ -62,6 +62,9 @@ class ReferenceMekf:
         self.mag_init = False
         self.cur = self.ref = self.cand = None  # (norm, dip)
         self.cand_t = self.dist_t = self.ref_t = 0.0
+        self.avg_t = -1.0  # initial averaging phase: time in it (-1: over)
+        self.avg_m = np.zeros(3)
+        self.avg_c = np.zeros(2)
 
     def _p0(self) -> np.ndarray:
         p = self.p
@@ -128,6 +131,7 @@ class ReferenceMekf:
         else:
             self.rest_t = 0.0
         dx = np.zeros(6)
+        averaging = reset = False
         b0, b1, b2 = self.lp_b
         a1, a2 = self.lp_a[1], self.lp_a[2]
         if acc_ok:
@@ -142,14 +146,40 @@ class ReferenceMekf:
                 x0 = np.array([0.0, 0.0, an])
                 self.s1 = (1.0 - b0) * x0  # steady state of the transposed direct form II
                 self.s2 = (b2 - a2) * x0
+                self.avg_m, self.avg_c = x0.copy(), np.zeros(2)
+                self.avg_t = 0.0 if p.acc_init_average else -1.0
             else:
                 x = _rot(self.q) @ acc
+                averaging = self.avg_t >= 0.0
+                if averaging:  # mean of the Earth-frame specific force over acc_tau s
+                    self.avg_t += dt
+                    self.avg_m = self.avg_m + dt / self.avg_t * (x - self.avg_m)
+                    if self.avg_t >= p.acc_tau:
+                        reset, self.avg_t = True, -1.0
                 if flags & F_GAP:  # restart the low-pass in steady state on this sample
                     self.s1, self.s2 = (1.0 - b0) * x, (b2 - a2) * x
                 y = b0 * x + self.s1
                 self.s1 = b1 * x - a1 * y + self.s2
                 self.s2 = b2 * x - a2 * y
-            if not just_init and abs(np.linalg.norm(y) - p.gravity) > p.acc_reject:
+            if averaging:  # the tilt of the mean, every sample, no Kalman update
+                u = self.avg_m / np.linalg.norm(self.avg_m)
+                axis = np.cross(u, [0.0, 0.0, 1.0])
+                sa = np.linalg.norm(axis)
+                z = axis * (math.atan2(sa, u[2]) / sa if sa > 1e-12 else 1.0)
+                dx[:2] = z[:2]
+                self.avg_c += z[:2]
+                if reset and self.avg_c @ self.avg_c > max(
+                    4.5 * (self.P[0, 0] + self.P[1, 1]), 0.0012
+                ):
+                    self.P[:3, :] = 0.0
+                    self.P[:, :3] = 0.0
+                    self.P[:3, :3] = self._p0()[:3, :3]
+                    self.s1 = (1.0 - b0) * self.avg_m
+                    self.s2 = (b2 - a2) * self.avg_m
+                    self.head_init = self.mag_init = False
+                else:
+                    reset = False
+            elif not just_init and abs(np.linalg.norm(y) - p.gravity) > p.acc_reject:
                 flags |= F_ACC_REJECTED  # sustained acceleration
             elif not just_init:
                 u = y / np.linalg.norm(y)
@@ -159,7 +189,7 @@ class ReferenceMekf:
                 r = p.acc_noise**2 / dt
                 self.P, dx = self._update(self.P, dx, 0, z[0] - dx[0], r, 0)
                 self.P, dx = self._update(self.P, dx, 1, z[1] - dx[1], r, 0)
-        if self.use_mag:
+        if self.use_mag and not reset:
             mn = float(np.linalg.norm(mag))
             if not (np.isfinite(mn) and mn > 0.0 and self.init):
                 flags |= F_INVALID_MAG
@@ -177,6 +207,7 @@ class ReferenceMekf:
             self.q /= np.linalg.norm(self.q)
             rc = _rot(c)
             self.s1, self.s2 = rc @ self.s1, rc @ self.s2
+            self.avg_m = rc @ self.avg_m
             self.b = np.clip(self.b + dx[3:], -p.bias_clip, p.bias_clip)
         return self.q.copy(), self.b.copy(), flags, np.diag(self.P).copy()
 

@@ -59,7 +59,8 @@ MAG_CAL_FAST_WINDOW = 29
 MAG_CAL_FIT_TH = 30
 MAG_CAL_MIN_SPREAD = 31
 MAG_CAL_MIN_GAIN = 32
-N_PRM = 33
+ACC_INIT_AVERAGE = 33
+N_PRM = 34
 
 # -- auxiliary state (index into aux) --------------------------------------------------------
 A_INIT = 0  # 1 once the tilt is initialised from an accelerometer sample
@@ -82,7 +83,10 @@ A_S2 = 22  # 22..24 second state of that low-pass
 A_MREF_T = 25  # time the reference field has been learned while undisturbed, s
 A_LAST_G = 26  # 26..28 last valid gyro sample (raw), rad/s: bridges dropouts
 A_GYR_AGE = 29  # time since that sample, s (inf before the first)
-N_AUX = 30
+A_IM = 30  # 30..32 mean Earth-frame specific force of the initial averaging phase, m/s²
+A_IT = 33  # time spent in that phase, s (-1: over, or not started)
+A_IC = 34  # 34..35 tilt corrections applied in that phase (sum of rotation vectors), rad
+N_AUX = 36
 
 # -- flag bits (out_flags) -------------------------------------------------------------------
 F_INVALID_GYR = 1
@@ -203,6 +207,7 @@ def _inject(q, b, dx, clip, aux):  # noqa: ANN001, ANN201
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotq(ew, ex, ey, ez)
     _rotate_aux(aux, A_S1, r00, r01, r02, r10, r11, r12, r20, r21, r22)
     _rotate_aux(aux, A_S2, r00, r01, r02, r10, r11, r12, r20, r21, r22)
+    _rotate_aux(aux, A_IM, r00, r01, r02, r10, r11, r12, r20, r21, r22)
     for j in range(3):
         v = b[j] + dx[3 + j]
         if v > clip:
@@ -326,6 +331,7 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
             age += dt
             use = age <= hold_max
         initialised = aux[A_INIT] != 0.0
+        tilt_reset = False
         hk = 0.0
         # ---- prediction: q ← q ⊗ exp((ω − b) h); P ← F P Fᵀ + Q -------------------------
         if initialised:
@@ -432,10 +438,26 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                     aux[A_S2 + i] = 0.0
                 aux[A_S1 + 2] = (1.0 - lb0) * an
                 aux[A_S2 + 2] = (lb0 - la2) * an
+                # averaging phase: the first sample's tilt is only a start (a swinging or
+                # shaken sensor reads motion too); the mean over ACC_TAU s replaces it
+                aux[A_IM], aux[A_IM + 1], aux[A_IM + 2] = 0.0, 0.0, an
+                aux[A_IT] = 0.0 if prm[ACC_INIT_AVERAGE] != 0.0 else -1.0
+                aux[A_IC] = 0.0
+                aux[A_IC + 1] = 0.0
             else:
                 ex_ = r00 * ax + r01 * ay + r02 * az
                 ey_ = r10 * ax + r11 * ay + r12 * az
                 ez_ = r20 * ax + r21 * ay + r22 * az
+                averaging = aux[A_IT] >= 0.0
+                if averaging:
+                    aux[A_IT] += h
+                    ka = h / aux[A_IT]
+                    aux[A_IM] += ka * (ex_ - aux[A_IM])
+                    aux[A_IM + 1] += ka * (ey_ - aux[A_IM + 1])
+                    aux[A_IM + 2] += ka * (ez_ - aux[A_IM + 2])
+                    if aux[A_IT] >= prm[ACC_TAU]:
+                        tilt_reset = True
+                        aux[A_IT] = -1.0
                 if flags & F_GAP:
                     # the frame the low-pass lives in was not followed over the gap: restart
                     # it in steady state on this sample (output = input, b2 = b0)
@@ -452,7 +474,42 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                 aux[A_S2 + 1] = lb0 * ey_ - la2 * ly
                 aux[A_S2 + 2] = lb0 * ez_ - la2 * lz
                 ln = math.sqrt(lx * lx + ly * ly + lz * lz)
-                if abs(ln - g0) > acc_reject:  # sustained acceleration the low-pass kept
+                if averaging:
+                    # averaging phase: no tilt update from the first samples' low-pass; at its
+                    # end the tilt of the mean specific force replaces the first sample's
+                    mx_, my_, mz_ = aux[A_IM], aux[A_IM + 1], aux[A_IM + 2]
+                    mnorm = math.sqrt(mx_ * mx_ + my_ * my_ + mz_ * mz_)
+                    if mnorm > 0.0:
+                        # the tilt of the mean so far, every sample (no Kalman update: the
+                        # samples of a swing are not independent measurements)
+                        ux, uy, uz = mx_ / mnorm, my_ / mnorm, mz_ / mnorm
+                        s = math.sqrt(ux * ux + uy * uy)
+                        f = 1.0 if s < 1e-12 else math.atan2(s, uz) / s
+                        dx[0] = f * uy
+                        dx[1] = -f * ux
+                        aux[A_IC] += dx[0]
+                        aux[A_IC + 1] += dx[1]
+                    if tilt_reset:
+                        # the phase moved the tilt by more than 3σ of its covariance (at least
+                        # 2°): the first sample was moving; start the attitude over from here
+                        c2 = aux[A_IC] ** 2 + aux[A_IC + 1] ** 2
+                        tilt_reset = c2 > max(4.5 * (p[0, 0] + p[1, 1]), 0.0012)
+                    if tilt_reset:
+                        # end of the phase: the attitude covariance as at the start, the
+                        # low-pass in steady state on the mean, the heading taken anew
+                        for i in range(3):
+                            for j in range(6):
+                                p[i, j] = 0.0
+                                p[j, i] = 0.0
+                        p[0, 0] = prm[TILT_INIT] ** 2
+                        p[1, 1] = prm[TILT_INIT] ** 2
+                        p[2, 2] = prm[HEADING_INIT] ** 2 if use_mag else prm[TILT_INIT] ** 2
+                        for i in range(3):
+                            aux[A_S1 + i] = (1.0 - lb0) * aux[A_IM + i]
+                            aux[A_S2 + i] = (lb0 - la2) * aux[A_IM + i]
+                        aux[A_HEAD_INIT] = 0.0
+                        aux[A_MAG_INIT] = 0.0  # the field's dip was seen through the old tilt
+                elif abs(ln - g0) > acc_reject:  # sustained acceleration the low-pass kept
                     flags |= F_ACC_REJECTED
                 elif ln > 0.0:
                     ux, uy, uz = lx / ln, ly / ln, lz / ln
@@ -469,7 +526,8 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                     _scalar_update(p, dx, 1, zy - dx[1], r_acc, 0, pcol, kcol)
 
         # ---- magnetometer: disturbance detection and heading-only update ------------------
-        if use_mag:
+        # (not on a tilt reset's sample: its field would be seen through the old tilt)
+        if use_mag and not tilt_reset:
             mx, my, mz = mag[k, 0], mag[k, 1], mag[k, 2]
             mn = math.sqrt(mx * mx + my * my + mz * mz)
             mag_ok = math.isfinite(mn) and mn > 0.0 and aux[A_INIT] != 0.0

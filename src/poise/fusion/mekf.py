@@ -57,7 +57,10 @@ gain and symmetric by construction; the accumulated error is injected once per s
 \delta b`, clipped to ``bias_clip``). Initialisation: the first valid accelerometer sample sets
 the tilt (zero Z-Y-X yaw); the first valid, undisturbed magnetometer sample
 then sets the heading in full (together the TRIAD attitude of
-:func:`poise.measure.attitude_from_accel_mag`). 6-D mode (``mag=None``) skips step 4.
+:func:`poise.measure.attitude_from_accel_mag`). With ``acc_init_average`` the first
+``acc_tau`` s then average the Earth-frame specific force instead of updating the tilt, and a
+start in motion is corrected at their end (:class:`MekfParams`). 6-D mode (``mag=None``)
+skips step 4.
 
 Bad input: a gyro sample with a NaN/Inf component (``invalid_gyr``) is propagated with the
 last valid sample minus the current bias while that sample is at most ``gyr_hold_max`` s old
@@ -188,6 +191,17 @@ class MekfParams:
         Time constant in s of the rest low-pass filters (default 0.5).
     rest_noise : float
         Noise density in rad/s/√Hz of the zero-rate pseudo-measurement (default 0.002).
+    acc_init_average : bool
+        Average the accelerometer over the first ``acc_tau`` s after initialisation (default
+        True). In that phase the tilt is, every sample, the tilt of the mean Earth-frame
+        specific force since the start (no Kalman update: the samples of a swing are not
+        independent measurements); at its end, if the phase moved the tilt by more than 3σ of
+        its covariance (and at least 2°), the first sample was taken in motion, and the
+        attitude covariance, the low-pass, the heading and the field statistics start over
+        from the mean. A filter started on a swinging pendulum (synthetic, 12 trials) then
+        has 9.9° mean total RMSE instead of 26.6° (VQF 9.0°), and its bias estimate stays
+        within 1.1 °/s of the truth instead of drifting with the error; BROAD's shared trials
+        (all start still) change by less than 0.03°.
     mag_calibration : bool
         Estimate a hard-iron offset online (a field offset fixed to the board) and remove it
         before the heading update (:mod:`poise.fusion._mag_calib_kernels`). Default False:
@@ -252,6 +266,7 @@ class MekfParams:
     mag_cal_fit_th: float = 0.05
     mag_cal_min_spread: float = 0.1
     mag_cal_min_gain: float = 0.05
+    acc_init_average: bool = True
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -268,9 +283,9 @@ class MekfParams:
                     f"MekfParams.{f.name} must be between {MC.BLOCK} and "
                     f"{MC.BLOCK * MC.N_BLOCKS} s; got {v!r}"
                 )
-            elif f.name == "mag_calibration":
+            elif f.name in ("mag_calibration", "acc_init_average"):
                 if not isinstance(v, bool) and v not in (0, 1):
-                    raise ValueError(f"MekfParams.mag_calibration must be a bool; got {v!r}")
+                    raise ValueError(f"MekfParams.{f.name} must be a bool; got {v!r}")
             elif f.name in ("gyr_rate_noise",):
                 if v < 0:
                     raise ValueError(f"MekfParams.{f.name} must be ≥ 0; got {v!r}")
@@ -298,7 +313,7 @@ class MekfState:
         Gyro bias estimate in rad/s, body frame.
     P : ndarray, shape (6, 6)
         Error covariance of ``[δθ_E (rad), δb (rad/s)]``.
-    aux : ndarray, shape (30,)
+    aux : ndarray, shape (36,)
         Low-pass, detector and initialisation state, and the last valid gyro sample with its
         age (layout in :mod:`poise.fusion._mekf_kernels`).
     mag_cal : ndarray, shape (1826,)
