@@ -3,7 +3,8 @@ r"""numba forward kernel of the multiplicative (error-state) Kalman filter ``mek
 Private module: :mod:`poise.fusion.mekf` wraps it with checked classes and documents the
 algorithm; the RTS backward pass is in :mod:`poise.fusion._mekf_rts`. The layout of the packed
 parameter vector (``prm``), of the auxiliary state (``aux``) and of the flag bits is defined
-here. The loop allocates nothing: scratch arrays are created once before it.
+in :mod:`poise.fusion._mekf_layout` (re-exported here). The loop allocates nothing: scratch
+arrays are created once before it.
 
 Error state: :math:`\delta x = [\delta\theta_E, \delta b]` with the attitude error in the
 *Earth* frame, :math:`q_{true} = \exp(\delta\theta_E) \otimes \hat q`, and
@@ -19,83 +20,21 @@ from numba import njit
 
 from poise.fusion import _mag_calib_kernels as MC
 from poise.fusion._ahrs_common import tilt_quat
-from poise.rotation.kernels import qexp_rotvec, qmul, qnormalize
+from poise.fusion._mekf_init import average_add, average_start, average_tilt
+from poise.fusion._mekf_layout import *  # the layout, re-exported (pyproject: F403/F405)
+from poise.fusion._mekf_math import (  # noqa: F401 - re-exported helpers
+    _qexp,
+    _rot,
+    _rotate_aux,
+    _rotq,
+    _scalar_update,
+    butter2_coefficients,
+)
+from poise.rotation.kernels import qmul, qnormalize
 
 #: LLVM fast-math flags of the batch kernel: contraction (FMA), reassociation, reciprocal and
 #: approximate-function use — not ``nnan``/``ninf``, so the NaN/Inf input checks stay exact.
 _FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
-
-# -- packed parameters (index into prm; order of the MekfParams fields) ----------------------
-GYR_NOISE = 0
-GYR_RATE_NOISE = 1
-BIAS_RW = 2
-BIAS_INIT = 3
-BIAS_CLIP = 4
-TILT_INIT = 5
-HEADING_INIT = 6
-ACC_TAU = 7
-ACC_NOISE = 8
-ACC_REJECT = 9
-ACC_MIN_NORM = 10
-ACC_RANGE = 11
-GRAVITY = 12
-MAG_NOISE = 13
-DECLINATION = 14
-MAG_NORM_TH = 15
-MAG_DIP_TH = 16
-MAG_CUR_TAU = 17
-MAG_REF_TAU = 18
-MAG_NEW_TIME = 19
-MAG_NEW_MIN_GYR = 20
-MAG_MAX_REJECT = 21
-REST_GYR_TH = 22
-REST_ACC_TH = 23
-REST_TIME = 24
-REST_TAU = 25
-REST_NOISE = 26
-MAG_CALIBRATION = 27
-MAG_CAL_WINDOW = 28
-MAG_CAL_FAST_WINDOW = 29
-MAG_CAL_FIT_TH = 30
-MAG_CAL_MIN_SPREAD = 31
-MAG_CAL_MIN_GAIN = 32
-ACC_INIT_AVERAGE = 33
-N_PRM = 34
-
-# -- auxiliary state (index into aux) --------------------------------------------------------
-A_INIT = 0  # 1 once the tilt is initialised from an accelerometer sample
-A_HEAD_INIT = 1  # 1 once the heading is initialised from a magnetometer sample
-A_GLP = 2  # 2..4 low-passed gyro (rest detection), rad/s
-A_ALP = 5  # 5..7 low-passed accelerometer (rest detection), m/s²
-A_LP_INIT = 8  # 1 once the rest low-pass filters hold a sample
-A_REST_T = 9  # time the rest conditions have held, s
-A_MCUR_N = 10  # low-passed current field norm
-A_MCUR_D = 11  # low-passed current dip angle, rad
-A_MREF_N = 12  # reference field norm (learned online)
-A_MREF_D = 13  # reference dip, rad
-A_MCAND_N = 14  # candidate new reference norm
-A_MCAND_D = 15  # candidate new reference dip
-A_MCAND_T = 16  # time the candidate has been stable while moving, s
-A_MAG_INIT = 17  # 1 once the field statistics hold a sample
-A_MDIST_T = 18  # time the field has been judged disturbed without a break, s
-A_S1 = 19  # 19..21 first state of the Earth-frame accelerometer low-pass (m/s²)
-A_S2 = 22  # 22..24 second state of that low-pass
-A_MREF_T = 25  # time the reference field has been learned while undisturbed, s
-A_LAST_G = 26  # 26..28 last valid gyro sample (raw), rad/s: bridges dropouts
-A_GYR_AGE = 29  # time since that sample, s (inf before the first)
-A_IM = 30  # 30..32 mean Earth-frame specific force of the initial averaging phase, m/s²
-A_IT = 33  # time spent in that phase, s (-1: over, or not started)
-A_IC = 34  # 34..35 tilt corrections applied in that phase (sum of rotation vectors), rad
-N_AUX = 36
-
-# -- flag bits (out_flags) -------------------------------------------------------------------
-F_INVALID_GYR = 1
-F_INVALID_ACC = 2
-F_INVALID_MAG = 4
-F_ACC_REJECTED = 8
-F_MAG_DISTURBED = 16
-F_REST = 32
-F_GAP = 64
 
 
 @njit(cache=True)
@@ -111,83 +50,6 @@ def initial_covariance_impl(prm, use_mag, p):  # noqa: ANN001, ANN201
     b2 = prm[BIAS_INIT] ** 2
     for i in range(3, 6):
         p[i, i] = b2
-
-
-@njit(cache=True)
-def butter2_coefficients(tau, dt):  # noqa: ANN001, ANN201
-    """Second-order Butterworth low-pass (bilinear transform, prewarped) for time constant
-    ``tau`` s: cut-off :math:`f_c = \\sqrt 2 / (2\\pi\\tau)`; returns ``(b0, b1, a1, a2)``
-    (``b2 = b0``) of ``y = b0 x + b1 x' + b0 x'' − a1 y' − a2 y''``."""
-    fc = math.sqrt(2.0) / (2.0 * math.pi * tau)
-    kk = math.tan(math.pi * fc * dt)
-    nrm = 1.0 / (1.0 + math.sqrt(2.0) * kk + kk * kk)
-    b0 = kk * kk * nrm
-    return b0, 2.0 * b0, 2.0 * (kk * kk - 1.0) * nrm, (1.0 - math.sqrt(2.0) * kk + kk * kk) * nrm
-
-
-@njit(cache=True, inline="always")
-def _scalar_update(p, dx, i, innov, r, first_row, pcol, kcol):  # noqa: ANN001, ANN201
-    """Scalar measurement ``z = δx[i] + v`` (var ``r``) with gain rows < ``first_row`` zeroed.
-
-    Joseph form for a selector ``H = e_iᵀ`` and any gain ``K``:
-    ``P' = P − K pᵀ − p Kᵀ + (P_ii + r) K Kᵀ`` with ``p = P e_i``; exact and symmetric.
-    """
-    s = p[i, i] + r
-    for j in range(6):
-        pcol[j] = p[j, i]
-        kcol[j] = pcol[j] / s if j >= first_row else 0.0
-    for j in range(6):
-        dx[j] += kcol[j] * innov
-    for j in range(6):
-        kj = kcol[j]
-        pj = pcol[j]
-        for m in range(j, 6):
-            v = p[j, m] - kj * pcol[m] - pj * kcol[m] + s * kj * kcol[m]
-            p[j, m] = v
-            p[m, j] = v
-
-
-@njit(cache=True, inline="always")
-def _qexp(rx, ry, rz):  # noqa: ANN001, ANN201
-    """``exp`` of a rotation vector (rad) as a quaternion; Taylor series (to θ⁴, error below
-    1e-17) for θ < 0.01 rad, which covers every per-sample step, else exact."""
-    th2 = rx * rx + ry * ry + rz * rz
-    if th2 < 1e-4:
-        c = 1.0 - th2 * (1.0 / 8.0 - th2 * (1.0 / 384.0))
-        s = 0.5 - th2 * (1.0 / 48.0 - th2 * (1.0 / 3840.0))
-        return c, s * rx, s * ry, s * rz
-    return qexp_rotvec(rx, ry, rz)
-
-
-@njit(cache=True, inline="always")
-def _rot(q):  # noqa: ANN001, ANN201
-    """R(q) entries (row major) of a unit quaternion array ``q``."""
-    return _rotq(q[0], q[1], q[2], q[3])
-
-
-@njit(cache=True, inline="always")
-def _rotq(w, x, y, z):  # noqa: ANN001, ANN201
-    """R(q) entries (row major) of unit ``(w, x, y, z)``."""
-    return (
-        1.0 - 2.0 * (y * y + z * z),
-        2.0 * (x * y - w * z),
-        2.0 * (x * z + w * y),
-        2.0 * (x * y + w * z),
-        1.0 - 2.0 * (x * x + z * z),
-        2.0 * (y * z - w * x),
-        2.0 * (x * z - w * y),
-        2.0 * (y * z + w * x),
-        1.0 - 2.0 * (x * x + y * y),
-    )
-
-
-@njit(cache=True, inline="always")
-def _rotate_aux(aux, i0, r00, r01, r02, r10, r11, r12, r20, r21, r22):  # noqa: ANN001, ANN201
-    """aux[i0:i0+3] ← R aux[i0:i0+3]."""
-    x, y, z = aux[i0], aux[i0 + 1], aux[i0 + 2]
-    aux[i0] = r00 * x + r01 * y + r02 * z
-    aux[i0 + 1] = r10 * x + r11 * y + r12 * z
-    aux[i0 + 2] = r20 * x + r21 * y + r22 * z
 
 
 @njit(cache=True, inline="always")
@@ -438,26 +300,15 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                     aux[A_S2 + i] = 0.0
                 aux[A_S1 + 2] = (1.0 - lb0) * an
                 aux[A_S2 + 2] = (lb0 - la2) * an
-                # averaging phase: the first sample's tilt is only a start (a swinging or
-                # shaken sensor reads motion too); the mean over ACC_TAU s replaces it
-                aux[A_IM], aux[A_IM + 1], aux[A_IM + 2] = 0.0, 0.0, an
-                aux[A_IT] = 0.0 if prm[ACC_INIT_AVERAGE] != 0.0 else -1.0
-                aux[A_IC] = 0.0
-                aux[A_IC + 1] = 0.0
+                # averaging phase (_mekf_init): the first sample's tilt is only a start
+                average_start(aux, an, prm[ACC_INIT_AVERAGE] != 0.0)
             else:
                 ex_ = r00 * ax + r01 * ay + r02 * az
                 ey_ = r10 * ax + r11 * ay + r12 * az
                 ez_ = r20 * ax + r21 * ay + r22 * az
                 averaging = aux[A_IT] >= 0.0
                 if averaging:
-                    aux[A_IT] += h
-                    ka = h / aux[A_IT]
-                    aux[A_IM] += ka * (ex_ - aux[A_IM])
-                    aux[A_IM + 1] += ka * (ey_ - aux[A_IM + 1])
-                    aux[A_IM + 2] += ka * (ez_ - aux[A_IM + 2])
-                    if aux[A_IT] >= prm[ACC_TAU]:
-                        tilt_reset = True
-                        aux[A_IT] = -1.0
+                    tilt_reset = average_add(aux, ex_, ey_, ez_, h, prm[ACC_TAU])
                 if flags & F_GAP:
                     # the frame the low-pass lives in was not followed over the gap: restart
                     # it in steady state on this sample (output = input, b2 = b0)
@@ -474,41 +325,8 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                 aux[A_S2 + 1] = lb0 * ey_ - la2 * ly
                 aux[A_S2 + 2] = lb0 * ez_ - la2 * lz
                 ln = math.sqrt(lx * lx + ly * ly + lz * lz)
-                if averaging:
-                    # averaging phase: no tilt update from the first samples' low-pass; at its
-                    # end the tilt of the mean specific force replaces the first sample's
-                    mx_, my_, mz_ = aux[A_IM], aux[A_IM + 1], aux[A_IM + 2]
-                    mnorm = math.sqrt(mx_ * mx_ + my_ * my_ + mz_ * mz_)
-                    if mnorm > 0.0:
-                        # the tilt of the mean so far, every sample (no Kalman update: the
-                        # samples of a swing are not independent measurements)
-                        ux, uy, uz = mx_ / mnorm, my_ / mnorm, mz_ / mnorm
-                        s = math.sqrt(ux * ux + uy * uy)
-                        f = 1.0 if s < 1e-12 else math.atan2(s, uz) / s
-                        dx[0] = f * uy
-                        dx[1] = -f * ux
-                        aux[A_IC] += dx[0]
-                        aux[A_IC + 1] += dx[1]
-                    if tilt_reset:
-                        # the phase moved the tilt by more than 3σ of its covariance (at least
-                        # 2°): the first sample was moving; start the attitude over from here
-                        c2 = aux[A_IC] ** 2 + aux[A_IC + 1] ** 2
-                        tilt_reset = c2 > max(4.5 * (p[0, 0] + p[1, 1]), 0.0012)
-                    if tilt_reset:
-                        # end of the phase: the attitude covariance as at the start, the
-                        # low-pass in steady state on the mean, the heading taken anew
-                        for i in range(3):
-                            for j in range(6):
-                                p[i, j] = 0.0
-                                p[j, i] = 0.0
-                        p[0, 0] = prm[TILT_INIT] ** 2
-                        p[1, 1] = prm[TILT_INIT] ** 2
-                        p[2, 2] = prm[HEADING_INIT] ** 2 if use_mag else prm[TILT_INIT] ** 2
-                        for i in range(3):
-                            aux[A_S1 + i] = (1.0 - lb0) * aux[A_IM + i]
-                            aux[A_S2 + i] = (lb0 - la2) * aux[A_IM + i]
-                        aux[A_HEAD_INIT] = 0.0
-                        aux[A_MAG_INIT] = 0.0  # the field's dip was seen through the old tilt
+                if averaging:  # no tilt update from the first samples' low-pass
+                    tilt_reset = average_tilt(aux, p, dx, tilt_reset, prm, use_mag, lb0, la2)
                 elif abs(ln - g0) > acc_reject:  # sustained acceleration the low-pass kept
                     flags |= F_ACC_REJECTED
                 elif ln > 0.0:

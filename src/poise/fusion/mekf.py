@@ -96,14 +96,14 @@ case of this one with a single axis, ``F = [[1, -Δt], [0, 1]]`` and ``Q = Δt �
 from __future__ import annotations
 
 import math
-from dataclasses import astuple, dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from poise.conventions import GRAVITY
 from poise.fusion import _mag_calib_kernels as MC
 from poise.fusion import _mekf_kernels as K
+from poise.fusion._mekf_params import MekfParams
 from poise.fusion._mekf_rts import rts_backward_impl
 from poise.fusion.base import DEFAULT_GYR_HOLD_MAX, FLAG_NAMES, AttitudeFilter, FilterResult
 from poise.fusion.registry import register
@@ -120,185 +120,6 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class MekfParams:
-    r"""Tuning of :class:`Mekf` and :class:`MekfSmoother` (SI units).
-
-    The defaults come from sensor physics and the published VQF defaults, not from a search
-    on benchmark data; the noise densities of the measurements include their unmodelled,
-    time-correlated errors as :math:`\sigma\sqrt{2\tau_c}` (module docstring).
-
-    Attributes
-    ----------
-    gyr_noise : float
-        Gyro white noise density σ_g in rad/s/√Hz (default 0.001 ≈ 0.06 °/s/√Hz, a few times a
-        MEMS datasheet value to cover quantisation and vibration).
-    gyr_rate_noise : float
-        Rate-proportional gyro error density κ in 1/√Hz (scale factor, misalignment,
-        g-sensitivity; default 0.01: a 0.3 % error over a 10 s correction horizon).
-    bias_rw : float
-        Bias random walk σ_b in rad/s²/√Hz (default 1e-4: 0.06 °/s in 100 s).
-    bias_init : float
-        Initial bias standard deviation in rad/s (default 0.01 ≈ 0.6 °/s).
-    bias_clip : float
-        Bias estimate limit per axis in rad/s (default 0.087 ≈ 5 °/s).
-    tilt_init, heading_init : float
-        Initial tilt and heading standard deviations in rad (defaults 0.1 and 0.2).
-    acc_tau : float
-        Time constant in s of the inertial-frame accelerometer low-pass (default 3, as VQF).
-    acc_noise : float
-        Equivalent white noise density of the low-passed gravity direction in rad/√Hz
-        (default 0.015 ≈ 0.5° correlated over 3 s).
-    acc_reject : float
-        |‖f_lp‖ − g| in m/s² above which the tilt update is skipped: a sustained acceleration
-        the low-pass did not average out (default 0.5; a vertical one, or ≈ 3 m/s² horizontally).
-    acc_min_norm : float
-        ‖a‖ in m/s² below which a sample is invalid (zero or free fall; default 1.0).
-    acc_range : float
-        Saturation: a component with magnitude ≥ this (m/s²) makes the sample invalid
-        (default inf: no check; set it to the sensor's full scale).
-    gravity : float
-        Local gravity in m/s² (default :data:`poise.conventions.GRAVITY`).
-    mag_noise : float
-        Equivalent white noise density of the field's heading in rad/√Hz, including field
-        inhomogeneity and calibration residue (default 0.128 ≈ 3° correlated over 3 s).
-    declination : float
-        Heading of the field's horizontal part, rad east of the frame's north (default 0:
-        the output refers to magnetic north).
-    mag_norm_th : float
-        Relative field-norm deviation that marks a disturbance (default 0.1).
-    mag_dip_th : float
-        Dip-angle deviation in rad that marks a disturbance (default 0.175 ≈ 10°).
-    mag_cur_tau, mag_ref_tau : float
-        Time constants in s of the current and the reference field statistics (defaults
-        0.05 and 20).
-    mag_new_time : float
-        Time in s a disturbed but consistent field must persist (while turning) to become the
-        new reference (default 20).
-    mag_new_min_gyr : float
-        Rate in rad/s above which that time counts (default 0.35 ≈ 20 °/s).
-    mag_max_reject : float
-        Longest magnetic disturbance rejection in s; then the field becomes the new
-        reference (default 60).
-    rest_gyr_th, rest_acc_th : float
-        Rest thresholds on the gyro (rad/s) and accelerometer (m/s²) deviations (defaults
-        0.035 ≈ 2 °/s and 0.5).
-    rest_time : float
-        Time in s the rest conditions must hold (default 1.5).
-    rest_tau : float
-        Time constant in s of the rest low-pass filters (default 0.5).
-    rest_noise : float
-        Noise density in rad/s/√Hz of the zero-rate pseudo-measurement (default 0.002).
-    acc_init_average : bool
-        Average the accelerometer over the first ``acc_tau`` s after initialisation (default
-        True). In that phase the tilt is, every sample, the tilt of the mean Earth-frame
-        specific force since the start (no Kalman update: the samples of a swing are not
-        independent measurements); at its end, if the phase moved the tilt by more than 3σ of
-        its covariance (and at least 2°), the first sample was taken in motion, and the
-        attitude covariance, the low-pass, the heading and the field statistics start over
-        from the mean. A filter started on a swinging pendulum (synthetic, 12 trials) then
-        has 9.9° mean total RMSE instead of 26.6° (VQF 9.0°), and its bias estimate stays
-        within 1.1 °/s of the truth instead of drifting with the error; BROAD's shared trials
-        (all start still) change by less than 0.03°.
-    mag_calibration : bool
-        Estimate a hard-iron offset online (a field offset fixed to the board) and remove it
-        before the heading update (:mod:`poise.fusion._mag_calib_kernels`). Default False:
-        it has not earned its place yet. It removes a board-fixed offset (tests) and lowers
-        BROAD's attached-magnet trial from 1.71° to 1.11° total RMSE (the other shared
-        trials unchanged), but on the synthetic suite's ``attached_magnet`` (20 seeds,
-        ``poise bench synthetic``) the disturbance rejection alone does better, 1.64° mean
-        against 1.84° with it: the first fit after a magnet appears is a few µT off. An
-        offset set with :meth:`Mekf.set_mag_offset` is removed either way.
-    mag_cal_window, mag_cal_fast_window : float
-        Lengths in s of the slow and the fast sphere-fit windows (defaults 30 and 4, at most
-        60: the slow one for a low-noise offset, the fast one to follow a magnet that appears
-        or goes within a few seconds of turning).
-    mag_cal_fit_th : float
-        Largest relative rms residual of the sphere fit, ``rms(|m − b| − r) / r``, for a fit
-        to be used (default 0.05: a consumer magnetometer's noise of about 1 % of the Earth
-        field plus a few % of indoor inhomogeneity; an Earth-fixed magnet does not fit).
-    mag_cal_min_spread : float
-        Smallest rms spread of the window's samples along their least-spread direction,
-        relative to r, for a fit to be used (default 0.1: turns of tens of degrees about at
-        least two axes — hand motion of ±50° roll and ±40° pitch gives 0.1–0.25, a full
-        tumble 0.58).
-    mag_cal_min_gain : float
-        How much better, as a relative rms of the field norm, a fit must explain the samples
-        than the offset in use to replace it (default 0.05: an offset of ≈ 10 % of the field,
-        a magnet at ≈ 2 cm, turned through ±40°). Smaller offsets are left to the
-        disturbance rejection: indoor inhomogeneity fits offsets of a few % on a calibrated
-        sensor (0.03 adopts a 2 µT offset on BROAD's tapping trial and costs 0.3° there; no
-        shared trial without a magnet adopts one at 0.05).
-    """
-
-    gyr_noise: float = 0.001
-    gyr_rate_noise: float = 0.01
-    bias_rw: float = 1e-4
-    bias_init: float = 0.01
-    bias_clip: float = 0.087
-    tilt_init: float = 0.1
-    heading_init: float = 0.2
-    acc_tau: float = 3.0
-    acc_noise: float = 0.015
-    acc_reject: float = 0.5
-    acc_min_norm: float = 1.0
-    acc_range: float = math.inf
-    gravity: float = GRAVITY
-    mag_noise: float = 0.128
-    declination: float = 0.0
-    mag_norm_th: float = 0.1
-    mag_dip_th: float = 0.175
-    mag_cur_tau: float = 0.05
-    mag_ref_tau: float = 20.0
-    mag_new_time: float = 20.0
-    mag_new_min_gyr: float = 0.35
-    mag_max_reject: float = 60.0
-    rest_gyr_th: float = 0.035
-    rest_acc_th: float = 0.5
-    rest_time: float = 1.5
-    rest_tau: float = 0.5
-    rest_noise: float = 0.002
-    mag_calibration: bool = False
-    mag_cal_window: float = 30.0
-    mag_cal_fast_window: float = 4.0
-    mag_cal_fit_th: float = 0.05
-    mag_cal_min_spread: float = 0.1
-    mag_cal_min_gain: float = 0.05
-    acc_init_average: bool = True
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if not isinstance(v, (int, float)) or math.isnan(v):
-                raise ValueError(f"MekfParams.{f.name} must be a number; got {v!r}")
-            if f.name == "declination":
-                if not math.isfinite(v):
-                    raise ValueError(f"MekfParams.declination must be finite; got {v!r}")
-            elif f.name in ("mag_cal_window", "mag_cal_fast_window") and not (
-                MC.BLOCK <= v <= MC.BLOCK * MC.N_BLOCKS
-            ):
-                raise ValueError(
-                    f"MekfParams.{f.name} must be between {MC.BLOCK} and "
-                    f"{MC.BLOCK * MC.N_BLOCKS} s; got {v!r}"
-                )
-            elif f.name in ("mag_calibration", "acc_init_average"):
-                if not isinstance(v, bool) and v not in (0, 1):
-                    raise ValueError(f"MekfParams.{f.name} must be a bool; got {v!r}")
-            elif f.name in ("gyr_rate_noise",):
-                if v < 0:
-                    raise ValueError(f"MekfParams.{f.name} must be ≥ 0; got {v!r}")
-            elif not v > 0:
-                raise ValueError(f"MekfParams.{f.name} must be > 0; got {v!r}")
-
-    def packed(self) -> Array:
-        """The parameters as the kernel's float64 vector (order of the fields)."""
-        return np.array(astuple(self), dtype=np.float64)
-
-
-# layout guard: the packed vector's order is the kernel's index constants (not an input check)
-assert [getattr(K, f.name.upper()) for f in fields(MekfParams)] == list(range(K.N_PRM))  # noqa: S101
 
 
 @dataclass
