@@ -1,7 +1,10 @@
 """poise's filters beside VQF and imufusion on the synthetic disturbance suite (exact truth).
 
 Run:  python benchmarks/bench_synthetic.py [--seeds 5] [--duration 60] [--variant consumer]
-      [--filters mekf complementary] [--peers vqf fusion] [--json FILE]
+      [--filters mekf complementary] [--peers vqf fusion] [--magcal] [--json FILE]
+
+``--magcal`` adds ``mekf-magcal``: the MEKF with its online hard-iron calibration switched on
+(``MekfParams(mag_calibration=True)``; off by default), 9-D, beside the default ``mekf``.
 
 Builds every category of :mod:`poise.fusion.synthetic` (attached and room magnets, office
 field gradient, taps, vibration, fast rotation, rests, pendulum, stale pendulum) for seeds
@@ -41,10 +44,16 @@ def main() -> None:
     ap.add_argument("--categories", nargs="*", default=list(CATEGORIES))
     ap.add_argument("--filters", nargs="*", default=["mekf", "complementary"])
     ap.add_argument("--peers", nargs="*", default=["vqf", "fusion"])
+    ap.add_argument("--magcal", action="store_true", help="add mekf with mag_calibration on")
     ap.add_argument("--json", help="write all scores as JSON")
     args = ap.parse_args()
 
     ests = default_estimators(args.filters, args.peers, dims=(9, 6))
+    if args.magcal:
+        from poise.fusion.estimators import FilterEstimator
+        from poise.fusion.mekf import MekfParams
+
+        ests.append(FilterEstimator("mekf", MekfParams(mag_calibration=True), label="mekf-magcal"))
     t0 = time.perf_counter()
     res = run_synthetic(
         ests,
