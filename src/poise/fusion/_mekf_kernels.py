@@ -23,14 +23,16 @@ from poise.fusion._ahrs_common import tilt_quat
 from poise.fusion._mekf_init import average_add, average_start, average_tilt
 from poise.fusion._mekf_layout import *  # the layout, re-exported (pyproject: F403/F405)
 from poise.fusion._mekf_math import (  # noqa: F401 - re-exported helpers
+    _atan2,
     _qexp,
+    _qnormalize_near,
     _rot,
     _rotate_aux,
     _rotq,
     _scalar_update,
     butter2_coefficients,
 )
-from poise.rotation.kernels import qmul, qnormalize
+from poise.rotation.kernels import qmul
 
 #: LLVM fast-math flags of the batch kernel: contraction (FMA), reassociation, reciprocal and
 #: approximate-function use — not ``nnan``/``ninf``, so the NaN/Inf input checks stay exact.
@@ -61,7 +63,7 @@ def _inject(q, b, dx, clip, aux):  # noqa: ANN001, ANN201
     """
     ew, ex, ey, ez = _qexp(dx[0], dx[1], dx[2])
     w, x, y, z = qmul(ew, ex, ey, ez, q[0], q[1], q[2], q[3])
-    w, x, y, z = qnormalize(w, x, y, z)
+    w, x, y, z = _qnormalize_near(w, x, y, z)
     q[0] = w
     q[1] = x
     q[2] = y
@@ -69,7 +71,8 @@ def _inject(q, b, dx, clip, aux):  # noqa: ANN001, ANN201
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotq(ew, ex, ey, ez)
     _rotate_aux(aux, A_S1, r00, r01, r02, r10, r11, r12, r20, r21, r22)
     _rotate_aux(aux, A_S2, r00, r01, r02, r10, r11, r12, r20, r21, r22)
-    _rotate_aux(aux, A_IM, r00, r01, r02, r10, r11, r12, r20, r21, r22)
+    if aux[A_IT] >= 0.0:  # the initial averaging phase's mean (unused after it)
+        _rotate_aux(aux, A_IM, r00, r01, r02, r10, r11, r12, r20, r21, r22)
     for j in range(3):
         v = b[j] + dx[3 + j]
         if v > clip:
@@ -81,7 +84,18 @@ def _inject(q, b, dx, clip, aux):  # noqa: ANN001, ANN201
         dx[j] = 0.0
 
 
-@njit(cache=True, fastmath=_FASTMATH)
+@njit(cache=True, inline="always")
+def _m_row(p, i, a):  # noqa: ANN001, ANN201
+    """Row ``i`` of the prediction's new P_θb, ``M = P_θb − A P_bb``, from row ``a`` of A."""
+    a0, a1, a2 = a
+    return (
+        p[i, 3] - (a0 * p[3, 3] + a1 * p[4, 3] + a2 * p[5, 3]),
+        p[i, 4] - (a0 * p[3, 4] + a1 * p[4, 4] + a2 * p[5, 4]),
+        p[i, 5] - (a0 * p[3, 5] + a1 * p[4, 5] + a2 * p[5, 5]),
+    )
+
+
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
 def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
     gyr,  # noqa: ANN001
     acc,  # noqa: ANN001
@@ -135,12 +149,8 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
     cal_gain = prm[MAG_CAL_MIN_GAIN]
     store = st_q_prior.shape[0] == n
     vary = dts.shape[0] > 1
-    pcol = np.empty(6)
-    kcol = np.empty(6)
     mwin = np.empty(MC.NW)
     dx = np.zeros(6)
-    mm = np.empty((3, 3))
-    am = np.empty((3, 3))
 
     clip = prm[BIAS_CLIP]
     acc_reject = prm[ACC_REJECT]
@@ -203,7 +213,7 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                 wx, wy, wz = vgx - b[0], vgy - b[1], vgz - b[2]
                 ew, ex, ey, ez = _qexp(wx * h, wy * h, wz * h)
                 w, x, y, z = qmul(q[0], q[1], q[2], q[3], ew, ex, ey, ez)
-                w, x, y, z = qnormalize(w, x, y, z)
+                w, x, y, z = _qnormalize_near(w, x, y, z)
                 q[0] = w
                 q[1] = x
                 q[2] = y
@@ -213,28 +223,27 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                 if gap_var > 0.0:
                     qa += gap_var * w2
                 r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(q)
-                am[0, 0], am[0, 1], am[0, 2] = r00 * h, r01 * h, r02 * h
-                am[1, 0], am[1, 1], am[1, 2] = r10 * h, r11 * h, r12 * h
-                am[2, 0], am[2, 1], am[2, 2] = r20 * h, r21 * h, r22 * h
                 # A = R h;  M = P_θb − A P_bb (new P_θb);  P_θθ ← P_θθ − A P_bθ − M Aᵀ
+                # (A and M as tuples: registers, not reloaded after each store into P)
+                am = (
+                    (r00 * h, r01 * h, r02 * h),
+                    (r10 * h, r11 * h, r12 * h),
+                    (r20 * h, r21 * h, r22 * h),
+                )
+                mm = (_m_row(p, 0, am[0]), _m_row(p, 1, am[1]), _m_row(p, 2, am[2]))
                 for i in range(3):
-                    a0, a1, a2 = am[i, 0], am[i, 1], am[i, 2]
-                    for j in range(3):
-                        mm[i, j] = p[i, 3 + j] - (
-                            a0 * p[3, 3 + j] + a1 * p[4, 3 + j] + a2 * p[5, 3 + j]
-                        )
-                for i in range(3):
-                    a0, a1, a2 = am[i, 0], am[i, 1], am[i, 2]
+                    a0, a1, a2 = am[i]
+                    m0, m1, m2 = mm[i]
                     for j in range(i, 3):
                         n1 = a0 * p[3, j] + a1 * p[4, j] + a2 * p[5, j]
-                        n2 = mm[i, 0] * am[j, 0] + mm[i, 1] * am[j, 1] + mm[i, 2] * am[j, 2]
+                        n2 = m0 * am[j][0] + m1 * am[j][1] + m2 * am[j][2]
                         v = p[i, j] - n1 - n2
                         p[i, j] = v
                         p[j, i] = v
                 for i in range(3):
                     for j in range(3):
-                        p[i, 3 + j] = mm[i, j]
-                        p[3 + j, i] = mm[i, j]
+                        p[i, 3 + j] = mm[i][j]
+                        p[3 + j, i] = mm[i][j]
             for i in range(3):
                 p[i, i] += qa
                 p[3 + i, 3 + i] += q_bias
@@ -340,8 +349,8 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
 
                     zx = f * uy
                     zy = -f * ux
-                    _scalar_update(p, dx, 0, zx, r_acc, 0, pcol, kcol)
-                    _scalar_update(p, dx, 1, zy - dx[1], r_acc, 0, pcol, kcol)
+                    _scalar_update(p, dx, 0, zx, r_acc, 0)
+                    _scalar_update(p, dx, 1, zy - dx[1], r_acc, 0)
 
         # ---- magnetometer: disturbance detection and heading-only update ------------------
         # (not on a tilt reset's sample: its field would be seen through the old tilt)
@@ -373,7 +382,7 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                 ey_ = r10 * mx + r11 * my + r12 * mz
                 ez_ = r20 * mx + r21 * my + r22 * mz
                 hh = math.sqrt(ex_ * ex_ + ey_ * ey_)
-                dip = math.atan2(-ez_, hh)
+                dip = _atan2(-ez_, hh)
                 if aux[A_MAG_INIT] == 0.0:
                     aux[A_MCUR_N] = mn
                     aux[A_MCUR_D] = dip
@@ -427,7 +436,7 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                     aux[A_MREF_D] += k_ref * (cd - aux[A_MREF_D])
                     if hh > 1e-9 * mn:
                         # rotation about Earth up taking the field's heading to the declination
-                        zh = math.atan2(ex_, ey_) - prm[DECLINATION]
+                        zh = _atan2(ex_, ey_) - prm[DECLINATION]
                         if zh > math.pi:
                             zh -= 2.0 * math.pi
                         elif zh < -math.pi:
@@ -438,14 +447,14 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                         else:
                             rat = mn / hh
                             r = r_mag0 * rat * rat
-                            _scalar_update(p, dx, 2, zh - dx[2], r, 2, pcol, kcol)
+                            _scalar_update(p, dx, 2, zh - dx[2], r, 2)
 
         # ---- rest: zero-rate pseudo-measurement on the bias -------------------------------
         if rest:
             flags |= F_REST
-            _scalar_update(p, dx, 3, gx - b[0] - dx[3], r_rest, 3, pcol, kcol)
-            _scalar_update(p, dx, 4, gy - b[1] - dx[4], r_rest, 3, pcol, kcol)
-            _scalar_update(p, dx, 5, gz - b[2] - dx[5], r_rest, 3, pcol, kcol)
+            _scalar_update(p, dx, 3, gx - b[0] - dx[3], r_rest, 3)
+            _scalar_update(p, dx, 4, gy - b[1] - dx[4], r_rest, 3)
+            _scalar_update(p, dx, 5, gz - b[2] - dx[5], r_rest, 3)
 
         nonzero = False
         for i in range(6):

@@ -6,9 +6,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
-from poise.rotation.kernels import qexp_rotvec
+from poise.rotation.kernels import qexp_rotvec, qnormalize
 
 
 @njit(cache=True)
@@ -24,25 +25,47 @@ def butter2_coefficients(tau, dt):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True, inline="always")
-def _scalar_update(p, dx, i, innov, r, first_row, pcol, kcol):  # noqa: ANN001, ANN201
+def _scalar_update(p, dx, i, innov, r, first_row):  # noqa: ANN001, ANN201
     """Scalar measurement ``z = δx[i] + v`` (var ``r``) with gain rows < ``first_row`` zeroed.
 
     Joseph form for a selector ``H = e_iᵀ`` and any gain ``K``:
-    ``P' = P − K pᵀ − p Kᵀ + (P_ii + r) K Kᵀ`` with ``p = P e_i``; exact and symmetric.
+    ``P' = P − K pᵀ − p Kᵀ + (P_ii + r) K Kᵀ`` with ``p = P e_i``; exact and symmetric. The
+    block of rows and columns < ``first_row`` is unchanged (``K`` is zero there) and skipped;
+    ``p`` and ``K`` are tuples (registers: no reloads after each store into ``P``).
     """
-    s = p[i, i] + r
+    pc = (p[0, i], p[1, i], p[2, i], p[3, i], p[4, i], p[5, i])
+    s = pc[i] + r
+    g = 1.0 / s
+    kc = (
+        pc[0] * g if first_row <= 0 else 0.0,
+        pc[1] * g if first_row <= 1 else 0.0,
+        pc[2] * g if first_row <= 2 else 0.0,
+        pc[3] * g,
+        pc[4] * g,
+        pc[5] * g,
+    )
+    for j in range(first_row, 6):
+        dx[j] += kc[j] * innov
     for j in range(6):
-        pcol[j] = p[j, i]
-        kcol[j] = pcol[j] / s if j >= first_row else 0.0
-    for j in range(6):
-        dx[j] += kcol[j] * innov
-    for j in range(6):
-        kj = kcol[j]
-        pj = pcol[j]
-        for m in range(j, 6):
-            v = p[j, m] - kj * pcol[m] - pj * kcol[m] + s * kj * kcol[m]
+        kj = kc[j]
+        pj = pc[j]
+        for m in range(max(j, first_row), 6):
+            v = p[j, m] - kj * pc[m] - pj * kc[m] + s * kj * kc[m]
             p[j, m] = v
             p[m, j] = v
+
+
+@njit(cache=True, inline="always")
+def _qnormalize_near(w, x, y, z):  # noqa: ANN001, ANN201
+    """``(w, x, y, z)`` normalised: for ``|q|²`` within 1e-10 of 1 (a product of unit
+    quaternions) by one Newton step for ``1/|q|`` (error below 1e-20, no sqrt or division),
+    else exactly (:func:`~poise.rotation.kernels.qnormalize`)."""
+    n2 = w * w + x * x + y * y + z * z
+    d = n2 - 1.0
+    if abs(d) < 1e-10:
+        f = 1.0 - 0.5 * d
+        return w * f, x * f, y * f, z * f
+    return qnormalize(w, x, y, z)
 
 
 @njit(cache=True, inline="always")
@@ -86,3 +109,32 @@ def _rotate_aux(aux, i0, r00, r01, r02, r10, r11, r12, r20, r21, r22):  # noqa: 
     aux[i0] = r00 * x + r01 * y + r02 * z
     aux[i0 + 1] = r10 * x + r11 * y + r12 * z
     aux[i0 + 2] = r20 * x + r21 * y + r22 * z
+
+
+#: atan(j/8), j = 0…8: the table points of :func:`_atan2`.
+_ATAN_J8 = np.arctan(np.arange(9) / 8.0)
+
+
+@njit(cache=True, inline="always")
+def _atan2(y, x):  # noqa: ANN001, ANN201
+    """``atan2(y, x)`` for finite ``y, x`` (absolute error ~3e-16, as ``math.atan2`` within
+    rounding), inlined: with ``t = min/max`` of ``|y|, |x|`` in [0, 1] and the table point
+    ``c = j/8`` nearest to it, ``atan t = atan c + atan r``, ``r = (t − c)/(1 + t c)``,
+    ``|r| ≤ 1/16``, whose Taylor series to ``r¹³`` is exact to 1e-18; then the octant."""
+    ay = abs(y)
+    ax = abs(x)
+    num = min(ay, ax)
+    den = max(ay, ax)
+    if den == 0.0:
+        return math.atan2(y, x)
+    j = int(num / den * 8.0 + 0.5)
+    c = j * 0.125
+    r = (num - c * den) / (den + c * num)
+    z = r * r
+    s = z * (1 / 5 + z * (-1 / 7 + z * (1 / 9 + z * (-1 / 11 + z * (1 / 13)))))
+    a = _ATAN_J8[j] + (r + r * z * (-1 / 3 + s))
+    if ay > ax:
+        a = 0.5 * math.pi - a
+    if x < 0.0:
+        a = math.pi - a
+    return math.copysign(a, y)
