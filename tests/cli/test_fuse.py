@@ -306,3 +306,20 @@ def test_covariance_is_refused_for_a_filter_without_it(log_csv: Path, tmp_path: 
     r = _run(log_csv, "--filter", "mahony", "-o", tmp_path / "o.csv", "--covariance", "-q")
     assert r.exit_code == 2
     assert "reports no covariance" in r.output
+
+
+def test_chunked_run_keeps_the_extras_only_when_asked(
+    log_csv: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    data = fuse_mod.load_fuse_input(log_csv)
+    cls = get_filter("mekf")
+    kw = dict(frame=Frame.ENU, use_mag=True)
+    q1, _, one = fuse_mod.run_filter(cls, cls.params_type(), data, show_progress=False,
+                                     keep_extra=True, **kw)  # fmt: skip
+    monkeypatch.setattr(fuse_mod, "CHUNK", 300)
+    q2, _, chunked = fuse_mod.run_filter(cls, cls.params_type(), data, show_progress=True,
+                                         keep_extra=True, **kw)  # fmt: skip
+    np.testing.assert_array_equal(q1, q2)
+    assert set(chunked) == set(one) and len(chunked["p_diag"]) == len(q1)
+    np.testing.assert_array_equal(chunked["p_att_offdiag"], one["p_att_offdiag"])
+    assert fuse_mod.run_filter(cls, cls.params_type(), data, show_progress=True, **kw)[2] == {}

@@ -165,9 +165,11 @@ def run_filter(
     show_progress: bool | None = None,
     max_gap: float | None = None,
     gyr_hold_max: float | None = None,
+    keep_extra: bool = False,
 ) -> tuple[Array, dict[str, NDArray[np.bool_]], dict[str, Array]]:
-    """Run filter class ``cls``; returns quaternions (N, 4) in ``frame``, the flags and the
-    result's per-sample ``extra`` arrays (e.g. the MEKF's covariance), chunks concatenated.
+    """Run filter class ``cls``; returns quaternions (N, 4) in ``frame``, the flags and, with
+    ``keep_extra``, the result's per-sample ``extra`` arrays (e.g. the MEKF's covariance;
+    chunks concatenated), else an empty dict (they cost ≈ 100 bytes per sample).
 
     The filter integrates each sample over ``data.periods`` when given (else ``data.dt``).
     Online filters are run in chunks (state carried) when the input is long, printing
@@ -191,7 +193,7 @@ def run_filter(
             progress(f"fuse: {n} samples in one offline pass …")
         res = f.run(data.gyr, data.acc, mag, dt=per)
         ext = {k: v for k, v in res.extra.items() if getattr(v, "shape", (0,))[0] == n}
-        return res.quat, dict(res.flags), ext
+        return res.quat, dict(res.flags), ext if keep_extra else {}
     quats: list[Array] = []
     flags: dict[str, list[NDArray[np.bool_]]] = {}
     extras: dict[str, list[Array]] = {}
@@ -207,7 +209,7 @@ def run_filter(
         quats.append(res.quat)
         for k, v in res.flags.items():
             flags.setdefault(k, []).append(np.asarray(v, dtype=bool))
-        for k, v in res.extra.items():
+        for k, v in res.extra.items() if keep_extra else ():
             if getattr(v, "shape", (0,))[0] == stop - start:
                 extras.setdefault(k, []).append(v)
         el = time.perf_counter() - t0
@@ -406,6 +408,7 @@ def fuse(
             show_progress=False if quiet else None,
             max_gap=max_gap,
             gyr_hold_max=gyr_hold_max,
+            keep_extra=covariance,
         )
         secs = time.perf_counter() - t0
     cols = None
