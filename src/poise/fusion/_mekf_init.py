@@ -59,23 +59,23 @@ def average_add(aux, ex, ey, ez, h, tau):  # noqa: ANN001, ANN201
 
 @njit(cache=True, inline="always")
 def average_tilt(aux, p, dx, end, prm, use_mag, lb0, la2):  # noqa: ANN001, ANN201
-    """Write the tilt of the mean into ``dx`` and, at the phase's ``end``, start over when the
-    phase moved the tilt by more than 3σ; returns True when it did (a reset)."""
+    """The tilt of the mean written into ``dx`` (a 6-tuple) and, at the phase's ``end``, start
+    over when the phase moved the tilt by more than 3σ; returns the new ``dx`` and True when it
+    did (a reset, which writes the Earth-frame low-pass states and init flags into ``aux``)."""
     mx, my, mz = aux[A_IM], aux[A_IM + 1], aux[A_IM + 2]
     mnorm = math.sqrt(mx * mx + my * my + mz * mz)
     if mnorm > 0.0:
         ux, uy, uz = mx / mnorm, my / mnorm, mz / mnorm
         s = math.sqrt(ux * ux + uy * uy)
         f = 1.0 if s < 1e-12 else math.atan2(s, uz) / s
-        dx[0] = f * uy
-        dx[1] = -f * ux
+        dx = (f * uy, -f * ux, dx[2], dx[3], dx[4], dx[5])
         aux[A_IC] += dx[0]
         aux[A_IC + 1] += dx[1]
     if not end:
-        return False
+        return dx, False
     c2 = aux[A_IC] ** 2 + aux[A_IC + 1] ** 2
     if c2 <= max(4.5 * (p[0, 0] + p[1, 1]), MIN_RESET2):
-        return False
+        return dx, False
     for i in range(3):
         for j in range(6):
             p[i, j] = 0.0
@@ -89,4 +89,4 @@ def average_tilt(aux, p, dx, end, prm, use_mag, lb0, la2):  # noqa: ANN001, ANN2
         aux[A_S2 + i] = (lb0 - la2) * aux[A_IM + i]
     aux[A_HEAD_INIT] = 0.0
     aux[A_MAG_INIT] = 0.0  # the field's dip was seen through the old tilt
-    return True
+    return dx, True

@@ -24,9 +24,11 @@ from poise.fusion._mekf_init import average_add, average_start, average_tilt
 from poise.fusion._mekf_layout import *  # the layout, re-exported (pyproject: F403/F405)
 from poise.fusion._mekf_math import (  # noqa: F401 - re-exported helpers
     _atan2,
+    _m_row,
     _qexp,
     _qnormalize_near,
     _rot,
+    _rot3,
     _rotate_aux,
     _rotq,
     _scalar_update,
@@ -55,44 +57,31 @@ def initial_covariance_impl(prm, use_mag, p):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True, inline="always")
-def _inject(q, b, dx, clip, aux):  # noqa: ANN001, ANN201
-    """q ← exp(δθ) ⊗ q (Earth-frame error), b ← b + δb (clipped per axis); δx ← 0.
-
-    The Earth-frame accelerometer low-pass states are rotated with the attitude, so they stay
-    expressed in the (corrected) estimated Earth frame.
-    """
-    ew, ex, ey, ez = _qexp(dx[0], dx[1], dx[2])
-    w, x, y, z = qmul(ew, ex, ey, ez, q[0], q[1], q[2], q[3])
-    w, x, y, z = _qnormalize_near(w, x, y, z)
-    q[0] = w
-    q[1] = x
-    q[2] = y
-    q[3] = z
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotq(ew, ex, ey, ez)
-    _rotate_aux(aux, A_S1, r00, r01, r02, r10, r11, r12, r20, r21, r22)
-    _rotate_aux(aux, A_S2, r00, r01, r02, r10, r11, r12, r20, r21, r22)
-    if aux[A_IT] >= 0.0:  # the initial averaging phase's mean (unused after it)
-        _rotate_aux(aux, A_IM, r00, r01, r02, r10, r11, r12, r20, r21, r22)
-    for j in range(3):
-        v = b[j] + dx[3 + j]
-        if v > clip:
-            v = clip
-        elif v < -clip:
-            v = -clip
-        b[j] = v
-    for j in range(6):
-        dx[j] = 0.0
+def _clip(v, c):  # noqa: ANN001, ANN201
+    """``v`` clipped to ``[-c, c]``."""
+    if v > c:
+        return c
+    if v < -c:
+        return -c
+    return v
 
 
 @njit(cache=True, inline="always")
-def _m_row(p, i, a):  # noqa: ANN001, ANN201
-    """Row ``i`` of the prediction's new P_θb, ``M = P_θb − A P_bb``, from row ``a`` of A."""
-    a0, a1, a2 = a
-    return (
-        p[i, 3] - (a0 * p[3, 3] + a1 * p[4, 3] + a2 * p[5, 3]),
-        p[i, 4] - (a0 * p[3, 4] + a1 * p[4, 4] + a2 * p[5, 4]),
-        p[i, 5] - (a0 * p[3, 5] + a1 * p[4, 5] + a2 * p[5, 5]),
-    )
+def _inject(q, b, dx, clip, s1, s2, aux):  # noqa: ANN001, ANN201
+    """``(q, b, s1, s2)`` after q ← exp(δθ) ⊗ q (Earth-frame error), b ← b + δb (clipped per
+    axis), all 3- and 4-tuples.
+
+    The Earth-frame accelerometer low-pass states ``s1, s2`` are rotated with the attitude, so
+    they stay expressed in the (corrected) estimated Earth frame.
+    """
+    ew, ex, ey, ez = _qexp(dx[0], dx[1], dx[2])
+    w, x, y, z = qmul(ew, ex, ey, ez, q[0], q[1], q[2], q[3])
+    rm = _rotq(ew, ex, ey, ez)
+    if aux[A_IT] >= 0.0:  # the initial averaging phase's mean (unused after it)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = rm
+        _rotate_aux(aux, A_IM, r00, r01, r02, r10, r11, r12, r20, r21, r22)
+    bx, by, bz = _clip(b[0] + dx[3], clip), _clip(b[1] + dx[4], clip), _clip(b[2] + dx[5], clip)
+    return _qnormalize_near(w, x, y, z), (bx, by, bz), _rot3(rm, s1), _rot3(rm, s2)
 
 
 @njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
@@ -122,7 +111,8 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
     st_p_prior,  # noqa: ANN001
     st_p_post,  # noqa: ANN001
 ):
-    r"""Run the MEKF over ``N`` samples, updating ``q, b, p, aux`` in place.
+    r"""Run the MEKF over ``N`` samples, updating ``q, b, p, aux`` in place (``q``, ``b``,
+    ``δx`` and most of ``aux`` are held in locals in the loop and written back at its end).
 
     ``dts`` holds one sample period (used for every sample) or ``N``. A period above
     ``max_gap`` is a gap (flag ``F_GAP``): everything that acts over the step uses
@@ -150,7 +140,14 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
     store = st_q_prior.shape[0] == n
     vary = dts.shape[0] > 1
     mwin = np.empty(MC.NW)
-    dx = np.zeros(6)
+    dx = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    # P as a flat view: constant offsets from one base, which the compiler sees do not alias
+    # (2-D indexing scales by a run-time row length, so every store into P may hit any entry)
+    pf = p.reshape(36)
+    qt = (q[0], q[1], q[2], q[3])
+    bt = (b[0], b[1], b[2])
+    s1 = (aux[A_S1], aux[A_S1 + 1], aux[A_S1 + 2])  # the Earth-frame low-pass states
+    s2 = (aux[A_S2], aux[A_S2 + 1], aux[A_S2 + 2])
 
     clip = prm[BIAS_CLIP]
     acc_reject = prm[ACC_REJECT]
@@ -210,19 +207,15 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
             qa = q_att
             if use:
                 hk = h
-                wx, wy, wz = vgx - b[0], vgy - b[1], vgz - b[2]
+                wx, wy, wz = vgx - bt[0], vgy - bt[1], vgz - bt[2]
                 ew, ex, ey, ez = _qexp(wx * h, wy * h, wz * h)
-                w, x, y, z = qmul(q[0], q[1], q[2], q[3], ew, ex, ey, ez)
-                w, x, y, z = _qnormalize_near(w, x, y, z)
-                q[0] = w
-                q[1] = x
-                q[2] = y
-                q[3] = z
+                w, x, y, z = qmul(qt[0], qt[1], qt[2], qt[3], ew, ex, ey, ez)
+                qt = _qnormalize_near(w, x, y, z)
                 w2 = wx * wx + wy * wy + wz * wz
                 qa += kr2 * w2
                 if gap_var > 0.0:
                     qa += gap_var * w2
-                r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(q)
+                r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(qt)
                 # A = R h;  M = P_θb − A P_bb (new P_θb);  P_θθ ← P_θθ − A P_bθ − M Aᵀ
                 # (A and M as tuples: registers, not reloaded after each store into P)
                 am = (
@@ -230,29 +223,28 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                     (r10 * h, r11 * h, r12 * h),
                     (r20 * h, r21 * h, r22 * h),
                 )
-                mm = (_m_row(p, 0, am[0]), _m_row(p, 1, am[1]), _m_row(p, 2, am[2]))
+                mm = (_m_row(pf, 0, am[0]), _m_row(pf, 1, am[1]), _m_row(pf, 2, am[2]))
                 for i in range(3):
                     a0, a1, a2 = am[i]
                     m0, m1, m2 = mm[i]
                     for j in range(i, 3):
-                        n1 = a0 * p[3, j] + a1 * p[4, j] + a2 * p[5, j]
+                        n1 = a0 * pf[18 + j] + a1 * pf[24 + j] + a2 * pf[30 + j]
                         n2 = m0 * am[j][0] + m1 * am[j][1] + m2 * am[j][2]
-                        v = p[i, j] - n1 - n2
-                        p[i, j] = v
-                        p[j, i] = v
+                        v = pf[6 * i + j] - n1 - n2
+                        pf[6 * i + j] = v
+                        pf[6 * j + i] = v
                 for i in range(3):
                     for j in range(3):
-                        p[i, 3 + j] = mm[i][j]
-                        p[3 + j, i] = mm[i][j]
+                        pf[6 * i + 3 + j] = mm[i][j]
+                        pf[18 + 6 * j + i] = mm[i][j]
             for i in range(3):
-                p[i, i] += qa
-                p[3 + i, 3 + i] += q_bias
+                pf[7 * i] += qa
+                pf[21 + 7 * i] += q_bias
         if hk == 0.0:  # not propagated: R(q) still to compute (else done above)
-            r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(q)
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(qt)
         if store:
             st_h[k] = hk
-            for i in range(4):
-                st_q_prior[k, i] = q[i]
+            st_q_prior[k, 0], st_q_prior[k, 1], st_q_prior[k, 2], st_q_prior[k, 3] = qt
             for i in range(6):
                 for j in range(6):
                     st_p_prior[k, i, j] = p[i, j]
@@ -299,16 +291,12 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
         if acc_ok:
             if not initialised:
                 # the accelerometer's tilt with zero Z-Y-X yaw (as the other poise filters)
-                w, x, y, z = tilt_quat(ax, ay, az)
-                q[0], q[1], q[2], q[3] = w, x, y, z
-                r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(q)
+                qt = tilt_quat(ax, ay, az)
+                r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(qt)
                 aux[A_INIT] = 1.0
                 initial_covariance_impl(prm, use_mag, p)
-                for i in range(3):
-                    aux[A_S1 + i] = 0.0
-                    aux[A_S2 + i] = 0.0
-                aux[A_S1 + 2] = (1.0 - lb0) * an
-                aux[A_S2 + 2] = (lb0 - la2) * an
+                s1 = (0.0, 0.0, (1.0 - lb0) * an)
+                s2 = (0.0, 0.0, (lb0 - la2) * an)
                 # averaging phase (_mekf_init): the first sample's tilt is only a start
                 average_start(aux, an, prm[ACC_INIT_AVERAGE] != 0.0)
             else:
@@ -321,21 +309,23 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                 if flags & F_GAP:
                     # the frame the low-pass lives in was not followed over the gap: restart
                     # it in steady state on this sample (output = input, b2 = b0)
-                    aux[A_S1], aux[A_S2] = (1.0 - lb0) * ex_, (lb0 - la2) * ex_
-                    aux[A_S1 + 1], aux[A_S2 + 1] = (1.0 - lb0) * ey_, (lb0 - la2) * ey_
-                    aux[A_S1 + 2], aux[A_S2 + 2] = (1.0 - lb0) * ez_, (lb0 - la2) * ez_
-                lx = lb0 * ex_ + aux[A_S1]
-                ly = lb0 * ey_ + aux[A_S1 + 1]
-                lz = lb0 * ez_ + aux[A_S1 + 2]
-                aux[A_S1] = lb1 * ex_ - la1 * lx + aux[A_S2]
-                aux[A_S1 + 1] = lb1 * ey_ - la1 * ly + aux[A_S2 + 1]
-                aux[A_S1 + 2] = lb1 * ez_ - la1 * lz + aux[A_S2 + 2]
-                aux[A_S2] = lb0 * ex_ - la2 * lx
-                aux[A_S2 + 1] = lb0 * ey_ - la2 * ly
-                aux[A_S2 + 2] = lb0 * ez_ - la2 * lz
+                    s1 = ((1.0 - lb0) * ex_, (1.0 - lb0) * ey_, (1.0 - lb0) * ez_)
+                    s2 = ((lb0 - la2) * ex_, (lb0 - la2) * ey_, (lb0 - la2) * ez_)
+                lx = lb0 * ex_ + s1[0]
+                ly = lb0 * ey_ + s1[1]
+                lz = lb0 * ez_ + s1[2]
+                s1 = (
+                    lb1 * ex_ - la1 * lx + s2[0],
+                    lb1 * ey_ - la1 * ly + s2[1],
+                    lb1 * ez_ - la1 * lz + s2[2],
+                )
+                s2 = (lb0 * ex_ - la2 * lx, lb0 * ey_ - la2 * ly, lb0 * ez_ - la2 * lz)
                 ln = math.sqrt(lx * lx + ly * ly + lz * lz)
                 if averaging:  # no tilt update from the first samples' low-pass
-                    tilt_reset = average_tilt(aux, p, dx, tilt_reset, prm, use_mag, lb0, la2)
+                    dx, tilt_reset = average_tilt(aux, p, dx, tilt_reset, prm, use_mag, lb0, la2)
+                    if tilt_reset:  # the low-pass restarted (in aux) from the phase's mean
+                        s1 = (aux[A_S1], aux[A_S1 + 1], aux[A_S1 + 2])
+                        s2 = (aux[A_S2], aux[A_S2 + 1], aux[A_S2 + 2])
                 elif abs(ln - g0) > acc_reject:  # sustained acceleration the low-pass kept
                     flags |= F_ACC_REJECTED
                 elif ln > 0.0:
@@ -349,8 +339,8 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
 
                     zx = f * uy
                     zy = -f * ux
-                    _scalar_update(p, dx, 0, zx, r_acc, 0)
-                    _scalar_update(p, dx, 1, zy - dx[1], r_acc, 0)
+                    dx = _scalar_update(pf, dx, 0, zx, r_acc, 0)
+                    dx = _scalar_update(pf, dx, 1, zy - dx[1], r_acc, 0)
 
         # ---- magnetometer: disturbance detection and heading-only update ------------------
         # (not on a tilt reset's sample: its field would be seen through the old tilt)
@@ -361,7 +351,7 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
             if not mag_ok:
                 flags |= F_INVALID_MAG
             else:
-                wb2 = (gx - b[0]) ** 2 + (gy - b[1]) ** 2 + (gz - b[2]) ** 2
+                wb2 = (gx - bt[0]) ** 2 + (gy - bt[1]) ** 2 + (gz - bt[2]) ** 2
                 if calibrate and gyr_ok and wb2 > new_gyr2:
                     # hard iron: sphere fit of the raw samples taken while turning (a still
                     # sensor adds a point any sphere passes through), the offset removed
@@ -374,10 +364,10 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                         # the field seen through the new offset: learn its statistics anew
                         mc[MC.C_CHANGED] = 0.0
                         aux[A_MAG_INIT] = 0.0
-                mx -= mc[MC.C_OFF]
-                my -= mc[MC.C_OFF + 1]
-                mz -= mc[MC.C_OFF + 2]
-                mn = math.sqrt(mx * mx + my * my + mz * mz)
+                ox, oy, oz = mc[MC.C_OFF], mc[MC.C_OFF + 1], mc[MC.C_OFF + 2]
+                if ox != 0.0 or oy != 0.0 or oz != 0.0:  # (a zero offset keeps the norm)
+                    mx, my, mz = mx - ox, my - oy, mz - oz
+                    mn = math.sqrt(mx * mx + my * my + mz * mz)
                 ex_ = r00 * mx + r01 * my + r02 * mz
                 ey_ = r10 * mx + r11 * my + r12 * mz
                 ez_ = r20 * mx + r21 * my + r22 * mz
@@ -442,45 +432,46 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                         elif zh < -math.pi:
                             zh += 2.0 * math.pi
                         if aux[A_HEAD_INIT] == 0.0:
-                            dx[2] = zh
+                            dx = (dx[0], dx[1], zh, dx[3], dx[4], dx[5])
                             aux[A_HEAD_INIT] = 1.0
                         else:
                             rat = mn / hh
                             r = r_mag0 * rat * rat
-                            _scalar_update(p, dx, 2, zh - dx[2], r, 2)
+                            dx = _scalar_update(pf, dx, 2, zh - dx[2], r, 2)
 
         # ---- rest: zero-rate pseudo-measurement on the bias -------------------------------
         if rest:
             flags |= F_REST
-            _scalar_update(p, dx, 3, gx - b[0] - dx[3], r_rest, 3)
-            _scalar_update(p, dx, 4, gy - b[1] - dx[4], r_rest, 3)
-            _scalar_update(p, dx, 5, gz - b[2] - dx[5], r_rest, 3)
+            dx = _scalar_update(pf, dx, 3, gx - bt[0] - dx[3], r_rest, 3)
+            dx = _scalar_update(pf, dx, 4, gy - bt[1] - dx[4], r_rest, 3)
+            dx = _scalar_update(pf, dx, 5, gz - bt[2] - dx[5], r_rest, 3)
 
-        nonzero = False
-        for i in range(6):
-            nonzero = nonzero or dx[i] != 0.0
-        if nonzero:
-            _inject(q, b, dx, clip, aux)
+        d0, d1, d2, d3, d4, d5 = dx
+        if d0 != 0.0 or d1 != 0.0 or d2 != 0.0 or d3 != 0.0 or d4 != 0.0 or d5 != 0.0:
+            qt, bt, s1, s2 = _inject(qt, bt, dx, clip, s1, s2, aux)
+            dx = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
         # ---- outputs ----------------------------------------------------------------------
-        for i in range(4):
-            out_q[k, i] = q[i]
-        for i in range(3):
-            out_b[k, i] = b[i]
+        out_q[k, 0], out_q[k, 1], out_q[k, 2], out_q[k, 3] = qt
+        out_b[k, 0], out_b[k, 1], out_b[k, 2] = bt
         out_flags[k] = flags
         if want_pdiag:
             for i in range(6):
-                out_pdiag[k, i] = p[i, i]
+                out_pdiag[k, i] = pf[7 * i]
         if want_moff:
             for i in range(3):
                 out_moff[k, i] = mc[MC.C_OFF + i]
         if want_poff:
-            out_poff[k, 0] = p[0, 1]
-            out_poff[k, 1] = p[0, 2]
-            out_poff[k, 2] = p[1, 2]
+            out_poff[k, 0] = pf[1]
+            out_poff[k, 1] = pf[2]
+            out_poff[k, 2] = pf[8]
         if store:
             for i in range(6):
                 for j in range(6):
                     st_p_post[k, i, j] = p[i, j]
+    q[0], q[1], q[2], q[3] = qt
+    b[0], b[1], b[2] = bt
+    aux[A_S1], aux[A_S1 + 1], aux[A_S1 + 2] = s1
+    aux[A_S2], aux[A_S2 + 1], aux[A_S2 + 2] = s2
     aux[A_LAST_G], aux[A_LAST_G + 1], aux[A_LAST_G + 2] = vgx, vgy, vgz
     aux[A_GYR_AGE] = age

@@ -26,14 +26,16 @@ def butter2_coefficients(tau, dt):  # noqa: ANN001, ANN201
 
 @njit(cache=True, inline="always")
 def _scalar_update(p, dx, i, innov, r, first_row):  # noqa: ANN001, ANN201
-    """Scalar measurement ``z = δx[i] + v`` (var ``r``) with gain rows < ``first_row`` zeroed.
+    """Scalar measurement ``z = δx[i] + v`` (var ``r``) with gain rows < ``first_row`` zeroed;
+    updates ``p`` (the 6×6 P as a flat row-major view, shape (36,)) in place and returns the
+    new ``δx`` (a 6-tuple, as ``dx``).
 
     Joseph form for a selector ``H = e_iᵀ`` and any gain ``K``:
     ``P' = P − K pᵀ − p Kᵀ + (P_ii + r) K Kᵀ`` with ``p = P e_i``; exact and symmetric. The
     block of rows and columns < ``first_row`` is unchanged (``K`` is zero there) and skipped;
-    ``p`` and ``K`` are tuples (registers: no reloads after each store into ``P``).
+    ``p``, ``K`` and ``δx`` are tuples (registers: no reloads after each store into ``P``).
     """
-    pc = (p[0, i], p[1, i], p[2, i], p[3, i], p[4, i], p[5, i])
+    pc = (p[i], p[6 + i], p[12 + i], p[18 + i], p[24 + i], p[30 + i])
     s = pc[i] + r
     g = 1.0 / s
     kc = (
@@ -44,15 +46,33 @@ def _scalar_update(p, dx, i, innov, r, first_row):  # noqa: ANN001, ANN201
         pc[4] * g,
         pc[5] * g,
     )
-    for j in range(first_row, 6):
-        dx[j] += kc[j] * innov
     for j in range(6):
         kj = kc[j]
         pj = pc[j]
         for m in range(max(j, first_row), 6):
-            v = p[j, m] - kj * pc[m] - pj * kc[m] + s * kj * kc[m]
-            p[j, m] = v
-            p[m, j] = v
+            v = p[6 * j + m] - kj * pc[m] - pj * kc[m] + s * kj * kc[m]
+            p[6 * j + m] = v
+            p[6 * m + j] = v
+    return (
+        dx[0] + kc[0] * innov if first_row <= 0 else dx[0],
+        dx[1] + kc[1] * innov if first_row <= 1 else dx[1],
+        dx[2] + kc[2] * innov if first_row <= 2 else dx[2],
+        dx[3] + kc[3] * innov,
+        dx[4] + kc[4] * innov,
+        dx[5] + kc[5] * innov,
+    )
+
+
+@njit(cache=True, inline="always")
+def _m_row(p, i, a):  # noqa: ANN001, ANN201
+    """Row ``i`` of the prediction's new P_θb, ``M = P_θb − A P_bb``, from row ``a`` of A
+    (``p``: P as a flat row-major view, shape (36,))."""
+    a0, a1, a2 = a
+    return (
+        p[6 * i + 3] - (a0 * p[21] + a1 * p[27] + a2 * p[33]),
+        p[6 * i + 4] - (a0 * p[22] + a1 * p[28] + a2 * p[34]),
+        p[6 * i + 5] - (a0 * p[23] + a1 * p[29] + a2 * p[35]),
+    )
 
 
 @njit(cache=True, inline="always")
@@ -109,6 +129,17 @@ def _rotate_aux(aux, i0, r00, r01, r02, r10, r11, r12, r20, r21, r22):  # noqa: 
     aux[i0] = r00 * x + r01 * y + r02 * z
     aux[i0 + 1] = r10 * x + r11 * y + r12 * z
     aux[i0 + 2] = r20 * x + r21 * y + r22 * z
+
+
+@njit(cache=True, inline="always")
+def _rot3(rm, v):  # noqa: ANN001, ANN201
+    """``R v`` for the row-major entries ``rm`` (a 9-tuple) and a 3-tuple ``v``."""
+    x, y, z = v
+    return (
+        rm[0] * x + rm[1] * y + rm[2] * z,
+        rm[3] * x + rm[4] * y + rm[5] * z,
+        rm[6] * x + rm[7] * y + rm[8] * z,
+    )
 
 
 #: atan(j/8), j = 0…8: the table points of :func:`_atan2`.
