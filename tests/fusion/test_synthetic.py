@@ -231,3 +231,26 @@ def test_cli_bench_synthetic(tmp_path: Path) -> None:
     assert d["categories"] == ["rest", "vibration"] and d["duration_s"] == 5.0
     bad = CliRunner().invoke(main, ["bench", "synthetic", "--categories", "nope"])
     assert bad.exit_code != 0 and "unknown category nope" in bad.output
+
+
+def test_mekf_rides_through_a_board_magnet_and_a_swinging_start() -> None:
+    """Regression pins of two issue-8 findings on seeded trials (exact truth).
+
+    A magnet on the board (rejection, no calibration) costs the MEKF little while VQF's
+    heading follows the disturbed field; a filter started mid-swing recovers its tilt after the
+    initial averaging phase."""
+    pytest.importorskip("vqf")
+    from poise.fusion.estimators import peer_estimators
+
+    ests = [FilterEstimator("mekf"), *peer_estimators(["vqf"])]
+    res = run_synthetic(ests, seeds=[0, 1], duration_s=60.0, categories=["attached_magnet"])
+    m = res.category_means()["attached_magnet"]
+    assert m["mekf"]["total_rmse_deg"] < 0.5 * m["vqf"]["total_rmse_deg"]
+    t = make_trial("pendulum", 3, duration_s=30.0)
+    k0 = int(np.argmax(t.movement))
+    from poise.fusion.mekf import Mekf
+    from poise.fusion.metrics import error_angles
+
+    q = Mekf(dt=t.dt).run(t.gyr[k0:], t.acc[k0:], t.mag[k0:]).quat
+    inc = np.degrees(np.abs(error_angles(q, t.quat_ref[k0:])[2]))
+    assert np.nanmax(inc[int(5.0 / t.dt) :]) < 5.0
