@@ -364,10 +364,10 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                         # the field seen through the new offset: learn its statistics anew
                         mc[MC.C_CHANGED] = 0.0
                         aux[A_MAG_INIT] = 0.0
-                ox, oy, oz = mc[MC.C_OFF], mc[MC.C_OFF + 1], mc[MC.C_OFF + 2]
-                if ox != 0.0 or oy != 0.0 or oz != 0.0:  # (a zero offset keeps the norm)
-                    mx, my, mz = mx - ox, my - oy, mz - oz
-                    mn = math.sqrt(mx * mx + my * my + mz * mz)
+                mx -= mc[MC.C_OFF]
+                my -= mc[MC.C_OFF + 1]
+                mz -= mc[MC.C_OFF + 2]
+                mn = math.sqrt(mx * mx + my * my + mz * mz)
                 ex_ = r00 * mx + r01 * my + r02 * mz
                 ey_ = r10 * mx + r11 * my + r12 * mz
                 ez_ = r20 * mx + r21 * my + r22 * mz

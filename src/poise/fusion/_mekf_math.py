@@ -31,9 +31,12 @@ def _scalar_update(p, dx, i, innov, r, first_row):  # noqa: ANN001, ANN201
     new ``δx`` (a 6-tuple, as ``dx``).
 
     Joseph form for a selector ``H = e_iᵀ`` and any gain ``K``:
-    ``P' = P − K pᵀ − p Kᵀ + (P_ii + r) K Kᵀ`` with ``p = P e_i``; exact and symmetric. The
-    block of rows and columns < ``first_row`` is unchanged (``K`` is zero there) and skipped;
-    ``p``, ``K`` and ``δx`` are tuples (registers: no reloads after each store into ``P``).
+    ``P' = P − K pᵀ − p Kᵀ + (P_ii + r) K Kᵀ`` with ``p = P e_i``. With ``K = p / (P_ii + r)``
+    on the rows ≥ ``first_row`` and zero on the others it is exactly ``P'_jm = P_jm − p_j K_m``
+    for ``m ≥ first_row`` (and its mirror), which is computed (one product per entry, the upper
+    triangle mirrored: symmetric). The block of rows and columns < ``first_row`` is unchanged
+    (``K`` is zero there) and skipped; ``p``, ``K`` and ``δx`` are tuples (registers: no reloads
+    after each store into ``P``).
     """
     pc = (p[i], p[6 + i], p[12 + i], p[18 + i], p[24 + i], p[30 + i])
     s = pc[i] + r
@@ -47,10 +50,9 @@ def _scalar_update(p, dx, i, innov, r, first_row):  # noqa: ANN001, ANN201
         pc[5] * g,
     )
     for j in range(6):
-        kj = kc[j]
         pj = pc[j]
         for m in range(max(j, first_row), 6):
-            v = p[6 * j + m] - kj * pc[m] - pj * kc[m] + s * kj * kc[m]
+            v = p[6 * j + m] - pj * kc[m]
             p[6 * j + m] = v
             p[6 * m + j] = v
     return (
