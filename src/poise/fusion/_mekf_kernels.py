@@ -111,8 +111,9 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
     st_p_prior,  # noqa: ANN001
     st_p_post,  # noqa: ANN001
 ):
-    r"""Run the MEKF over ``N`` samples, updating ``q, b, p, aux`` in place (``q``, ``b``,
-    ``δx`` and most of ``aux`` are held in locals in the loop and written back at its end).
+    r"""Run the MEKF over ``N`` samples, updating ``q, b, p, aux`` in place (``q``, ``b``, the
+    Earth-frame low-pass states and the last valid gyro sample are loop locals, written back
+    at the end; ``δx`` is a local 6-tuple).
 
     ``dts`` holds one sample period (used for every sample) or ``N``. A period above
     ``max_gap`` is a gap (flag ``F_GAP``): everything that acts over the step uses
