@@ -45,22 +45,25 @@ Each sample :math:`k`:
    rotation about up taking the field's heading to ``declination``,
    :math:`z = \mathrm{wrap}(\mathrm{atan2}(m_{E,x}, m_{E,y}) - \delta)`, :math:`H = e_3^T`,
    :math:`r = \sigma_m^2/\Delta t\,(|m| / |m_{E,xy}|)^2`; the gain's
-   tilt rows are zero (the Joseph form keeps P exact for that gain), so the magnetometer
-   cannot tilt the estimate.
+   tilt rows are zero (P is updated exactly for that gain), so the magnetometer cannot tilt
+   the estimate.
 5. **Rest**: three scalar zero-rate pseudo-measurements :math:`\omega_i - \hat b_i = \delta b_i
    + v`, :math:`r = \sigma_{rest}^2/\Delta t`, applied to the bias only.
 
-All updates are sequential scalar Joseph-form updates on a selector :math:`H = e_i^T`,
-:math:`P \leftarrow P - K p^T - p K^T + (P_{ii} + r) K K^T` with :math:`p = P e_i`, exact for any
-gain and symmetric by construction; the accumulated error is injected once per sample
-(:math:`\hat q \leftarrow \exp(\delta\theta) \otimes \hat q`, :math:`\hat b \leftarrow \hat b +
-\delta b`, clipped to ``bias_clip``). Initialisation: the first valid accelerometer sample sets
-the tilt (zero Z-Y-X yaw); the first valid, undisturbed magnetometer sample
-then sets the heading in full (together the TRIAD attitude of
-:func:`poise.measure.attitude_from_accel_mag`). With ``acc_init_average`` the first
-``acc_tau`` s then average the Earth-frame specific force instead of updating the tilt, and a
-start in motion is corrected at their end (:class:`MekfParams`). 6-D mode (``mag=None``)
-skips step 4.
+All updates are sequential scalar updates on a selector :math:`H = e_i^T`. The Joseph form
+:math:`P \leftarrow P - K p^T - p K^T + (P_{ii} + r) K K^T` (:math:`p = P e_i`), for the
+optimal gain :math:`K = p/(P_{ii} + r)` on the rows it updates and zero on the others, reduces
+exactly to :math:`P_{jm} \leftarrow P_{jm} - p_j K_m` and its mirror, which is computed
+(symmetric by construction; :func:`poise.fusion._mekf_math._scalar_update`). The accumulated
+error is injected once per sample (:math:`\hat q \leftarrow \exp(\delta\theta) \otimes
+\hat q`, :math:`\hat b \leftarrow \hat b + \delta b`, clipped to ``bias_clip``).
+
+Initialisation: the first valid accelerometer sample sets the tilt (zero Z-Y-X yaw); the first
+valid, undisturbed magnetometer sample then sets the heading in full (together the TRIAD
+attitude of :func:`poise.measure.attitude_from_accel_mag`). With ``acc_init_average`` the
+first ``acc_tau`` s then average the Earth-frame specific force instead of updating the tilt,
+and a start in motion is corrected at their end (:class:`MekfParams`). 6-D mode
+(``mag=None``) skips step 4.
 
 Bad input: a gyro sample with a NaN/Inf component (``invalid_gyr``) is propagated with the
 last valid sample minus the current bias while that sample is at most ``gyr_hold_max`` s old
