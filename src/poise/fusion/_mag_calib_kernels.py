@@ -4,7 +4,7 @@ A field offset fixed to the board (hard iron: a magnet or magnetised part moving
 sensor) shifts every sample by the same body-frame vector :math:`b`, so the raw samples lie on a
 sphere :math:`|m - b| = r` about it. Written in the unknowns :math:`b` and
 :math:`d = r^2 - |b|^2` the sphere is linear, :math:`|m|^2 = 2 m^T b + d`; over a window of
-samples the least-squares solution is, with the window's (exponentially weighted) covariance
+samples the least-squares solution is, with the window's covariance
 :math:`C = \mathrm{Cov}(m)` and :math:`c = \mathrm{Cov}(m, |m|^2)`,
 
 .. math::
@@ -19,18 +19,18 @@ calibration cannot chase the heading.
 Only samples taken while the sensor turns faster than ``mag_new_min_gyr`` enter (a still
 sensor repeats one point, which any sphere through it fits: a window dominated by a rest
 after a pass by a magnet fits nonsense with a small residual). The samples' moments are
-summed in blocks of :data:`BLOCK` s kept in a ring, so a window is
-a sum of whole blocks with no tail (an exponential window's tail holds a previous magnet
+summed in blocks of :data:`BLOCK` s of turning kept in a ring, so a window is a sum of whole
+blocks with no tail (an exponential window's tail holds a previous magnet
 position for tens of seconds: a quadratic fit weighs those samples heavily). Two windows run
 side by side: a slow one (``mag_cal_window`` s) for a low-noise estimate, and a fast one
 (``mag_cal_fast_window`` s) that follows a magnet appearing or going within seconds of
 turning. At the end of each block both are solved; a fit is *good* when its window is full
 (the slow one: at least half full), its radius is the field norm the MEKF expects (within
 ``mag_norm_th``: a magnet on the board moves the sphere but does not change the Earth field),
-the field turned
-enough about two axes (the rms spread of the samples along their least-spread direction,
-:math:`\sqrt{\lambda_{min}(C)}`, ≥ ``mag_cal_min_spread`` · r: an offset along an axis the
-motion barely excited is poorly determined, and the ridge would bias it) and the
+the field turned enough about two axes (the rms spread of the samples along their
+least-spread direction, :math:`\sqrt{\lambda_{min}(C)}`, ≥ ``mag_cal_min_spread`` · r: an
+offset along an axis the motion barely excited is poorly determined, and the ridge would bias
+it) and the
 sphere explains the samples (rms of :math:`|m - b| - r` ≈ ``rel`` · r with
 ``rel`` ≤ ``mag_cal_fit_th``; a field that changes with position — an Earth-fixed magnet —
 does not fit a sphere). A good fit replaces the offset in use only when it explains the
