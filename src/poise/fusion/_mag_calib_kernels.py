@@ -117,6 +117,21 @@ def window_means(mc, nblocks, out):  # noqa: ANN001, ANN201
     return True
 
 
+@njit(cache=True, inline="always")
+def _central(w):  # noqa: ANN001, ANN202
+    """Central moments of the window means ``w``: the mean of m, Cov(m) (xx, xy, xz, yy, yz,
+    zz), the mean of |m|², Cov(m, |m|²) and Var(|m|²)."""
+    ux, uy, uz = w[1], w[2], w[3]
+    ybar = w[10]
+    return (
+        ux, uy, uz,
+        w[4] - ux * ux, w[5] - ux * uy, w[6] - ux * uz,
+        w[7] - uy * uy, w[8] - uy * uz, w[9] - uz * uz,
+        ybar, w[11] - ux * ybar, w[12] - uy * ybar, w[13] - uz * ybar,
+        w[14] - ybar * ybar,
+    )  # fmt: skip
+
+
 @njit(cache=True)
 def window_fit(w, bx0, by0, bz0):  # noqa: ANN001, ANN201
     r"""Ridge sphere fit of the window means ``w`` towards the offset ``b0``.
@@ -126,17 +141,7 @@ def window_fit(w, bx0, by0, bz0):  # noqa: ANN001, ANN201
     (:math:`\sqrt{\lambda_{min}(C)}/r`), and False when the system is
     singular or the fitted radius is not real.
     """
-    ux, uy, uz = w[1], w[2], w[3]
-    cxx = w[4] - ux * ux
-    cxy = w[5] - ux * uy
-    cxz = w[6] - ux * uz
-    cyy = w[7] - uy * uy
-    cyz = w[8] - uy * uz
-    czz = w[9] - uz * uz
-    ybar = w[10]
-    cx = w[11] - ux * ybar
-    cy = w[12] - uy * ybar
-    cz = w[13] - uz * ybar
+    ux, uy, uz, cxx, cxy, cxz, cyy, cyz, czz, ybar, cx, cy, cz, _ = _central(w)
     tr = cxx + cyy + czz
     if not tr > 0.0:
         return bx0, by0, bz0, 0.0, math.inf, 0.0, False
@@ -190,18 +195,7 @@ def sym3_min_eigenvalue(a00, a01, a02, a11, a12, a22):  # noqa: ANN001, ANN201
 def window_residual(w, bx, by, bz):  # noqa: ANN001, ANN201
     """Relative rms residual ``rms(|m − b|² − r²) / (2 r²)`` of the window means ``w`` for the
     offset ``b`` (r² = E|m − b|²); inf when r² ≤ 0."""
-    ux, uy, uz = w[1], w[2], w[3]
-    cxx = w[4] - ux * ux
-    cxy = w[5] - ux * uy
-    cxz = w[6] - ux * uz
-    cyy = w[7] - uy * uy
-    cyz = w[8] - uy * uz
-    czz = w[9] - uz * uz
-    ybar = w[10]
-    cx = w[11] - ux * ybar
-    cy = w[12] - uy * ybar
-    cz = w[13] - uz * ybar
-    vy = w[14] - ybar * ybar
+    ux, uy, uz, cxx, cxy, cxz, cyy, cyz, czz, ybar, cx, cy, cz, vy = _central(w)
     bcb = (
         bx * (cxx * bx + cxy * by + cxz * bz)
         + by * (cxy * bx + cyy * by + cyz * bz)
