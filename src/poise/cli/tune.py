@@ -246,7 +246,6 @@ def loto_cmd(
     on the same trials with ratios (held-out / reference) and the worst per-trial ratio, and
     the base parameters (defaults and -p) in the same table.
     """
-    import json
 
     from poise.fusion.crossval import reference_scores, run_loto, score_fixed
     from poise.fusion.estimators import PEER_NAMES, available_peers, peer_estimators
@@ -308,7 +307,9 @@ def loto_cmd(
         )
     if json_path is not None:
         out = {"loto": result.as_dict(), "fixed": None if fixed is None else fixed.as_dict()}
-        json_path.write_text(json.dumps(out, indent=2, default=str))
+        from poise._jsonio import write_json
+
+        write_json(json_path, out)
         click.echo(f"wrote {json_path}")
 
 

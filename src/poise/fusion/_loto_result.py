@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from poise._jsonio import json_safe, write_json
+
 __all__ = ["METRICS", "metric_key", "Fold", "LotoResult"]
 
 #: Metric keys of a score (degrees), as :func:`poise.fusion.tune.evaluate` returns them.
@@ -48,16 +50,6 @@ def metric_key(metric: str) -> str:
     raise ValueError(
         f"unknown metric {metric!r}; use one of {', '.join(_SHORT)} (or {', '.join(METRICS)})"
     )
-
-
-def _nan_to_none(x: Any) -> Any:
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _nan_to_none(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_nan_to_none(v) for v in x]
-    return x
 
 
 def metrics_of(score: Mapping[str, Any]) -> dict[str, float]:
@@ -255,7 +247,7 @@ class LotoResult:
 
     def as_dict(self) -> dict[str, Any]:
         """Everything, JSON-ready (NaN → null)."""
-        return _nan_to_none(
+        return json_safe(
             {
                 "method": "fixed parameters" if self.fixed else "leave-one-trial-out",
                 "selection": f"lowest mean {self.metric} over the other trials (movement samples)",
@@ -295,9 +287,7 @@ class LotoResult:
         -------
         Path
         """
-        p = Path(path)
-        p.write_text(self.to_json())
-        return p
+        return write_json(path, self.as_dict())
 
     def table(self) -> str:
         """Per held-out trial: pick, scores and reference ratios; then the means.

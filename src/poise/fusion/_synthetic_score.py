@@ -7,7 +7,6 @@ vertical by the circular mean of its heading error over the movement samples
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Sequence
@@ -18,7 +17,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from poise.fusion.bench import BenchResult, TrialScore, _nan_to_none
+from poise._jsonio import json_safe, write_json
+from poise.fusion.bench import BenchResult, TrialScore
 from poise.fusion.estimators import Estimator, FilterEstimator, PeerEstimator, available_peers
 from poise.fusion.metrics import broad_rmse
 from poise.io.broad import BroadTrial
@@ -243,7 +243,7 @@ class SyntheticResult:
             category_means=self.category_means(),
             ratios_to_vqf=self.ratios("vqf"),
         )
-        return _nan_to_none(d)
+        return json_safe(d)
 
     def write_json(self, path: str | Path) -> Path:
         """Write :meth:`as_dict` to ``path``.
@@ -257,6 +257,4 @@ class SyntheticResult:
         -------
         Path
         """
-        p = Path(path)
-        p.write_text(json.dumps(self.as_dict(), indent=2, default=str))
-        return p
+        return write_json(path, self.as_dict())

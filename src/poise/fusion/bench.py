@@ -10,7 +10,6 @@ re-exported here.
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -21,6 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from poise._jsonio import json_safe, write_json
 from poise.fusion.estimators import (
     PEER_NAMES,
     Estimator,
@@ -66,16 +66,6 @@ class TrialScore:
 _METRICS = ("total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg")
 
 
-def _nan_to_none(x: Any) -> Any:
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _nan_to_none(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_nan_to_none(v) for v in x]
-    return x
-
-
 @dataclass
 class BenchResult:
     """All scores of a benchmark run.
@@ -116,7 +106,7 @@ class BenchResult:
 
     def as_dict(self) -> dict[str, Any]:
         """Everything, JSON-ready (NaN → null)."""
-        return _nan_to_none(
+        return json_safe(
             {
                 "metric": "BROAD RMSE over movement samples, degrees; mean over trials",
                 "trials": self.trials,
@@ -138,9 +128,7 @@ class BenchResult:
         -------
         Path
         """
-        p = Path(path)
-        p.write_text(json.dumps(self.as_dict(), indent=2, default=str))
-        return p
+        return write_json(path, self.as_dict())
 
     def table(self, per_trial: Sequence[str] = ("total",)) -> str:
         """Text table: per trial RMSE for each estimator, then the means.

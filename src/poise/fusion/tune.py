@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import functools
 import itertools
-import json
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, is_dataclass
@@ -23,6 +22,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from poise._jsonio import json_safe, write_json
 
 __all__ = [
     "DEFAULT_GRIDS",
@@ -226,16 +227,6 @@ class TuneRow:
         return [f"{t}: {r['error']}" for t, r in self.per_trial.items() if r["error"]]
 
 
-def _json_safe(x: Any) -> Any:
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_json_safe(v) for v in x]
-    return x
-
-
 @dataclass
 class TuneResult:
     """Result of :func:`tune`: every candidate's scores, in grid order."""
@@ -303,7 +294,7 @@ class TuneResult:
             }
         except ValueError:
             best = None
-        return _json_safe(
+        return json_safe(
             {
                 "objective": "mean over trials of BROAD total RMSE (movement samples), degrees",
                 "filter": self.filter,
@@ -337,9 +328,7 @@ class TuneResult:
         -------
         Path
         """
-        p = Path(path)
-        p.write_text(json.dumps(self.as_dict(), indent=2, default=str))
-        return p
+        return write_json(path, self.as_dict())
 
 
 def tune(
