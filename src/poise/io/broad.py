@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from poise.errors import PoiseError
+from poise.io.recording import ImuRecording
 
 __all__ = ["BroadTrial", "load_broad_trial", "list_broad_trials", "BroadFormatError"]
 
@@ -68,6 +69,40 @@ class BroadTrial:
 
     def __len__(self) -> int:
         return len(self.gyr)
+
+    def to_recording(self, path: str | Path | None = None) -> ImuRecording:
+        """The trial as an :class:`~poise.io.recording.ImuRecording` (``t = k / rate``).
+
+        Parameters
+        ----------
+        path : str or Path, optional
+            The file it was read from (kept in ``source["path"]``).
+
+        Returns
+        -------
+        ImuRecording
+            ``ref_quat`` is the optical reference, ``extra["movement"]`` the scoring mask.
+        """
+        source = {
+            "format": "broad",
+            "name": self.name,
+            "timestamps": False,
+            "gaps": [],
+            "jitter": 0.0,
+        }
+        if path is not None:
+            source["path"] = str(path)
+        return ImuRecording(
+            t=np.arange(len(self)) / self.rate_hz,
+            gyr=self.gyr,
+            acc=self.acc,
+            mag=self.mag,
+            rate_hz=self.rate_hz,
+            source=source,
+            ref_quat=self.quat_ref,
+            units={"gyr": "rad_s", "acc": "m_s2", "mag": "uT"},
+            extra={"movement": self.movement},
+        )
 
 
 def _read_mat(path: Path) -> dict[str, np.ndarray]:

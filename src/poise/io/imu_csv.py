@@ -23,7 +23,6 @@ import re
 import tempfile
 import warnings
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +31,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from poise.conventions import GRAVITY
 from poise.errors import InputShapeError, PoiseError
+from poise.io._csv_parse import HeaderInfo, find_header, read_columns
+from poise.io._timing import JITTER_WARN, TimestampGapWarning, resolve_timing
+from poise.io.recording import SENSORS, ImuRecording
+from poise.io.units import UnitError, parse_unit, unit_names
 
 __all__ = [
     "ImuLog",
@@ -39,12 +42,14 @@ __all__ = [
     "TimestampGapWarning",
     "read_imu_csv",
     "write_imu_csv",
+    "warn_units",
     "SENSORS",
     "GYR_UNITS",
     "ACC_UNITS",
     "MAG_UNITS",
     "TIME_UNITS",
     "STANDARD_GRAVITY",
+    "JITTER_WARN",
 ]
 
 Array = NDArray[np.float64]
@@ -52,10 +57,8 @@ Array = NDArray[np.float64]
 #: Standard gravity in m/s², used to convert accelerometers logged in g.
 STANDARD_GRAVITY = GRAVITY
 
-#: Sensor names of a log (``2``: a second IMU), in column order.
-SENSORS = ("gyr", "acc", "mag", "gyr2", "acc2", "mag2")
-
-#: Column unit suffix (lower case) → factor to SI (rad/s, m/s², µT, s).
+#: Column unit suffix (lower case) → factor to SI (rad/s, m/s², µT, s), for the writer; the
+#: reader takes every spelling of :mod:`poise.io.units`.
 GYR_UNITS: dict[str, float] = {"rad_s": 1.0, "deg_s": math.pi / 180.0}
 ACC_UNITS: dict[str, float] = {"m_s2": 1.0, "g": STANDARD_GRAVITY, "mg": 1e-3 * STANDARD_GRAVITY}
 MAG_UNITS: dict[str, float] = {"ut": 1.0, "nt": 1e-3, "t": 1e6, "gauss": 100.0, "mgauss": 0.1}
@@ -63,111 +66,19 @@ TIME_UNITS: dict[str, float] = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 _UNITS = {"gyr": GYR_UNITS, "acc": ACC_UNITS, "mag": MAG_UNITS}
 _SI_SUFFIX = {"gyr": "rad_s", "acc": "m_s2", "mag": "uT"}
 _UNIT_SPELLING = {"ut": "uT", "nt": "nT", "t": "T"}  # how the writer spells units
-_SENSOR_RE = re.compile(r"^((?:gyr|acc|mag)2?)_([xyz])_([a-z0-9_]+)$")
-_TIME_RE = re.compile(r"^t_([a-z]+)$")
-_NAN_CELLS = frozenset({"", "nan", "+nan", "-nan"})
-#: Relative spread (std/median) of the sample periods above which a log "jitters" (a warning).
-JITTER_WARN = 0.1
+_SENSOR_RE = re.compile(r"^((?:gyr|acc|mag)2?)_([xyz])(?:_(.+))?$")
+_TIME_RE = re.compile(r"^t_(.+)$")
+
+#: The log type (an alias: every reader returns :class:`~poise.io.recording.ImuRecording`).
+ImuLog = ImuRecording
 
 
 class ImuCsvError(PoiseError):
     """A CSV IMU log cannot be read: bad header, corrupt row, or timestamps that go back."""
 
 
-class TimestampGapWarning(UserWarning):
-    """The timestamps of a log have gaps (a period far above the median) or jitter strongly."""
-
-
-@dataclass(frozen=True)
-class ImuLog:
-    """An IMU log in SI units.
-
-    Attributes
-    ----------
-    t : ndarray, shape (N,)
-        Sample times in s (as logged, or ``k / rate_hz`` without a time column).
-    gyr : ndarray, shape (N, 3) or None
-        Angular rate in rad/s, body frame (NaN where a cell was missing); None if absent.
-    acc : ndarray, shape (N, 3) or None
-        Specific force in m/s²; None if absent.
-    mag : ndarray, shape (N, 3) or None
-        Magnetic field in µT; None when the log has no magnetometer columns.
-    rate_hz : float
-        Nominal sample rate in Hz (``1 / median(dt)`` from the timestamps, or the given rate).
-    gyr2, acc2, mag2 : ndarray, shape (N, 3) or None
-        A second IMU's sensors (same units), None if absent.
-    source : dict
-        Metadata: ``path``, ``format``, ``columns`` (name → unit), ``ignored_columns``,
-        ``skipped_lines`` (line numbers of skipped corrupt rows), ``gaps`` (sample indices
-        ``k`` where ``t[k] - t[k-1]`` exceeds the gap threshold), ``jitter`` (robust std / median of
-        the periods), ``timestamps`` (bool), ``line_numbers`` (file line of each sample).
-    """
-
-    t: Array
-    gyr: Array | None
-    acc: Array | None
-    mag: Array | None = None
-    rate_hz: float = math.nan
-    gyr2: Array | None = None
-    acc2: Array | None = None
-    mag2: Array | None = None
-    source: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def sensors(self) -> dict[str, Array]:
-        """The present sensors, name → (N, 3) array, in :data:`SENSORS` order."""
-        return {s: a for s in SENSORS if (a := getattr(self, s)) is not None}
-
-    def get(self, name: str) -> Array:
-        """Sensor ``name``'s samples (N, 3), with a clear error if the log has none.
-
-        Parameters
-        ----------
-        name : str
-            One of :data:`SENSORS` (``"gyr"``, ``"acc"``, ``"mag"``, ``"gyr2"``, ``"acc2"``,
-            ``"mag2"``).
-
-        Returns
-        -------
-        ndarray, shape (N, 3)
-            The samples in SI (rad/s, m/s², µT); the stored array, not a copy.
-
-        Raises
-        ------
-        ValueError
-            ``name`` is not in :data:`SENSORS`.
-        InputShapeError
-            The log has no ``name`` columns (the message lists the sensors it has).
-        """
-        if name not in SENSORS:
-            raise ValueError(f"unknown sensor {name!r}; use one of {', '.join(SENSORS)}")
-        a = getattr(self, name)
-        if a is None:
-            have = ", ".join(self.sensors) or "none"
-            raise InputShapeError(
-                f"the log has no {name} columns ({name}_x_<unit>, …); it has: {have}"
-            )
-        return a
-
-    @property
-    def dt(self) -> Array:
-        """Per-sample period in s, shape (N,): ``dt[k] = t[k] - t[k-1]``, ``dt[0]`` = median."""
-        if len(self.t) < 2:
-            return np.full(len(self.t), 1.0 / self.rate_hz)
-        d = np.diff(self.t)
-        return np.concatenate(([float(np.median(d))], d))
-
-    @property
-    def median_dt(self) -> float:
-        """Median sample period in s."""
-        return float(np.median(np.diff(self.t))) if len(self.t) > 1 else 1.0 / self.rate_hz
-
-    def __len__(self) -> int:
-        return len(self.t)
-
-
 def _parse_header(cells: list[str], line_no: int, name: str) -> tuple[dict[str, Any], list[str]]:
-    """Map the header to column indices and unit factors; returns (layout, ignored names)."""
+    """Map the header to column indices and units; returns (layout, ignored names)."""
     layout: dict[str, Any] = {"time": None, "units": {}, **{s: {} for s in SENSORS}}
     ignored: list[str] = []
     seen: set[str] = set()
@@ -179,28 +90,39 @@ def _parse_header(cells: list[str], line_no: int, name: str) -> tuple[dict[str, 
         seen.add(key)
         m = _SENSOR_RE.match(key)
         if m:
-            sensor, axis, unit = m.groups()
-            units = _UNITS[sensor.rstrip("2")]
-            if unit not in units:
+            sensor, axis, unit_text = m.groups()
+            kind = sensor.rstrip("2")
+            if unit_text is None:
                 raise ImuCsvError(
-                    f"{name} line {line_no}: column {col!r} has unknown unit {unit!r} for "
-                    f"{sensor}; use one of {', '.join(_UNIT_SPELLING.get(u, u) for u in units)}"
+                    f"{name} line {line_no}: column {col!r} has no unit; name it "
+                    f"{col}_{_SI_SUFFIX[kind]} (units: {', '.join(unit_names(kind))}"
+                    + (", or arb for arbitrary units" if kind == "mag" else "")
+                    + ")"
                 )
-            layout[sensor]["xyz".index(axis)] = (i, units[unit], unit)
-            layout["units"][col] = unit
+            try:
+                unit = parse_unit(kind, unit_text)
+            except UnitError:
+                raise ImuCsvError(
+                    f"{name} line {line_no}: column {col!r} has unknown unit {unit_text!r} for "
+                    f"{sensor}; use one of {', '.join(unit_names(kind))}"
+                    + (" (arb: arbitrary units, kept as read)" if kind == "mag" else "")
+                ) from None
+            layout[sensor]["xyz".index(axis)] = (i, unit.factor, unit.name)
+            layout["units"][col] = unit.name
             continue
         m = _TIME_RE.match(key)
         if m:
-            unit = m.group(1)
-            if unit not in TIME_UNITS:
+            try:
+                unit = parse_unit("t", m.group(1))
+            except UnitError:
                 raise ImuCsvError(
-                    f"{name} line {line_no}: time column {col!r} has unknown unit {unit!r}; "
-                    f"use one of {', '.join('t_' + u for u in TIME_UNITS)}"
-                )
+                    f"{name} line {line_no}: time column {col!r} has unknown unit "
+                    f"{m.group(1)!r}; use one of {', '.join('t_' + u for u in TIME_UNITS)}"
+                ) from None
             if layout["time"] is not None:
                 raise ImuCsvError(f"{name} line {line_no}: more than one time column")
-            layout["time"] = (i, TIME_UNITS[unit])
-            layout["units"][col] = unit
+            layout["time"] = (i, unit.factor)
+            layout["units"][col] = unit.name
             continue
         ignored.append(col)
     for sensor in SENSORS:
@@ -223,49 +145,21 @@ def _parse_header(cells: list[str], line_no: int, name: str) -> tuple[dict[str, 
     return layout, ignored
 
 
-def _parse_row(cells: list[str], ncol: int, line_no: int, name: str) -> list[float]:
-    if len(cells) != ncol:
-        raise ImuCsvError(f"{name} line {line_no}: {len(cells)} fields, the header has {ncol}")
-    out = []
-    for j, c in enumerate(cells):
-        s = c.strip()
-        if s.lower() in _NAN_CELLS:
-            out.append(math.nan)
-            continue
-        try:
-            out.append(float(s))
-        except ValueError:
-            raise ImuCsvError(
-                f"{name} line {line_no}: field {j + 1} ({s!r}) is not a number"
-            ) from None
-    return out
-
-
-def _parse_rows(
-    lines: list[str], line_nos: list[int], ncol: int, name: str, delimiter: str, skip: bool
-) -> tuple[Array, list[int], list[int]]:
-    """All data rows as (n, ncol); fast path numpy, slow path per row (line numbers, NaN cells)."""
-    if not lines:
-        return np.empty((0, ncol)), [], []
-    try:
-        data = np.loadtxt(lines, delimiter=delimiter, ndmin=2, dtype=np.float64, comments=None)
-        if data.shape == (len(lines), ncol):
-            return data, line_nos, []
-    except ValueError:
-        pass
-    rows: list[list[float]] = []
-    kept: list[int] = []
-    skipped: list[int] = []
-    for line, line_no in zip(lines, line_nos, strict=True):
-        try:
-            rows.append(_parse_row(line.split(delimiter), ncol, line_no, name))
-        except ImuCsvError:
-            if not skip:
-                raise
-            skipped.append(line_no)
-            continue
-        kept.append(line_no)
-    return np.asarray(rows, dtype=np.float64).reshape(-1, ncol), kept, skipped
+def _no_sensor_message(name: str, absent: list[str], hdr: HeaderInfo, layout: dict) -> str:
+    """Why the header is not a poise CSV log, and the two ways in."""
+    have = ", ".join(s for s in SENSORS if layout[s] is not None) or "none"
+    shown = ", ".join(repr(c) for c in hdr.cells[:12]) + (" …" if len(hdr.cells) > 12 else "")
+    text = (
+        f"{name}: the header has no {' / '.join(absent)} columns (e.g. "
+        f"{absent[0]}_x_{_SI_SUFFIX[absent[0].rstrip('2')]}); sensors found: {have}. "
+        f"Its {len(hdr.cells)} column(s): {shown}."
+    )
+    if len(hdr.cells) == 1 and any(d in hdr.cells[0] for d in ";\t|,"):
+        text += " Is the delimiter right (--delimiter)?"
+    return (
+        text + " Rename the header (docs/imu-csv.md) or map the columns: --columns "
+        "'t=0[s],gyr=1:4[deg/s],acc=4:7[g],mag=7:10[uT]' (0-based field indices or names)"
+    )
 
 
 def read_imu_csv(
@@ -276,8 +170,9 @@ def read_imu_csv(
     allow_nonfinite: bool = True,
     skip_bad_rows: bool = False,
     gap_factor: float = 1.5,
-    delimiter: str = ",",
-) -> ImuLog:
+    delimiter: str | None = ",",
+    check_units: bool = True,
+) -> ImuRecording:
     """Read a CSV IMU log (``docs/imu-csv.md``), converting every column to SI.
 
     Parameters
@@ -286,7 +181,9 @@ def read_imu_csv(
         The CSV file.
     rate_hz : float, optional
         Sample rate in Hz. Required when the log has no time column (``t_s``, ``t_ms``,
-        ``t_us``, ``t_ns``); with one, it overrides the nominal rate (the timestamps are kept).
+        ``t_us``, ``t_ns``); with one, it sets the nominal rate (the timestamps are kept),
+        and if the timestamps do not increase (printed with too few digits) the samples are
+        put at this rate instead (with a warning).
     require : iterable of str, default ("gyr", "acc")
         Sensors that must be present (any of :data:`SENSORS`; ``()`` accepts any subset).
     allow_nonfinite : bool, default True
@@ -299,22 +196,26 @@ def read_imu_csv(
         A step ``t[k] - t[k-1]`` above ``gap_factor`` times the median period is a gap (one
         dropped sample is one): :class:`TimestampGapWarning` with their count and first
         positions.
-    delimiter : str, default ","
-        Field separator.
+    delimiter : str or None, default ","
+        Field separator; None guesses it from the header (``,`` ``;`` TAB ``|``). With a
+        separator other than ``,`` a decimal comma is accepted.
+    check_units : bool, default True
+        Warn when a gyro labelled rad/s reads like °/s (:class:`~poise.errors.UnitsWarning`).
 
     Returns
     -------
-    ImuLog
+    ImuRecording
+        ``source["format"]`` is ``"imu-csv"``.
 
     Raises
     ------
     FileNotFoundError
         The file does not exist.
     ImuCsvError
-        No header, unknown unit, an incomplete triad or a required sensor missing, a corrupt
-        row (naming its line, unless ``skip_bad_rows``), a missing or non-finite timestamp,
-        time that does not increase (naming the row), no time column and no ``rate_hz``, or
-        no data rows.
+        No header, unknown unit or a sensor column without one, an incomplete triad or a
+        required sensor missing, a corrupt row (naming its line, unless ``skip_bad_rows``),
+        a missing or non-finite timestamp, time that does not increase without
+        ``rate_hz`` (naming the row), no time column and no ``rate_hz``, or no data rows.
 
     Warns
     -----
@@ -324,10 +225,10 @@ def read_imu_csv(
     UnitsWarning
         A gyroscope labelled rad/s that reads like °/s.
     """
-    from poise.fusion.base import warn_if_degrees
-
     p = Path(path)
     name = p.name
+    if p.is_dir():
+        raise ImuCsvError(f"{p} is a directory, not a CSV IMU log")
     if not p.is_file():
         raise FileNotFoundError(f"IMU log not found: {p}")
     if rate_hz is not None and not (math.isfinite(rate_hz) and rate_hz > 0):
@@ -339,38 +240,25 @@ def read_imu_csv(
         if s not in SENSORS:
             raise ValueError(f"unknown sensor {s!r} in require; use {', '.join(SENSORS)}")
     try:
-        text = p.read_text(encoding="utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise ImuCsvError(f"{name}: not a UTF-8 text file ({exc})") from None
-
-    layout: dict[str, Any] | None = None
-    ignored: list[str] = []
-    ncol = 0
-    lines: list[str] = []
-    line_nos: list[int] = []
-    for line_no, line in enumerate(text.splitlines(), start=1):
-        s = line.strip()
-        if not s or s.startswith("#"):
-            continue
-        if layout is None:
-            cells = s.split(delimiter)
-            layout, ignored = _parse_header(cells, line_no, name)
-            ncol = len(cells)
-            continue
-        lines.append(s)
-        line_nos.append(line_no)
-    if layout is None:
+        hdr = find_header(p, delimiter, name=name)
+    except PoiseError as exc:
+        raise ImuCsvError(str(exc)) from None
+    if hdr.line_no < 0:
         raise ImuCsvError(f"{name}: no header row (see docs/imu-csv.md)")
+    layout, ignored = _parse_header(hdr.cells, hdr.line_no, name)
     absent = [s for s in required if layout[s] is None]
     if absent:
-        have = ", ".join(s for s in SENSORS if layout[s] is not None) or "none"
-        raise ImuCsvError(
-            f"{name}: the header has no {' / '.join(absent)} columns (e.g. "
-            f"{absent[0]}_x_{_SI_SUFFIX[absent[0].rstrip('2')]}); sensors found: {have}"
-        )
-    data, line_nos, skipped = _parse_rows(lines, line_nos, ncol, name, delimiter, skip_bad_rows)
-    if not len(data):
+        raise ImuCsvError(_no_sensor_message(name, absent, hdr, layout))
+    want = [c[a][0] for s in SENSORS if (c := layout[s]) is not None for a in range(3)]
+    if layout["time"] is not None:
+        want.append(layout["time"][0])
+    ncol = len(hdr.cells) + hdr.trailing
+    table = read_columns(
+        p, hdr, ncol, want, skip_bad_rows=skip_bad_rows, name=name, error=ImuCsvError
+    )
+    if not table.n:
         raise ImuCsvError(f"{name}: no data rows after the header")
+    skipped = table.skipped
     if skipped:
         shown = ", ".join(map(str, skipped[:10])) + (" …" if len(skipped) > 10 else "")
         warnings.warn(
@@ -378,93 +266,80 @@ def read_imu_csv(
             UserWarning,
             stacklevel=2,
         )
-
+    lines = table.line_numbers
     sensors: dict[str, Array | None] = {}
+    units: dict[str, str] = {}
     for sensor in SENSORS:
         cols = layout[sensor]
         if cols is None:
             sensors[sensor] = None
             continue
-        idx = [cols[a][0] for a in range(3)]
-        block = np.ascontiguousarray(data[:, idx] * cols[0][1])
+        block = np.empty((table.n, 3))
+        for a in range(3):
+            idx, factor, unit = cols[a]
+            col = table.columns.pop(idx)  # free each column once copied
+            if factor != 1.0:
+                np.multiply(col, factor, out=block[:, a])
+            else:
+                block[:, a] = col
+        units[sensor] = cols[0][2]
         if not allow_nonfinite:
             bad = np.flatnonzero(~np.all(np.isfinite(block), axis=1))
             if bad.size:
                 raise ImuCsvError(
-                    f"{name} line {line_nos[bad[0]]}: {sensor} has an empty or non-finite "
+                    f"{name} line {lines[bad[0]]}: {sensor} has an empty or non-finite "
                     f"value ({bad.size} such row(s)); this procedure needs every sample"
                 )
         sensors[sensor] = block
-    n = len(data)
-    gaps: list[int] = []
-    jitter = 0.0
-    if layout["time"] is None:
-        if rate_hz is None:
-            raise ImuCsvError(
-                f"{name}: no time column (t_s, t_ms, t_us or t_ns) and no sample rate given"
-                " (--rate HZ)"
-            )
-        t = np.arange(n) / float(rate_hz)
-        nominal = float(rate_hz)
-    else:
+    t_raw = None
+    if layout["time"] is not None:
         col, factor = layout["time"]
-        t = np.ascontiguousarray(data[:, col] * factor)
-        bad = np.flatnonzero(~np.isfinite(t))
-        if bad.size:
-            raise ImuCsvError(f"{name} line {line_nos[bad[0]]}: missing or non-finite timestamp")
-        d = np.diff(t)
-        back = np.flatnonzero(d <= 0.0)
-        if back.size:
-            k = int(back[0]) + 1
-            raise ImuCsvError(
-                f"{name} line {line_nos[k]}: time does not increase (t = {t[k]:.9g} s after "
-                f"{t[k - 1]:.9g} s on line {line_nos[k - 1]}); {back.size} such step(s) in all"
-            )
-        if n > 1:
-            med = float(np.median(d))
-            gap_mask = d > gap_factor * med
-            gaps = [int(k) + 1 for k in np.flatnonzero(gap_mask)]
-            if gaps:
-                shown = ", ".join(
-                    f"line {line_nos[k]} (t = {t[k]:.6g} s, {t[k] - t[k - 1]:.4g} s)"
-                    for k in gaps[:5]
-                )
-                warnings.warn(
-                    f"{name}: {len(gaps)} timestamp gap(s) longer than {gap_factor:g}× the "
-                    f"median period {med * 1e3:.4g} ms, at {shown}"
-                    + (" …" if len(gaps) > 5 else ""),
-                    TimestampGapWarning,
-                    stacklevel=2,
-                )
-            jitter = float(1.4826 * np.median(np.abs(d - med)) / med)  # robust σ / median
-            if jitter > JITTER_WARN:
-                warnings.warn(
-                    f"{name}: the sample period jitters by {100 * jitter:.3g} % (robust std / "
-                    f"median of {med * 1e3:.4g} ms); poise fuse integrates each sample over its "
-                    "own period",
-                    TimestampGapWarning,
-                    stacklevel=2,
-                )
-            nominal = float(rate_hz) if rate_hz is not None else 1.0 / med
-        else:
-            if rate_hz is None:
-                raise ImuCsvError(f"{name}: one sample only; give the sample rate (--rate HZ)")
-            nominal = float(rate_hz)
-    for g in ("gyr", "gyr2"):
-        if sensors[g] is not None and layout[g][0][2] == "rad_s":
-            warn_if_degrees(sensors[g], f"{name}: {g} (labelled rad/s)")
+        t_raw = table.columns.pop(col) * factor
+        units["t"] = layout["units"][hdr.cells[col]]
+    timing = resolve_timing(
+        t_raw,
+        table.n,
+        rate_hz=rate_hz,
+        name=name,
+        error=ImuCsvError,
+        gap_factor=gap_factor,
+        line_of=lambda k: f"line {lines[k]}",
+    )
     source = {
         "path": str(p),
         "format": "imu-csv",
+        "delimiter": hdr.delimiter,
         "columns": dict(layout["units"]),
         "ignored_columns": ignored,
+        "comments": hdr.comments,
         "skipped_lines": skipped,
-        "gaps": gaps,
-        "jitter": jitter,
-        "timestamps": layout["time"] is not None,
-        "line_numbers": np.asarray(line_nos, dtype=np.int64),
+        "gaps": timing.gaps,
+        "jitter": timing.jitter,
+        "timestamps": timing.timestamps,
+        "line_numbers": lines,
     }
-    return ImuLog(t=t, rate_hz=nominal, source=source, **sensors)
+    rec = ImuRecording(t=timing.t, rate_hz=timing.rate_hz, source=source, units=units, **sensors)
+    if check_units:
+        warn_units(rec, name)
+    return rec
+
+
+def warn_units(rec: ImuRecording, name: str) -> None:
+    """Warn when a gyro of ``rec`` labelled rad/s reads like °/s (evidence in the message).
+
+    Parameters
+    ----------
+    rec : ImuRecording
+        A recording just read.
+    name : str
+        The source's name, for the message.
+    """
+    from poise.fusion.base import warn_if_degrees  # TODO(issue 9): poise._validate
+
+    for g in ("gyr", "gyr2"):
+        arr = getattr(rec, g)
+        if arr is not None and rec.units.get(g, "rad_s") == "rad_s":
+            warn_if_degrees(arr, f"{name}: {g} (labelled rad/s)")
 
 
 def _unit_for(sensor: str, units: Mapping[str, str]) -> tuple[str, float]:

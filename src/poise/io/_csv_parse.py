@@ -1,0 +1,349 @@
+"""Numeric tables from delimited text files: a fast pyarrow path and a careful fallback.
+
+Both the CSV IMU log and the generic delimited reader call :func:`read_columns`: it returns
+the requested columns of a delimited file as float64 arrays. The fast path streams the file
+through ``pyarrow.csv`` into arrays allocated once (memory ≈ the arrays themselves). A file
+that path cannot take — comment lines between the rows, ragged rows, a decimal comma, a cell
+that is not a number — is read by the fallback, row by row, which names the line of every
+problem and can skip corrupt rows.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import re
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from poise.errors import PoiseError
+
+__all__ = ["Table", "HeaderInfo", "find_header", "read_columns", "sniff_delimiter"]
+
+Array = NDArray[np.float64]
+_NAN_CELLS = frozenset({"", "nan", "+nan", "-nan", "na", "null", "none"})
+_ARROW_NULLS = ["", "nan", "NaN", "NAN", "+nan", "-nan", "NA", "null", "None"]
+_CANDIDATES = (",", ";", "\t", "|")
+_NUMBER = re.compile(r"^\s*[-+]?(\d+([.,]\d*)?|[.,]\d+)([eE][-+]?\d+)?\s*$")
+
+
+@dataclass(frozen=True)
+class HeaderInfo:
+    """Where the data of a delimited file starts.
+
+    Attributes
+    ----------
+    cells : list of str
+        The header's cells (stripped), trailing empty cells removed; empty without a header.
+    line_no : int
+        1-based line number of the header (0 without a header: the data starts at
+        ``first_data_line``).
+    offset : int
+        Byte offset of the first line after the header (or of the first data line).
+    delimiter : str
+        Field separator.
+    trailing : int
+        Number of empty cells the header ends with (a trailing delimiter).
+    comments : list of str
+        ``#`` lines before the header (without the ``#``).
+    next_line : int
+        1-based line number of the line at ``offset``.
+    """
+
+    cells: list[str]
+    line_no: int
+    offset: int
+    delimiter: str
+    trailing: int = 0
+    comments: list[str] = field(default_factory=list)
+    next_line: int = 1
+
+
+@dataclass
+class Table:
+    """Columns read from a file, with the line number of every row kept."""
+
+    columns: dict[int, Array]
+    n: int
+    line_numbers: Sequence[int]
+    skipped: list[int]
+    fast: bool
+
+
+def sniff_delimiter(line: str) -> str:
+    """The separator among ``, ; TAB |`` that splits ``line`` into the most fields.
+
+    Parameters
+    ----------
+    line : str
+        A header or data line.
+
+    Returns
+    -------
+    str
+        The delimiter (``","`` when none splits the line).
+    """
+    best, count = ",", 0
+    for d in _CANDIDATES:
+        c = line.count(d)
+        if c > count:
+            best, count = d, c
+    return best
+
+
+def _is_numeric_row(cells: list[str]) -> bool:
+    vals = [c for c in cells if c.strip()]
+    return bool(vals) and all(
+        _NUMBER.match(c) or c.strip().lower() in _NAN_CELLS | {"inf", "-inf", "+inf"} for c in vals
+    )
+
+
+def find_header(
+    path: Path, delimiter: str | None, *, header: bool | None = True, name: str = ""
+) -> HeaderInfo:
+    """Locate the header row (the first line that is not blank or a ``#`` comment).
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+    delimiter : str or None
+        Field separator; None sniffs it from the header line (:func:`sniff_delimiter`).
+    header : bool or None, default True
+        True: that line is the header. False: the file has no header (it is data). None:
+        it is the header unless every cell is a number.
+    name : str
+        The file's name for messages.
+
+    Returns
+    -------
+    HeaderInfo
+    """
+    offset = 0
+    line_no = 0
+    comments: list[str] = []
+    with open(path, "rb") as f:
+        for line_no, raw in enumerate(f, start=1):
+            start = offset
+            offset += len(raw)
+            try:
+                text = raw.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                raise PoiseError(
+                    f"{name or path.name} line {line_no}: not a UTF-8 text file ({exc})"
+                ) from None
+            if line_no == 1:
+                text = text.lstrip("\ufeff")
+            s = text.strip()
+            if not s:
+                continue
+            if s.startswith("#"):
+                comments.append(s[1:].strip())
+                continue
+            d = delimiter if delimiter is not None else sniff_delimiter(s)
+            cells = [c.strip().strip('"').strip() for c in s.split(d)]
+            is_header = header if header is not None else not _is_numeric_row(cells)
+            if not is_header:
+                return HeaderInfo([], 0, start, d, 0, comments, line_no)
+            trailing = 0
+            while cells and not cells[-1]:
+                cells.pop()
+                trailing += 1
+            return HeaderInfo(cells, line_no, offset, d, trailing, comments, line_no + 1)
+    return HeaderInfo([], -1, offset, delimiter or ",", 0, comments, line_no + 1)
+
+
+def _count_lines(path: Path, offset: int) -> int:
+    """Number of lines after byte ``offset`` (a last line without a newline counts)."""
+    n = 0
+    last = b"\n"
+    with open(path, "rb") as f:
+        f.seek(offset)
+        while chunk := f.read(1 << 24):
+            n += chunk.count(b"\n")
+            last = chunk[-1:]
+    return n + (last != b"\n")
+
+
+def _read_fast(
+    path: Path,
+    hdr: HeaderInfo,
+    ncol: int,
+    want: list[int],
+    progress: Callable[[int], None] | None,
+    decimal_point: str = ".",
+) -> Table | None:
+    """The pyarrow path; None when the file needs the careful reader."""
+    try:
+        import pyarrow as pa
+        import pyarrow.csv as pacsv
+    except ImportError:  # pragma: no cover - pyarrow is a dependency
+        return None
+    nlines = _count_lines(path, hdr.offset)
+    names = [f"c{i}" for i in range(ncol)]
+    types = {names[i]: pa.float64() for i in want}
+    out = {i: np.empty(nlines, dtype=np.float64) for i in want}
+    pos = 0
+    try:
+        with open(path, "rb") as f:
+            f.seek(hdr.offset)
+            reader = pacsv.open_csv(
+                f,
+                read_options=pacsv.ReadOptions(column_names=names, block_size=1 << 22),
+                parse_options=pacsv.ParseOptions(delimiter=hdr.delimiter),
+                convert_options=pacsv.ConvertOptions(
+                    column_types=types,
+                    include_columns=[names[i] for i in want],
+                    null_values=_ARROW_NULLS,
+                    strings_can_be_null=False,
+                    decimal_point=decimal_point,
+                ),
+            )
+            for batch in reader:
+                m = batch.num_rows
+                if pos + m > nlines:
+                    return None
+                for j, i in enumerate(want):
+                    out[i][pos : pos + m] = batch.column(j).to_numpy(zero_copy_only=False)
+                pos += m
+                if progress is not None:
+                    progress(pos)
+    except (pa.ArrowInvalid, pa.ArrowTypeError, ValueError):
+        return None
+    start = hdr.next_line
+    if pos == nlines:
+        lines: Sequence[int] = range(start, start + pos)
+    else:  # blank lines were skipped: find the line of every row
+        lines = _data_line_numbers(path, hdr.offset, start, pos)
+    return Table({i: a[:pos] for i, a in out.items()}, pos, lines, [], True)
+
+
+def _data_line_numbers(path: Path, offset: int, start: int, n: int) -> NDArray[np.int64]:
+    """Line numbers of the non-blank lines after ``offset`` (the first being line ``start``)."""
+    out = np.empty(n, dtype=np.int64)
+    k = 0
+    with open(path, "rb") as f:
+        f.seek(offset)
+        for i, raw in enumerate(f):
+            if raw.strip() and k < n:
+                out[k] = start + i
+                k += 1
+    return out[:k]
+
+
+def _parse_cell(s: str, decimal_comma: bool) -> float:
+    t = s.strip().strip('"').strip()
+    if t.lower() in _NAN_CELLS:
+        return math.nan
+    if decimal_comma and "," in t:
+        t = t.replace(",", ".")
+    return float(t)
+
+
+def _read_careful(
+    path: Path,
+    hdr: HeaderInfo,
+    ncol: int,
+    want: list[int],
+    skip_bad_rows: bool,
+    name: str,
+    error: type[PoiseError],
+) -> Table:
+    """Row by row: ragged rows, comments, decimal commas, with the line of each problem."""
+    decimal_comma = hdr.delimiter != ","
+    cols: dict[int, list[float]] = {i: [] for i in want}
+    lines: list[int] = []
+    skipped: list[int] = []
+    start = hdr.next_line
+    with open(path, "rb") as fb:
+        fb.seek(hdr.offset)
+        f = io.TextIOWrapper(fb, encoding="utf-8-sig" if hdr.offset == 0 else "utf-8")
+        for line_no, line in enumerate(f, start=start):
+            s = line.strip()
+            if not s or s.startswith("#"):
+                continue
+            cells = s.split(hdr.delimiter)
+            while len(cells) > ncol and not cells[-1].strip():
+                cells.pop()  # a trailing delimiter the header does not have
+            if hdr.trailing and len(cells) == ncol - hdr.trailing:
+                cells += [""] * hdr.trailing  # rows without the header's trailing delimiter
+            try:
+                if len(cells) != ncol:
+                    raise error(
+                        f"{name} line {line_no}: {len(cells)} fields, the header has {ncol}"
+                    )
+                row = []
+                for i in want:
+                    try:
+                        row.append(_parse_cell(cells[i], decimal_comma))
+                    except ValueError:
+                        raise error(
+                            f"{name} line {line_no}: field {i + 1} ({cells[i].strip()!r}) is "
+                            "not a number"
+                        ) from None
+            except PoiseError:
+                if not skip_bad_rows:
+                    raise
+                skipped.append(line_no)
+                continue
+            for i, v in zip(want, row, strict=True):
+                cols[i].append(v)
+            lines.append(line_no)
+    return Table(
+        {i: np.asarray(v, dtype=np.float64) for i, v in cols.items()},
+        len(lines),
+        np.asarray(lines, dtype=np.int64),
+        skipped,
+        False,
+    )
+
+
+def read_columns(
+    path: Path,
+    hdr: HeaderInfo,
+    ncol: int,
+    want: list[int],
+    *,
+    skip_bad_rows: bool = False,
+    name: str = "",
+    error: type[PoiseError] = PoiseError,
+    progress: Callable[[int], None] | None = None,
+) -> Table:
+    """Columns ``want`` (0-based field indices) of the rows after the header, as float64.
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+    hdr : HeaderInfo
+        From :func:`find_header`.
+    ncol : int
+        Number of fields per row (the header's, trailing delimiter included).
+    want : list of int
+        Field indices to return.
+    skip_bad_rows : bool, default False
+        Skip rows with the wrong number of fields or a non-numeric cell (listed in
+        ``Table.skipped``) instead of raising.
+    name : str
+        File name for messages.
+    error : type, default PoiseError
+        Exception class for corrupt rows.
+    progress : callable, optional
+        Called with the number of rows read so far (fast path only).
+
+    Returns
+    -------
+    Table
+        Empty cells and ``nan`` are NaN; ``inf`` is kept (the filters flag it).
+    """
+    want = sorted(set(want))
+    table = _read_fast(path, hdr, ncol, want, progress)
+    if table is None and hdr.delimiter != ",":  # a decimal comma throughout
+        table = _read_fast(path, hdr, ncol, want, progress, decimal_point=",")
+    if table is None:
+        table = _read_careful(path, hdr, ncol, want, skip_bad_rows, name or path.name, error)
+    return table
