@@ -65,9 +65,12 @@ class HeaderInfo:
 
 @dataclass
 class Table:
-    """Columns read from a file, with the line number of every row kept."""
+    """Column groups read from a file, with the line number of every row kept.
 
-    columns: dict[int, Array]
+    ``blocks[g]`` has shape (n, len(groups[g])), C-contiguous, float64.
+    """
+
+    blocks: list[Array]
     n: int
     line_numbers: Sequence[int]
     skipped: list[int]
@@ -173,11 +176,11 @@ def _read_fast(
     path: Path,
     hdr: HeaderInfo,
     ncol: int,
-    want: list[int],
+    groups: list[list[int]],
     progress: Callable[[int], None] | None,
     decimal_point: str = ".",
 ) -> Table | None:
-    """The pyarrow path; None when the file needs the careful reader."""
+    """The pyarrow path into blocks allocated once; None when the file needs the careful one."""
     try:
         import pyarrow as pa
         import pyarrow.csv as pacsv
@@ -185,8 +188,13 @@ def _read_fast(
         return None
     nlines = _count_lines(path, hdr.offset)
     names = [f"c{i}" for i in range(ncol)]
+    want = sorted({i for g in groups for i in g})
     types = {names[i]: pa.float64() for i in want}
-    out = {i: np.empty(nlines, dtype=np.float64) for i in want}
+    blocks = [np.empty((nlines, len(g)), dtype=np.float64) for g in groups]
+    dest: dict[int, list[tuple[Array, int]]] = {i: [] for i in want}
+    for blk, g in zip(blocks, groups, strict=True):
+        for a, i in enumerate(g):
+            dest[i].append((blk, a))
     pos = 0
     try:
         with open(path, "rb") as f:
@@ -208,7 +216,9 @@ def _read_fast(
                 if pos + m > nlines:
                     return None
                 for j, i in enumerate(want):
-                    out[i][pos : pos + m] = batch.column(j).to_numpy(zero_copy_only=False)
+                    col = batch.column(j).to_numpy(zero_copy_only=False)
+                    for b, a in dest[i]:
+                        b[pos : pos + m, a] = col
                 pos += m
                 if progress is not None:
                     progress(pos)
@@ -219,7 +229,7 @@ def _read_fast(
         lines: Sequence[int] = range(start, start + pos)
     else:  # blank lines were skipped: find the line of every row
         lines = _data_line_numbers(path, hdr.offset, start, pos)
-    return Table({i: a[:pos] for i, a in out.items()}, pos, lines, [], True)
+    return Table([b[:pos] for b in blocks], pos, lines, [], True)
 
 
 def _data_line_numbers(path: Path, offset: int, start: int, n: int) -> NDArray[np.int64]:
@@ -248,12 +258,13 @@ def _read_careful(
     path: Path,
     hdr: HeaderInfo,
     ncol: int,
-    want: list[int],
+    groups: list[list[int]],
     skip_bad_rows: bool,
     name: str,
     error: type[PoiseError],
 ) -> Table:
     """Row by row: ragged rows, comments, decimal commas, with the line of each problem."""
+    want = sorted({i for g in groups for i in g})
     decimal_comma = hdr.delimiter != ","
     cols: dict[int, list[float]] = {i: [] for i in want}
     lines: list[int] = []
@@ -293,8 +304,9 @@ def _read_careful(
             for i, v in zip(want, row, strict=True):
                 cols[i].append(v)
             lines.append(line_no)
+    arr = {i: np.asarray(v, dtype=np.float64) for i, v in cols.items()}
     return Table(
-        {i: np.asarray(v, dtype=np.float64) for i, v in cols.items()},
+        [np.column_stack([arr[i] for i in g]) if g else np.empty((len(lines), 0)) for g in groups],
         len(lines),
         np.asarray(lines, dtype=np.int64),
         skipped,
@@ -306,14 +318,14 @@ def read_columns(
     path: Path,
     hdr: HeaderInfo,
     ncol: int,
-    want: list[int],
+    groups: list[list[int]],
     *,
     skip_bad_rows: bool = False,
     name: str = "",
     error: type[PoiseError] = PoiseError,
     progress: Callable[[int], None] | None = None,
 ) -> Table:
-    """Columns ``want`` (0-based field indices) of the rows after the header, as float64.
+    """Groups of columns (0-based field indices) of the rows after the header, as float64.
 
     Parameters
     ----------
@@ -323,8 +335,9 @@ def read_columns(
         From :func:`find_header`.
     ncol : int
         Number of fields per row (the header's, trailing delimiter included).
-    want : list of int
-        Field indices to return.
+    groups : list of list of int
+        Field indices to return, grouped: each group becomes one (n, len(group)) block
+        (e.g. ``[[0], [1, 2, 3]]`` for a time column and a sensor's x, y, z).
     skip_bad_rows : bool, default False
         Skip rows with the wrong number of fields or a non-numeric cell (listed in
         ``Table.skipped``) instead of raising.
@@ -340,10 +353,9 @@ def read_columns(
     Table
         Empty cells and ``nan`` are NaN; ``inf`` is kept (the filters flag it).
     """
-    want = sorted(set(want))
-    table = _read_fast(path, hdr, ncol, want, progress)
+    table = _read_fast(path, hdr, ncol, groups, progress)
     if table is None and hdr.delimiter != ",":  # a decimal comma throughout
-        table = _read_fast(path, hdr, ncol, want, progress, decimal_point=",")
+        table = _read_fast(path, hdr, ncol, groups, progress, decimal_point=",")
     if table is None:
-        table = _read_careful(path, hdr, ncol, want, skip_bad_rows, name or path.name, error)
+        table = _read_careful(path, hdr, ncol, groups, skip_bad_rows, name or path.name, error)
     return table

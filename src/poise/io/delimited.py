@@ -234,9 +234,15 @@ def read_delimited(
             first = f.readline().decode("utf-8", "replace").strip()
         ncol = len(first.split(hdr.delimiter))
     where = cmap.resolve(hdr.cells, ncol)
-    want = [i for idx, _ in where.values() for i in idx]
+    keys = list(where)
     table = read_columns(
-        p, hdr, ncol, want, skip_bad_rows=skip_bad_rows, name=p.name, error=ColumnMapError
+        p,
+        hdr,
+        ncol,
+        [where[k][0] for k in keys],
+        skip_bad_rows=skip_bad_rows,
+        name=p.name,
+        error=ColumnMapError,
     )
     if not table.n:
         raise ColumnMapError(f"{p.name}: no data rows")
@@ -249,18 +255,16 @@ def read_delimited(
         )
     arrays: dict[str, Array | None] = dict.fromkeys(SENSORS)
     units: dict[str, str] = {}
-    for key, (idx, unit) in where.items():
-        units[key] = unit.name
-        if key == "t":
-            continue
-        block = np.empty((table.n, 3))
-        for a, i in enumerate(idx):
-            block[:, a] = table.columns[i] * unit.factor
-        arrays[key] = block
     t_raw = None
-    if "t" in where:
-        (i,), unit = where["t"]
-        t_raw = table.columns[i] * unit.factor
+    for key, block in zip(keys, table.blocks, strict=True):
+        unit = where[key][1]
+        units[key] = unit.name
+        if unit.factor != 1.0:
+            block *= unit.factor
+        if key == "t":
+            t_raw = block[:, 0]
+        else:
+            arrays[key] = block
     lines = table.line_numbers
     timing = resolve_timing(
         t_raw,

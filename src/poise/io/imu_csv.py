@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from poise._gyro_units import warn_gyro_units
 from poise.conventions import GRAVITY
 from poise.errors import InputShapeError, PoiseError
 from poise.io._csv_parse import HeaderInfo, find_header, read_columns
@@ -249,12 +250,13 @@ def read_imu_csv(
     absent = [s for s in required if layout[s] is None]
     if absent:
         raise ImuCsvError(_no_sensor_message(name, absent, hdr, layout))
-    want = [c[a][0] for s in SENSORS if (c := layout[s]) is not None for a in range(3)]
+    present = [s for s in SENSORS if layout[s] is not None]
+    groups = [[layout[s][a][0] for a in range(3)] for s in present]
     if layout["time"] is not None:
-        want.append(layout["time"][0])
+        groups.append([layout["time"][0]])
     ncol = len(hdr.cells) + hdr.trailing
     table = read_columns(
-        p, hdr, ncol, want, skip_bad_rows=skip_bad_rows, name=name, error=ImuCsvError
+        p, hdr, ncol, groups, skip_bad_rows=skip_bad_rows, name=name, error=ImuCsvError
     )
     if not table.n:
         raise ImuCsvError(f"{name}: no data rows after the header")
@@ -267,21 +269,13 @@ def read_imu_csv(
             stacklevel=2,
         )
     lines = table.line_numbers
-    sensors: dict[str, Array | None] = {}
+    sensors: dict[str, Array | None] = dict.fromkeys(SENSORS)
     units: dict[str, str] = {}
-    for sensor in SENSORS:
+    for sensor, block in zip(present, table.blocks, strict=False):
         cols = layout[sensor]
-        if cols is None:
-            sensors[sensor] = None
-            continue
-        block = np.empty((table.n, 3))
-        for a in range(3):
-            idx, factor, unit = cols[a]
-            col = table.columns.pop(idx)  # free each column once copied
-            if factor != 1.0:
-                np.multiply(col, factor, out=block[:, a])
-            else:
-                block[:, a] = col
+        factor = cols[0][1]  # one unit per triad (checked with the header)
+        if factor != 1.0:
+            block *= factor
         units[sensor] = cols[0][2]
         if not allow_nonfinite:
             bad = np.flatnonzero(~np.all(np.isfinite(block), axis=1))
@@ -294,7 +288,9 @@ def read_imu_csv(
     t_raw = None
     if layout["time"] is not None:
         col, factor = layout["time"]
-        t_raw = table.columns.pop(col) * factor
+        t_raw = table.blocks[-1][:, 0]
+        if factor != 1.0:
+            t_raw *= factor
         units["t"] = layout["units"][hdr.cells[col]]
     timing = resolve_timing(
         t_raw,
@@ -325,7 +321,12 @@ def read_imu_csv(
 
 
 def warn_units(rec: ImuRecording, name: str) -> None:
-    """Warn when a gyro of ``rec`` labelled rad/s reads like °/s (evidence in the message).
+    """Warn when a gyro of ``rec`` does not read like the unit of its label (evidence in the
+    message: :func:`poise._gyro_units.gyro_unit_evidence`).
+
+    A gyro labelled rad/s that reads like °/s (a peak beyond 35 rad/s, or a tilt change 57×
+    the accelerometer's over windows of motion), or one labelled °/s whose tilt change is 57×
+    too small (rad/s labelled °/s).
 
     Parameters
     ----------
@@ -334,12 +335,21 @@ def warn_units(rec: ImuRecording, name: str) -> None:
     name : str
         The source's name, for the message.
     """
-    from poise.fusion.base import warn_if_degrees  # TODO(issue 9): poise._validate
-
-    for g in ("gyr", "gyr2"):
+    periods = rec.dt if len(rec.t) > 1 else None
+    for g, a in (("gyr", "acc"), ("gyr2", "acc2")):
         arr = getattr(rec, g)
-        if arr is not None and rec.units.get(g, "rad_s") == "rad_s":
-            warn_if_degrees(arr, f"{name}: {g} (labelled rad/s)")
+        unit = rec.units.get(g, "rad_s")
+        if arr is None or unit not in ("rad_s", "deg_s"):
+            continue
+        label = "rad/s" if unit == "rad_s" else "°/s"
+        warn_gyro_units(
+            arr,
+            getattr(rec, a),
+            periods,
+            name=f"{name}: {g} (labelled {label})",
+            labelled=label,
+            stacklevel=3,
+        )
 
 
 def _unit_for(sensor: str, units: Mapping[str, str]) -> tuple[str, float]:
