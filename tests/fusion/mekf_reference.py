@@ -6,7 +6,8 @@ coefficients come from :func:`scipy.signal.butter`, rotations from scipy's ``Rot
 detector logic follows the algorithm described in the module docstring of
 :mod:`poise.fusion.mekf`, including per-sample periods (everything over the step uses
 ``h = min(dt, max_gap)``, the process noise the full ``dt`` plus the unintegrated rotation,
-the accelerometer low-pass the nominal period's coefficients)
+the accelerometer low-pass the nominal period's coefficients; the noise's period at most
+1e9 s and the variances capped by scaling their rows and columns of P)
 and gyro dropouts bridged with the last valid rate. Slow (pure Python per sample): for short
 test sequences only.
 """
@@ -21,6 +22,7 @@ from scipy.spatial.transform import Rotation
 
 F_INVALID_GYR, F_INVALID_ACC, F_INVALID_MAG = 1, 2, 4
 F_ACC_REJECTED, F_MAG_DISTURBED, F_REST, F_GAP = 8, 16, 32, 64
+MAX_NOISE_PERIOD = 1e9  # s: the longest period the process noise accumulates over
 
 
 def _rot(q: np.ndarray) -> np.ndarray:
@@ -83,17 +85,18 @@ class ReferenceMekf:
     def step(self, gyr, acc, mag, dt=None):  # noqa: ANN001, ANN201, PLR0912, PLR0915
         """One sample (period ``dt``, default the fixed one); returns (q, b, flags, P diag)."""
         p = self.p
-        t_full = self.dt if dt is None else dt
-        dt = min(t_full, self.max_gap)  # the step everything but the process noise uses
+        t_period = self.dt if dt is None else dt
+        dt = min(t_period, self.max_gap)  # the step everything but the process noise uses
         self.h = dt
-        flags = F_GAP if t_full > self.max_gap else 0
+        flags = F_GAP if t_period > self.max_gap else 0
+        t_full = min(t_period, MAX_NOISE_PERIOD)  # the process noise's period
         gyr_ok = bool(np.all(np.isfinite(gyr)))
         if gyr_ok:
             self.last_g, self.age = np.array(gyr, dtype=float), 0.0
             rate = self.last_g
         else:
             flags |= F_INVALID_GYR
-            self.age += t_full
+            self.age += t_period
             rate = self.last_g if self.age <= self.hold_max else None
         if self.init:
             qa = p.gyr_noise**2 * t_full
@@ -102,11 +105,15 @@ class ReferenceMekf:
                 self.q = _qmul(self.q, _qexp(w * dt))
                 self.q /= np.linalg.norm(self.q)
                 qa += p.gyr_rate_noise**2 * t_full * (w @ w)
-                qa += (w @ w) * (t_full - dt) ** 2 / 3.0  # the rotation not integrated
+                qa += (w @ w) * max(t_full - dt, 0.0) ** 2 / 3.0  # the rotation not integrated
                 f = np.eye(6)
                 f[:3, 3:] = -_rot(self.q) * dt
                 self.P = f @ self.P @ f.T
             self.P += np.diag([qa] * 3 + [p.bias_rw**2 * t_full] * 3)
+            caps = [max(math.pi**2, p.tilt_init**2, p.heading_init**2)] * 3
+            caps += [max(p.bias_init**2, p.bias_clip**2)] * 3
+            scale = np.sqrt(np.minimum(1.0, np.array(caps) / np.diag(self.P)))
+            self.P = self.P * np.outer(scale, scale)
         # accelerometer validity, rest detection
         an = float(np.linalg.norm(acc))
         acc_ok = bool(

@@ -121,7 +121,7 @@ def test_kernel_matches_numpy_reference_sample_by_sample(use_mag):
     np.testing.assert_allclose(res.quat, q_ref, atol=1e-9)
     np.testing.assert_allclose(res.bias, b_ref, atol=1e-11)
     np.testing.assert_allclose(res.extra["p_diag"], pd_ref, rtol=1e-8, atol=1e-16)
-    bits = {name: bit for name, bit in zip(res.flags, (1, 2, 4, 8, 16, 32, 64), strict=True)}
+    bits = {name: bit for name, bit in zip(res.flags, (1, 2, 4, 8, 16, 32, 64, 128), strict=True)}
     for name, arr in res.flags.items():
         np.testing.assert_array_equal(arr, (fl_ref & bits[name]) != 0, err_msg=name)
     # every branch was exercised
@@ -149,7 +149,7 @@ def test_kernel_matches_numpy_reference_with_periods_gaps_and_dropouts(use_mag):
     np.testing.assert_allclose(res.quat, q_ref, atol=1e-9)
     np.testing.assert_allclose(res.bias, b_ref, atol=1e-11)
     np.testing.assert_allclose(res.extra["p_diag"], pd_ref, rtol=1e-8, atol=1e-16)
-    bits = {name: bit for name, bit in zip(res.flags, (1, 2, 4, 8, 16, 32, 64), strict=True)}
+    bits = {name: bit for name, bit in zip(res.flags, (1, 2, 4, 8, 16, 32, 64, 128), strict=True)}
     for name, arr in res.flags.items():
         np.testing.assert_array_equal(arr, (fl_ref & bits[name]) != 0, err_msg=name)
     np.testing.assert_array_equal(np.flatnonzero(res.flags["gap"]), [300, 560, 950])

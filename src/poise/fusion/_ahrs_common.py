@@ -15,7 +15,16 @@ up axis at rest) and share:
   - accelerometer sample with :math:`\bigl|\,|a| - g\,\bigr| >` ``acc_reject`` (dynamic
     acceleration; ``inf`` disables) → no accelerometer correction, flag ``acc_rejected``;
   - magnetometer sample NaN/Inf, zero, or (nearly) vertical in the current estimate (horizontal
-    part below :data:`MAG_MIN_HORIZONTAL` of its norm) → a 6-D step, flag ``invalid_mag``.
+    part below :data:`MAG_MIN_HORIZONTAL` of its norm) → a 6-D step, flag ``invalid_mag``;
+  - finite samples beyond the physical bounds of :mod:`poise.fusion.base`
+    (``MAX_GYR_RATE`` etc.) arrive here as NaN rows (the interface marks them).
+
+- **a guard on the state** after every sample (:func:`unit_quat_ok`): should the attitude
+  (or Mahony's integral term) ever be non-finite or not of unit norm — input the interface
+  did not check, or a corrupted saved state — the sample reports the last valid orientation
+  and the flag ``reset``, and the filter starts over uninitialised (bias, last gyro sample
+  forgotten), holding that orientation until the next valid accelerometer sample initialises
+  it again. No kernel ever writes a NaN or non-unit quaternion.
 
 - **initialisation from the first valid sample**: nothing is propagated until an accelerometer
   sample passes the checks; then the attitude is set from it — TRIAD with the magnetometer when
@@ -63,6 +72,8 @@ __all__ = [
     "check_gain",
     "step_length",
     "gyro_rate",
+    "unit_quat_ok",
+    "held_quat",
 ]
 
 Array = NDArray[np.float64]
@@ -76,12 +87,20 @@ DEFAULT_ACC_MAX = 4.0 * GRAVITY
 MAG_MIN_HORIZONTAL = 0.01
 
 #: Bits of the per-sample flag word written by the kernels (``gap`` has the MEKF's bit).
-FLAG_BITS = {"invalid_gyr": 1, "invalid_acc": 2, "invalid_mag": 4, "acc_rejected": 8, "gap": 64}
+FLAG_BITS = {
+    "invalid_gyr": 1,
+    "invalid_acc": 2,
+    "invalid_mag": 4,
+    "acc_rejected": 8,
+    "gap": 64,
+    "reset": 128,
+}
 _INVALID_GYR = 1
 _INVALID_ACC = 2
 _INVALID_MAG = 4
 _ACC_REJECTED = 8
 _GAP = 64
+_RESET = 128
 _STATE_LEN = 13
 
 
@@ -90,6 +109,22 @@ _STATE_LEN = 13
 def finite3(x, y, z):  # noqa: ANN001, ANN201
     """True when all three components are finite."""
     return math.isfinite(x) and math.isfinite(y) and math.isfinite(z)
+
+
+@njit(cache=True, inline="always")
+def unit_quat_ok(w, x, y, z):  # noqa: ANN001, ANN201
+    """True when ``(w, x, y, z)`` is a finite unit quaternion (``|q|²`` within 1e-6 of 1;
+    False for any NaN/Inf component)."""
+    return abs(w * w + x * x + y * y + z * z - 1.0) < 1e-6
+
+
+@njit(cache=True, inline="always")
+def held_quat(w, x, y, z):  # noqa: ANN001, ANN201
+    """The orientation a reset holds: ``(w, x, y, z)`` when a finite unit quaternion, else the
+    identity."""
+    if unit_quat_ok(w, x, y, z):
+        return w, x, y, z
+    return 1.0, 0.0, 0.0, 0.0
 
 
 @njit(cache=True, inline="always")

@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 from poise.fusion import _mag_calib_kernels as MC
-from poise.fusion._ahrs_common import tilt_quat
+from poise.fusion._ahrs_common import held_quat, tilt_quat, unit_quat_ok
 from poise.fusion._mekf_init import average_add, average_start, average_tilt
 from poise.fusion._mekf_layout import *  # the layout, re-exported (pyproject: F403/F405)
 from poise.fusion._mekf_math import (  # noqa: F401 - re-exported helpers
@@ -39,6 +39,19 @@ from poise.rotation.kernels import qmul
 #: LLVM fast-math flags of the batch kernel: contraction (FMA), reassociation, reciprocal and
 #: approximate-function use — not ``nnan``/``ninf``, so the NaN/Inf input checks stay exact.
 _FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+
+#: Longest period in s over which the process noise accumulates (1e9 s ≈ 32 years): a longer
+#: one (a gap, or a corrupt timestamp) adds the noise of this one. The variances reach their
+#: caps long before (:data:`ATT_VAR_MAX`), and the gap term :math:`|\omega|^2 (\Delta t -
+#: h)^2 / 3` stays finite (≤ 1e26 for gyro samples within
+#: :data:`~poise.fusion.base.MAX_GYR_RATE`) where the raw period (≥ 1e155 s) overflows.
+MAX_NOISE_PERIOD = 1e9
+#: Largest attitude-error variance per axis in rad² (π², a standard deviation of 180°, unless
+#: the initial variances are larger): an error beyond it is no more uncertain, and P stays
+#: well scaled after a long gap. The bias variance is capped at ``max(bias_init, bias_clip)²``
+#: (the estimate is clipped to ``bias_clip``). A variance above its cap is brought to it by
+#: scaling its row and column of P, which keeps P positive definite.
+ATT_VAR_MAX = math.pi**2
 
 
 @njit(cache=True)
@@ -64,6 +77,32 @@ def _clip(v, c):  # noqa: ANN001, ANN201
     if v < -c:
         return -c
     return v
+
+
+@njit(cache=True, inline="always")
+def _cap_variance(pf, i, cap):  # noqa: ANN001, ANN201
+    """Scale row and column ``i`` of P (flat view ``pf``, (36,)) so that ``P_ii ≤ cap``."""
+    v = pf[7 * i]
+    if v > cap:
+        s = math.sqrt(cap / v)
+        for j in range(6):
+            pf[6 * i + j] *= s
+            pf[6 * j + i] *= s
+
+
+@njit(cache=True)
+def reset_impl(prm, use_mag, p, aux, mc):  # noqa: ANN001, ANN201
+    """Start over after a non-finite state: initial P, a fresh ``aux`` (not initialised, no
+    valid gyro sample), and the magnetometer calibration ``mc`` too when its offset is not
+    finite (a finite one, given or fitted, is kept)."""
+    initial_covariance_impl(prm, use_mag, p)
+    for i in range(N_AUX):
+        aux[i] = 0.0
+    aux[A_GYR_AGE] = math.inf
+    if not math.isfinite(mc[MC.C_OFF] + mc[MC.C_OFF + 1] + mc[MC.C_OFF + 2]):
+        for i in range(mc.shape[0]):
+            mc[i] = 0.0
+        mc[MC.C_SRC_T] = math.inf
 
 
 @njit(cache=True, inline="always")
@@ -121,7 +160,13 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
     variances), the process noise the full period, plus
     :math:`|\omega|^2 (dt - h)^2 / 3` per attitude axis for the rotation not integrated, and
     the Earth-frame accelerometer low-pass restarts on the gap sample. That low-pass runs with
-    the coefficients of the nominal period ``dt_nom`` for every sample.
+    the coefficients of the nominal period ``dt_nom`` for every sample. The process noise
+    uses at most :data:`MAX_NOISE_PERIOD`, and the variances are capped (:data:`ATT_VAR_MAX`).
+    Guard: when, after a sample, ``q`` is not a finite unit quaternion or ``b``, the diagonal
+    of ``P``, the low-pass states or the magnetometer offset are not finite, the sample
+    reports the previous orientation with ``F_RESET`` and the filter restarts
+    (:func:`reset_impl`; it initialises again from the next valid accelerometer sample), and
+    ``st_h`` of that sample is -1 (no transition for the smoother).
     An invalid gyro sample is predicted with the last valid one (minus the current bias)
     while its age is at most ``hold_max`` s. ``out_pdiag`` may have 0 rows (not written);
     ``st_*`` have ``N`` rows when the smoother needs the propagation step used (``st_h``: h,
@@ -170,6 +215,11 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
     # the Earth-frame low-pass keeps the nominal period's coefficients: its direct-form states
     # belong to one set of coefficients (changed per sample they would inject transients)
     lb0, lb1, la1, la2 = butter2_coefficients(prm[ACC_TAU], dt_nom)
+    att_cap = max(ATT_VAR_MAX, prm[TILT_INIT] ** 2, prm[HEADING_INIT] ** 2)
+    bias_cap = max(prm[BIAS_INIT] ** 2, prm[BIAS_CLIP] ** 2)
+    qh = held_quat(qt[0], qt[1], qt[2], qt[3])  # the last valid orientation (held on a reset)
+    if not unit_quat_ok(qt[0], qt[1], qt[2], qt[3]):
+        qt = (math.nan, qt[1], qt[2], qt[3])  # a corrupted state: the guard restarts on it
 
     for k in range(n):
         if vary:
@@ -177,10 +227,11 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
         if dt != dt_c:
             dt_c = dt
             h = min(dt, max_gap)
-            q_att = (prm[GYR_NOISE] ** 2) * dt
-            kr2 = prm[GYR_RATE_NOISE] ** 2 * dt
-            q_bias = (prm[BIAS_RW] ** 2) * dt
-            gap_var = (dt - h) * (dt - h) / 3.0
+            dq = min(dt, MAX_NOISE_PERIOD)  # the process noise's period
+            q_att = (prm[GYR_NOISE] ** 2) * dq
+            kr2 = prm[GYR_RATE_NOISE] ** 2 * dq
+            q_bias = (prm[BIAS_RW] ** 2) * dq
+            gap_var = (dq - h) * (dq - h) / 3.0 if dq > h else 0.0
             r_acc = prm[ACC_NOISE] ** 2 / h
             r_mag0 = prm[MAG_NOISE] ** 2 / h
             r_rest = prm[REST_NOISE] ** 2 / h
@@ -241,6 +292,8 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
             for i in range(3):
                 pf[7 * i] += qa
                 pf[21 + 7 * i] += q_bias
+            for i in range(6):
+                _cap_variance(pf, i, att_cap if i < 3 else bias_cap)
         if hk == 0.0:  # not propagated: R(q) still to compute (else done above)
             r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(qt)
         if store:
@@ -451,6 +504,24 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
         if d0 != 0.0 or d1 != 0.0 or d2 != 0.0 or d3 != 0.0 or d4 != 0.0 or d5 != 0.0:
             qt, bt, s1, s2 = _inject(qt, bt, dx, clip, s1, s2, aux)
             dx = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+        # ---- guard: never a NaN or non-unit output; a non-finite state starts over --------
+        fin = bt[0] + bt[1] + bt[2] + pf[0] + pf[7] + pf[14] + pf[21] + pf[28] + pf[35]
+        fin += s1[0] + s1[1] + s1[2] + s2[0] + s2[1] + s2[2]
+        fin += mc[MC.C_OFF] + mc[MC.C_OFF + 1] + mc[MC.C_OFF + 2]
+        if unit_quat_ok(qt[0], qt[1], qt[2], qt[3]) and math.isfinite(fin):
+            qh = qt
+        else:
+            flags |= F_RESET
+            qt = qh
+            bt = (0.0, 0.0, 0.0)
+            s1 = (0.0, 0.0, 0.0)
+            s2 = (0.0, 0.0, 0.0)
+            dx = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            vgx, vgy, vgz, age = 0.0, 0.0, 0.0, math.inf
+            reset_impl(prm, use_mag, p, aux, mc)
+            if store:
+                st_h[k] = -1.0  # no transition from the previous sample
 
         # ---- outputs ----------------------------------------------------------------------
         out_q[k, 0], out_q[k, 1], out_q[k, 2], out_q[k, 3] = qt

@@ -76,3 +76,4 @@ F_ACC_REJECTED = 8
 F_MAG_DISTURBED = 16
 F_REST = 32
 F_GAP = 64
+F_RESET = 128  # the state had become non-finite: restarted (see the kernel's guard)

@@ -2,8 +2,9 @@ r"""numba backward pass of the MEKF's Rauch–Tung–Striebel smoother (private)
 
 Used by :class:`poise.fusion.mekf.MekfSmoother` on what the forward kernel
 (:func:`poise.fusion._mekf_kernels.mekf_batch_impl`) stores per sample: the propagation step
-``h`` (the integrated step :math:`\min(\Delta t_k, \text{max\_gap})`, or 0 when the attitude
-was not propagated), the prior orientation :math:`\hat q^-_k` and the prior and posterior
+``h`` (the integrated step :math:`\min(\Delta t_k, \text{max\_gap})`, 0 when the attitude
+was not propagated, or -1 when the forward filter restarted on that sample: no transition
+from the sample before), the prior orientation :math:`\hat q^-_k` and the prior and posterior
 error covariances :math:`P_{k|k-1}, P_{k|k}` of :math:`\delta x = [\delta\theta_E, \delta b]`.
 """
 
@@ -68,7 +69,9 @@ def rts_backward_impl(  # noqa: ANN201
     (the bias is propagated unchanged), then :math:`q^s_k = \exp(\delta\theta_k) \otimes
     \hat q_{k|k}`, :math:`b^s_k = \hat b_{k|k} + \delta b_k` and
     :math:`P^s_k = P_{k|k} + C_k (P^s_{k+1} - P_{k+1|k}) C_k^T`. A step whose prior covariance is
-    not positive definite keeps the forward estimate.
+    not positive definite, which follows a forward restart (``h < 0``) or whose correction is
+    not finite keeps the forward estimate: the smoother never writes NaN, and a restart
+    separates two independently smoothed stretches.
     """
     n = q_post.shape[0]
     if n == 0:
@@ -102,7 +105,7 @@ def rts_backward_impl(  # noqa: ANN201
             fp[0, j] -= h * (r00 * p3 + r01 * p4 + r02 * p5)
             fp[1, j] -= h * (r10 * p3 + r11 * p4 + r12 * p5)
             fp[2, j] -= h * (r20 * p3 + r21 * p4 + r22 * p5)
-        ok = _cholesky_solve(p_prior[k + 1], fp, lmat, ct)  # Cᵀ = P⁻¹ F P_post
+        ok = h >= 0.0 and _cholesky_solve(p_prior[k + 1], fp, lmat, ct)  # Cᵀ = P⁻¹ F P_post
         sw, sx, sy, sz = q_s[k + 1, 0], q_s[k + 1, 1], q_s[k + 1, 2], q_s[k + 1, 3]
         ew, ex, ey, ez = qmul(sw, sx, sy, sz, qp[0], -qp[1], -qp[2], -qp[3])
         dlt[0], dlt[1], dlt[2] = qlog_rotvec(ew, ex, ey, ez)
@@ -118,6 +121,10 @@ def rts_backward_impl(  # noqa: ANN201
                 db0 += ct[m, 3] * dlt[m]
                 db1 += ct[m, 4] * dlt[m]
                 db2 += ct[m, 5] * dlt[m]
+            if not math.isfinite(dth0 + dth1 + dth2 + db0 + db1 + db2):
+                ok = False
+                dth0 = dth1 = dth2 = 0.0
+                db0 = db1 = db2 = 0.0
         ew, ex, ey, ez = qexp_rotvec(dth0, dth1, dth2)
         w, x, y, z = qmul(ew, ex, ey, ez, q_post[k, 0], q_post[k, 1], q_post[k, 2], q_post[k, 3])
         w, x, y, z = qnormalize(w, x, y, z)

@@ -30,6 +30,20 @@ the filters then keep predicting with the last valid rate (bias-corrected with t
 bias estimate) as long as the time since that valid sample is at most ``gyr_hold_max``
 (default 0.1 s), and hold the attitude after that. The last valid rate and its age are part
 of the saved state.
+
+**Impossible samples.** A finite sample no sensor can produce is corrupt data (a bit flip, a
+wrong column, an uninitialised buffer), not a measurement: a gyro component beyond
+:data:`MAX_GYR_RATE`, an accelerometer component beyond :data:`MAX_SPECIFIC_FORCE` or a
+magnetometer component beyond :data:`MAX_MAG_FIELD`. :meth:`AttitudeFilter.run` and
+:meth:`AttitudeFilter.update` treat such a row exactly as a NaN row (flag ``invalid_gyr``,
+``invalid_acc`` or ``invalid_mag``, and the same bridging or skipping); the bounds are far
+above every real sensor and far below where the filters' products would overflow. Periods
+have no upper bound: a huge one is a gap, and the filters keep their state finite over it.
+
+**Never NaN.** Whatever the input, the filters report finite unit quaternions: a kernel whose
+state became non-finite (or a non-unit quaternion, e.g. from a corrupted saved state) holds
+the last valid orientation on that sample, flags it ``reset`` and starts over as a fresh
+filter, initialising from the next valid samples.
 """
 
 from __future__ import annotations
@@ -52,6 +66,9 @@ __all__ = [
     "FLAG_NAMES",
     "DEFAULT_GAP_PERIODS",
     "DEFAULT_GYR_HOLD_MAX",
+    "MAX_GYR_RATE",
+    "MAX_SPECIFIC_FORCE",
+    "MAX_MAG_FIELD",
     "sample_periods",
     "warn_if_degrees",
 ]
@@ -71,12 +88,30 @@ FLAG_NAMES = (
     "mag_disturbed",  # magnetic disturbance detected (field norm or dip off): heading held
     "rest",  # rest detected (bias estimation active where the filter has it)
     "gap",  # period longer than max_gap: the rate was integrated over max_gap only
+    "reset",  # the state had become non-finite: last valid orientation held, filter restarted
 )
 
 #: Default ``max_gap`` in nominal sample periods: a longer step is a gap.
 DEFAULT_GAP_PERIODS = 5.0
 #: Default ``gyr_hold_max`` in s: how long a gyro dropout is bridged with the last valid rate.
 DEFAULT_GYR_HOLD_MAX = 0.1
+
+#: Largest gyro component in rad/s accepted as a measurement; a larger finite one is an invalid
+#: sample, like NaN. 10⁴ rad/s ≈ 1,600 rev/s (95,000 rpm) is over 100 times the largest MEMS
+#: range (±4000 °/s ≈ 70 rad/s) and above the spin of any vehicle or projectile an attitude
+#: filter tracks, yet far from overflow: its square, times any capped step, stays below 1e30.
+MAX_GYR_RATE = 1e4
+#: Largest accelerometer component in m/s² accepted as a measurement (≈ 10,000 g); beyond it a
+#: finite sample is invalid, like NaN. MEMS accelerometers' full scales reach ±400 g
+#: (≈ 4·10³ m/s²), and a reading far above its sensor's range is corrupt data; squares stay
+#: ≈ 1e10, far from overflow.
+MAX_SPECIFIC_FORCE = 1e5
+#: Largest magnetometer component accepted as a measurement, in the sample's own unit (the
+#: interface accepts any consistent unit). 10¹² is 1,000 T in nT (the finest unit in use: the
+#: Earth's field is 25,000–65,000 nT; the strongest magnets reach a few T), so no real sample in
+#: nT, µT, mG, G, T or raw counts comes near it, while the MEKF's hard-iron fit, which sums
+#: |m|⁴ (≤ 1e49), stays far from overflow. Beyond it a finite sample is invalid, like NaN.
+MAX_MAG_FIELD = 1e12
 
 
 @dataclass
@@ -109,7 +144,9 @@ class AttitudeFilter(ABC, Generic[P, S]):
 
     Subclasses set :attr:`name`, :attr:`params_type`, implement :meth:`_initial_state`,
     :meth:`_update_one` and (for speed) :meth:`_run_batch`, and keep all mutable state in
-    ``self._state`` (a dataclass of numpy arrays and floats).
+    ``self._state`` (a dataclass of numpy arrays and floats). An offline estimator, whose
+    batch output uses the whole batch (a smoother: :meth:`run` is not a loop of
+    :meth:`update`, and a batch split in two differs from the whole), sets :attr:`offline`.
 
     Parameters
     ----------
@@ -130,6 +167,8 @@ class AttitudeFilter(ABC, Generic[P, S]):
 
     name: ClassVar[str] = "filter"
     params_type: ClassVar[type]
+    #: True for an offline estimator (each output sample of :meth:`run` uses later samples).
+    offline: ClassVar[bool] = False
 
     def __init__(
         self,
@@ -222,10 +261,14 @@ class AttitudeFilter(ABC, Generic[P, S]):
         dt : float, optional
             Time in s since the previous sample (finite, > 0); default the constructor's
             period.
+
+        A sensor's sample with a NaN/Inf component or one beyond its bound
+        (:data:`MAX_GYR_RATE`, :data:`MAX_SPECIFIC_FORCE`, :data:`MAX_MAG_FIELD`) is invalid
+        (module docstring).
         """
-        g = _one(gyr, "gyr")
-        a = _one(acc, "acc")
-        m = None if mag is None else _one(mag, "mag")
+        g = _one(gyr, "gyr", MAX_GYR_RATE)
+        a = _one(acc, "acc", MAX_SPECIFIC_FORCE)
+        m = None if mag is None else _one(mag, "mag", MAX_MAG_FIELD)
         h = self.dt if dt is None else float(_periods(dt, 1, self.dt)[0])
         self._update_one(g, a, m, h)
         return self.quat
@@ -244,9 +287,12 @@ class AttitudeFilter(ABC, Generic[P, S]):
         ----------
         gyr, acc : array_like, shape (N, 3)
             Angular rate (rad/s) and specific force (m/s²), body frame. NaN/Inf samples are
-            allowed: they are flagged and that sample's correction (or propagation) skipped.
+            allowed: they are flagged and that sample's correction (or propagation) skipped;
+            so are finite impossible ones, beyond :data:`MAX_GYR_RATE` or
+            :data:`MAX_SPECIFIC_FORCE` (module docstring).
         mag : array_like, shape (N, 3), optional
-            Magnetic field, body frame; None for 6-D; NaN rows mark missing samples.
+            Magnetic field, body frame; None for 6-D; NaN rows mark missing samples, and so
+            do rows beyond :data:`MAX_MAG_FIELD`.
         dt : float or array_like, shape (N,), optional
             Sample periods in s, ``dt[k] = t[k] - t[k-1]`` (e.g. from :func:`sample_periods`),
             or one period for all samples; default the constructor's ``dt``. Each must be
@@ -258,13 +304,13 @@ class AttitudeFilter(ABC, Generic[P, S]):
         -------
         FilterResult
         """
-        g = _many(gyr, "gyr")
-        a = _many(acc, "acc")
+        g = _valid_rows(_many(gyr, "gyr"), MAX_GYR_RATE)
+        a = _valid_rows(_many(acc, "acc"), MAX_SPECIFIC_FORCE)
         if len(a) != len(g):
             raise InputShapeError(f"gyr and acc lengths differ: {len(g)} and {len(a)}")
         m = None
         if mag is not None:
-            m = _many(mag, "mag")
+            m = _valid_rows(_many(mag, "mag"), MAX_MAG_FIELD)
             if len(m) != len(g):
                 raise InputShapeError(f"gyr and mag lengths differ: {len(g)} and {len(m)}")
         d = self._dt_fixed if dt is None else _periods(dt, len(g), self.dt)
@@ -414,11 +460,34 @@ def _periods(dt: ArrayLike, n: int, nominal: float) -> Array:
     return np.ascontiguousarray(arr)
 
 
-def _one(x: ArrayLike, name: str) -> Array:
+def _one(x: ArrayLike, name: str, bound: float) -> Array:
+    """One validated sample (3,); all NaN when a component is NaN/Inf or beyond ``bound``."""
     arr = np.asarray(x, dtype=np.float64)
     if arr.shape != (3,):
         raise InputShapeError(f"{name} must have shape (3,) for one sample; got {arr.shape}")
+    if not (np.abs(arr) <= bound).all():
+        return np.full(3, np.nan)  # an invalid sample, whichever component made it one
     return arr
+
+
+def _valid_rows(arr: Array, bound: float) -> Array:
+    """``arr`` (N, 3) itself when no component exceeds ``bound`` in magnitude (NaN ignored),
+    else a copy with those rows NaN, so the kernels flag and skip them as invalid samples.
+
+    The check is two NaN-ignoring reductions (no temporary array, ~3 ns per sample); the
+    row mask and the copy are made only when a component is beyond the bound (or infinite:
+    an Inf row becomes a NaN row, which the kernels treat identically).
+    """
+    if arr.size == 0:
+        return arr
+    if np.fmax.reduce(arr, axis=None) <= bound and np.fmin.reduce(arr, axis=None) >= -bound:
+        return arr
+    over = np.abs(arr).max(axis=1) > bound  # a NaN row is invalid already, whatever else
+    if not over.any():
+        return arr
+    out = arr.copy()
+    out[over] = np.nan
+    return out
 
 
 def _many(x: ArrayLike, name: str) -> Array:

@@ -34,16 +34,19 @@ from numba import njit
 
 from poise.fusion._ahrs_common import (
     _INVALID_MAG,
+    _RESET,
     DEFAULT_ACC_MAX,
     AhrsState,
     KernelFilter,
     check_gain,
     first_attitude,
     heading_rotate,
+    held_quat,
     read_acc,
     read_gyr,
     read_mag,
     step_length,
+    unit_quat_ok,
 )
 from poise.fusion.registry import register
 from poise.rotation.kernels import qexp_rotvec, qmul, qnormalize, qrot
@@ -131,6 +134,9 @@ def _complementary_impl(  # noqa: ANN201
     init = s[7] != 0.0
     hinit = s[8] != 0.0
     lx, ly, lz, age = s[9], s[10], s[11], s[12]
+    pw, px, py, pz = held_quat(w, x, y, z)  # the last valid orientation
+    if not unit_quat_ok(w, x, y, z):
+        w = math.nan  # a corrupted state: the guard restarts on the first sample
     dt = dts[0]
     dt_k = dt  # the fractions' period
     ka = _fraction(tau_a, dt)
@@ -177,6 +183,13 @@ def _complementary_impl(  # noqa: ANN201
                     hinit = True
                 else:
                     fl |= _INVALID_MAG
+        if unit_quat_ok(w, x, y, z):
+            pw, px, py, pz = w, x, y, z
+        else:  # never NaN: hold the last valid orientation, start over (module _ahrs_common)
+            fl |= _RESET
+            w, x, y, z = pw, px, py, pz
+            init, hinit = False, False
+            lx, ly, lz, age = 0.0, 0.0, 0.0, math.inf
         out_q[i, 0], out_q[i, 1], out_q[i, 2], out_q[i, 3] = w, x, y, z
         out_b[i, 0], out_b[i, 1], out_b[i, 2] = 0.0, 0.0, 0.0
         out_f[i] = fl
@@ -202,7 +215,7 @@ class Complementary3D(KernelFilter):
     Notes
     -----
     ``run`` returns ``bias=None`` and the flags ``invalid_gyr``, ``invalid_acc``,
-    ``invalid_mag``, ``acc_rejected``, ``gap``. With per-sample periods the correction
+    ``invalid_mag``, ``acc_rejected``, ``gap``, ``reset``. With per-sample periods the correction
     fractions follow each period (:func:`correction_fraction`).
     """
 

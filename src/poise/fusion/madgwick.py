@@ -64,6 +64,7 @@ from numpy.typing import ArrayLike, NDArray
 from poise.errors import InputShapeError
 from poise.fusion._ahrs_common import (
     _INVALID_MAG,
+    _RESET,
     DEFAULT_ACC_MAX,
     MAG_MIN_HORIZONTAL,
     AhrsState,
@@ -71,10 +72,12 @@ from poise.fusion._ahrs_common import (
     check_gain,
     first_attitude,
     heading_rotate,
+    held_quat,
     read_acc,
     read_gyr,
     read_mag,
     step_length,
+    unit_quat_ok,
 )
 from poise.fusion.registry import register
 from poise.rotation.kernels import qmul, qnormalize, qrot
@@ -185,6 +188,9 @@ def _madgwick_impl(  # noqa: ANN201
     init = s[7] != 0.0
     hinit = s[8] != 0.0
     lx, ly, lz, age = s[9], s[10], s[11], s[12]
+    pw, px, py, pz = held_quat(w, x, y, z)  # the last valid orientation
+    if not unit_quat_ok(w, x, y, z):
+        w = math.nan  # a corrupted state: the guard restarts on the first sample
     dt = dts[0]
     for i in range(n):
         dt, h, fl = step_length(dts, i, dt, max_gap)
@@ -232,6 +238,13 @@ def _madgwick_impl(  # noqa: ANN201
                 qy -= k * sy
                 qz -= k * sz
             w, x, y, z = qnormalize(w + qw * h, x + qx * h, y + qy * h, z + qz * h)
+        if unit_quat_ok(w, x, y, z):
+            pw, px, py, pz = w, x, y, z
+        else:  # never NaN: hold the last valid orientation, start over (module _ahrs_common)
+            fl |= _RESET
+            w, x, y, z = pw, px, py, pz
+            init, hinit = False, False
+            lx, ly, lz, age = 0.0, 0.0, 0.0, math.inf
         out_q[i, 0], out_q[i, 1], out_q[i, 2], out_q[i, 3] = w, x, y, z
         out_b[i, 0], out_b[i, 1], out_b[i, 2] = 0.0, 0.0, 0.0
         out_f[i] = fl
@@ -293,7 +306,7 @@ class Madgwick(KernelFilter):
     Notes
     -----
     ``run`` returns ``bias=None`` (no bias estimation) and the flags ``invalid_gyr``,
-    ``invalid_acc``, ``invalid_mag``, ``acc_rejected``, ``gap``.
+    ``invalid_acc``, ``invalid_mag``, ``acc_rejected``, ``gap``, ``reset``.
     """
 
     params_type = MadgwickParams

@@ -40,6 +40,7 @@ from numba import njit
 
 from poise.fusion._ahrs_common import (
     _INVALID_MAG,
+    _RESET,
     DEFAULT_ACC_MAX,
     MAG_MIN_HORIZONTAL,
     AhrsState,
@@ -47,10 +48,12 @@ from poise.fusion._ahrs_common import (
     check_gain,
     first_attitude,
     heading_rotate,
+    held_quat,
     read_acc,
     read_gyr,
     read_mag,
     step_length,
+    unit_quat_ok,
 )
 from poise.fusion.registry import register
 from poise.rotation.kernels import qexp_rotvec, qmul, qnormalize, qrot, qrot_inv
@@ -124,6 +127,9 @@ def _mahony_impl(  # noqa: ANN201
     init = s[7] != 0.0
     hinit = s[8] != 0.0
     lx, ly, lz, age = s[9], s[10], s[11], s[12]
+    pw, px, py, pz = held_quat(w, x, y, z)  # the last valid orientation
+    if not unit_quat_ok(w, x, y, z):
+        w = math.nan  # a corrupted state: the guard restarts on the first sample
     dt = dts[0]
     for i in range(n):
         dt, h, fl = step_length(dts, i, dt, max_gap)
@@ -171,6 +177,14 @@ def _mahony_impl(  # noqa: ANN201
             dw, dx, dy, dz = qexp_rotvec(wx * h, wy * h, wz * h)
             w, x, y, z = qmul(w, x, y, z, dw, dx, dy, dz)
             w, x, y, z = qnormalize(w, x, y, z)
+        if unit_quat_ok(w, x, y, z) and math.isfinite(ix + iy + iz):
+            pw, px, py, pz = w, x, y, z
+        else:  # never NaN: hold the last valid orientation, start over (module _ahrs_common)
+            fl |= _RESET
+            w, x, y, z = pw, px, py, pz
+            init, hinit = False, False
+            lx, ly, lz, age = 0.0, 0.0, 0.0, math.inf
+            ix, iy, iz = 0.0, 0.0, 0.0
         out_q[i, 0], out_q[i, 1], out_q[i, 2], out_q[i, 3] = w, x, y, z
         out_b[i, 0], out_b[i, 1], out_b[i, 2] = -ix, -iy, -iz
         out_f[i] = fl
@@ -197,7 +211,8 @@ class Mahony(KernelFilter):
     Notes
     -----
     ``run`` returns ``bias`` (N, 3): the gyro-bias estimate ``-ξ`` in rad/s after each sample,
-    and flags ``invalid_gyr``, ``invalid_acc``, ``invalid_mag``, ``acc_rejected``, ``gap``.
+    and flags ``invalid_gyr``, ``invalid_acc``, ``invalid_mag``, ``acc_rejected``, ``gap``,
+    ``reset``.
     """
 
     params_type = MahonyParams

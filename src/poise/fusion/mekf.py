@@ -71,7 +71,13 @@ last valid sample minus the current bias while that sample is at most ``gyr_hold
 held, P still grows by Q); an accelerometer sample that is non-finite, below ``acc_min_norm``
 (zero, free fall) or with a component at or above ``acc_range`` (saturation) gets no
 correction and does not enter the low-pass (``invalid_acc``); a NaN/zero magnetometer row is a
-6-D step (``invalid_mag``).
+6-D step (``invalid_mag``). Finite samples beyond the physical bounds of
+:mod:`poise.fusion.base` (``MAX_GYR_RATE``, ``MAX_SPECIFIC_FORCE``, ``MAX_MAG_FIELD``) reach the
+kernel as NaN rows. Should the state nevertheless become non-finite (or ``q`` non-unit, e.g. a
+corrupted saved state), the sample reports the previous orientation with the flag ``reset``
+and the filter starts over (initial P, zero bias, detectors cleared, a finite magnetometer
+offset kept), initialising again from the next valid accelerometer sample; the smoother does
+not smooth across such a restart.
 
 Time steps: with per-sample periods (``run(..., dt=...)``) every quantity above that depends
 on :math:`\Delta t` follows the sample's period (coefficients recomputed only when it
@@ -86,7 +92,12 @@ and adds :math:`|\omega - \hat b|^2 (\Delta t - h)^2 / 3` per attitude axis — 
 the rate would have produced over the time not integrated, taken as an isotropic error — so
 the covariance grows with the gap and the next corrections pull harder. The Earth-frame
 accelerometer low-pass restarts (in steady state) on the gap sample: its states live in the
-frame the gyro integrates, which was not followed over the gap.
+frame the gyro integrates, which was not followed over the gap. The process noise accumulates
+over at most 1e9 s (:data:`~poise.fusion._mekf_kernels.MAX_NOISE_PERIOD`), and the variances
+are capped — attitude at π² rad² per axis (or the larger initial variance), bias at
+``max(bias_init, bias_clip)²`` — by scaling their rows and columns of P (which keeps it
+positive definite): however long the gap (periods of 1e155 s and more included), P stays
+finite and well scaled, and the filter recovers as after any long gap.
 
 The RTS smoother (:class:`MekfSmoother`) runs this filter forward, storing the prior
 orientation and the prior/posterior covariances, and combines backwards in the error state
@@ -183,6 +194,7 @@ _BITS = {
     "mag_disturbed": K.F_MAG_DISTURBED,
     "rest": K.F_REST,
     "gap": K.F_GAP,
+    "reset": K.F_RESET,
 }
 assert tuple(_BITS) == FLAG_NAMES  # noqa: S101 - layout guard
 
@@ -319,8 +331,10 @@ class MekfSmoother(Mekf):
     the whole batch. The filter state afterwards is the forward filter's (the last sample's
     smoothed and filtered estimates agree), so a later batch continues from it; smoothing does
     not reach back across batches. :meth:`update` (one sample, no future) returns the forward
-    estimate. Memory: about 600 bytes per sample.
+    estimate. Memory: about 600 bytes per sample. :attr:`offline` is True.
     """
+
+    offline = True
 
     def _run_batch(self, gyr: Array, acc: Array, mag: Array | None, dt: Array) -> FilterResult:
         q, b, bits, _, moff, _, (h, q_prior, p_prior, p_post) = self._kernel(
