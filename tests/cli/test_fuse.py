@@ -17,7 +17,7 @@ from poise.io.broad import load_broad_trial
 from poise.io.imu_csv import write_imu_csv
 from poise.io.orientation_csv import read_orientation_csv
 from poise.rotation.frames import Frame, convert_orientation
-from poise.sim.motion import MotionSpec, synthetic_motion
+from poise.sensors.motion import MotionSpec, synthetic_motion
 from tests.fusion._imu_data import jittered_imu
 from tests.fusion.synthetic_broad import write_synthetic_trial
 

@@ -1,10 +1,10 @@
-"""Seeded synthetic IMU data for the 3-D filter tests (truth from poise.sim.motion)."""
+"""Seeded synthetic IMU data for the 3-D filter tests (truth from poise.sensors.motion)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from poise.sim.motion import MotionSpec, synthetic_motion
+from poise.sensors.motion import MotionSpec, synthetic_motion
 
 
 def noisy_imu(

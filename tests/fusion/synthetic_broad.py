@@ -12,7 +12,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from poise.sim.motion import MotionSpec, synthetic_motion
+from poise.sensors.motion import MotionSpec, synthetic_motion
 
 
 def write_synthetic_trial(

@@ -19,9 +19,9 @@ from poise.fusion.registry import available_filters, get_filter
 from poise.measure.vector_pair import attitude_from_accel_mag
 from poise.rotation.frames import Frame, convert_orientation
 from poise.rotation.quaternion import quat_rotate, quat_rotate_inverse
-from poise.sensors.imu import motion_from_synthetic, simulate_imu
+from poise.sensors.imu import simulate_imu
+from poise.sensors.motion import MotionSpec, motion_from_synthetic
 from poise.sensors.presets import consumer_mems_imu
-from poise.sim.motion import MotionSpec
 from tests.conftest import BROAD_DIR
 from tests.fusion._imu_data import irregular_periods, with_dropouts
 from tests.fusion.mekf_reference import ReferenceMekf

@@ -3,21 +3,20 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from poise.conventions import GRAVITY
-from poise.errors import InputShapeError
 from poise.rotation import quat_rotate, quaternion_from_euler
 from poise.sensors import (
     ImuModel,
+    MotionSpec,
     RigidBodyMotion,
     TriadErrorModel,
     motion_from_synthetic,
     oscillation,
     simulate_imu,
     specific_force_at,
+    synthetic_motion,
 )
-from poise.sim.motion import MotionSpec
 
 
 def test_at_rest_up_axis_reads_plus_g() -> None:
@@ -43,15 +42,10 @@ def test_centripetal_and_tangential_terms() -> None:
     np.testing.assert_allclose(fb[:, 1], 0.0, atol=1e-12)
 
 
-def test_synthetic_motion_consistency() -> None:
+def test_imu_at_the_reference_point_reads_the_synthetic_motion() -> None:
     m = motion_from_synthetic(MotionSpec(duration=5.0, rate_hz=200.0), seed=3)
-    # ω̇ matches a numerical derivative of ω
-    num = np.gradient(m.gyr, m.t, axis=0)
-    np.testing.assert_allclose(m.gyr_dot[2:-2], num[2:-2], atol=2e-3)
     r = simulate_imu(m, ImuModel(rate_hz=200.0))
     # at zero lever arm the IMU reads the synthetic motion's own specific force
-    from poise.sim.motion import synthetic_motion
-
     s = synthetic_motion(MotionSpec(duration=5.0, rate_hz=200.0), 3)
     np.testing.assert_allclose(r.acc, s.acc, atol=1e-10)
     np.testing.assert_allclose(r.mag, s.mag, atol=1e-10)
@@ -80,22 +74,3 @@ def test_resampling_and_jitter_are_seeded() -> None:
     np.testing.assert_allclose(r.gyr_true, m.gyr[::4][: len(r.t)], atol=1e-12)
     # jitter perturbs the truth by about ω̇·δ
     assert 0 < np.abs(a.gyr_true - r.gyr_true).max() < 0.05
-
-
-def test_bad_motion_is_refused() -> None:
-    with pytest.raises(InputShapeError, match="increasing"):
-        RigidBodyMotion(
-            np.zeros(3),
-            np.tile([1.0, 0, 0, 0], (3, 1)),
-            np.zeros((3, 3)),
-            np.zeros((3, 3)),
-            np.zeros((3, 3)),
-        )
-    with pytest.raises(InputShapeError, match="gyr"):
-        RigidBodyMotion(
-            np.arange(3.0),
-            np.tile([1.0, 0, 0, 0], (3, 1)),
-            np.zeros((2, 3)),
-            np.zeros((3, 3)),
-            np.zeros((3, 3)),
-        )

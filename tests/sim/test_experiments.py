@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from poise.sensors.motion import MotionSpec
 from poise.sim.experiments import SensorNoise, run_measurement_experiment
-from poise.sim.motion import MotionSpec
 
 
 def test_error_ordering_and_noise_free_single_sample() -> None:

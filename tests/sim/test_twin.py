@@ -11,7 +11,8 @@ from poise.control.design import lqr_design_report
 from poise.control.metrics import recovery_metrics
 from poise.plants.base import ParameterError
 from poise.rotation.frames import Frame
-from poise.sensors.imu import RigidBodyMotion, specific_force_at
+from poise.sensors.imu import specific_force_at
+from poise.sensors.motion import RigidBodyMotion
 from poise.sim.twin import DigitalTwin, Scenario, TwinConfig, recovery, tap
 from poise.sim.twin_control import PWMActuator, dual_accel_angle_std
 from poise.sim.twin_sensors import TwinSensors, TwinSensorSpec

@@ -231,7 +231,7 @@ def demo(
     OUT/demo.json and OUT/demo.png.
     """
     from poise.sim.experiments import run_measurement_experiment, run_twin_demo
-    from poise.sim.motion import MotionSpec
+    from poise.sensors.motion import MotionSpec
 
     ratio = rate_hz / 100.0
     if abs(ratio - round(ratio)) > 1e-9:

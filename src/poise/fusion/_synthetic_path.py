@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 from poise.rotation.axis_angle import quaternion_from_rotvec
 from poise.rotation.euler import quaternion_from_euler
 from poise.rotation.quaternion import quat_multiply, quat_normalize
-from poise.sensors.imu import RigidBodyMotion
+from poise.sensors.motion import RigidBodyMotion
 from poise.sensors.scenarios import concatenate_motions
 
 Array = NDArray[np.float64]

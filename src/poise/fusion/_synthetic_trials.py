@@ -21,7 +21,8 @@ from poise.rotation.axis_angle import quaternion_from_rotvec
 from poise.rotation.dcm import matrix_from_quaternion
 from poise.sensors import disturbances as dist
 from poise.sensors.error_model import TriadErrorModel, apply_triad_errors, misalignment_matrix
-from poise.sensors.imu import RigidBodyMotion, specific_force_at
+from poise.sensors.imu import specific_force_at
+from poise.sensors.motion import RigidBodyMotion
 from poise.sensors.presets import consumer_mems_imu
 
 Array = NDArray[np.float64]

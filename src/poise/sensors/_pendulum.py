@@ -13,7 +13,7 @@ from poise.conventions import GRAVITY
 from poise.rotation.axis_angle import quaternion_from_rotvec
 from poise.rotation.dcm import matrix_from_quaternion
 from poise.rotation.quaternion import quat_multiply, quat_normalize
-from poise.sensors.imu import RigidBodyMotion
+from poise.sensors.motion import RigidBodyMotion
 
 __all__ = ["pendulum_motion"]
 

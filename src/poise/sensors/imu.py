@@ -10,7 +10,8 @@ specific force
 
 (tangential and centripetal terms; at rest the up axis reads :math:`+g`), the rate
 :math:`ω` (the same at every point of a rigid body) and the field :math:`R^\top m_E`.
-A mounting rotation ``q_mount`` (sensor → body) turns these into the sensor's axes.
+A mounting rotation ``q_mount`` (sensor → body) turns these into the sensor's axes. The motion
+itself (:class:`~poise.sensors.motion.RigidBodyMotion`) is in :mod:`poise.sensors.motion`.
 """
 
 from __future__ import annotations
@@ -20,170 +21,21 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from poise._validate import as_batch, check_unit_quaternions
 from poise.conventions import GRAVITY
-from poise.errors import InputShapeError
 from poise.measure.magnetic import magnetic_reference
 from poise.rotation.dcm import matrix_from_quaternion
-from poise.rotation.frames import Frame
 from poise.rotation.quaternion import quat_multiply, quat_normalize
 from poise.sensors.error_model import TriadErrorModel, apply_triad_errors
-from poise.sim.motion import MotionSpec, synthetic_motion
+from poise.sensors.motion import RigidBodyMotion
 
 __all__ = [
-    "RigidBodyMotion",
     "ImuModel",
     "ImuReadings",
-    "motion_from_synthetic",
     "specific_force_at",
     "simulate_imu",
 ]
 
 Array = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class RigidBodyMotion:
-    """A sampled rigid-body motion (the truth an IMU simulation reads).
-
-    Attributes
-    ----------
-    t : ndarray, shape (N,)
-        Strictly increasing times in s.
-    q : ndarray, shape (N, 4)
-        Orientation body → Earth, ``[w, x, y, z]``.
-    gyr : ndarray, shape (N, 3)
-        Body angular rate ω in rad/s (body frame).
-    gyr_dot : ndarray, shape (N, 3)
-        Body angular acceleration ω̇ in rad/s² (body frame).
-    acc_ref : ndarray, shape (N, 3)
-        Linear acceleration of the reference point in the Earth frame, m/s².
-    frame : Frame
-        Earth frame (default ENU).
-    """
-
-    t: Array
-    q: Array
-    gyr: Array
-    gyr_dot: Array
-    acc_ref: Array
-    frame: Frame = Frame.ENU
-
-    def __post_init__(self) -> None:
-        t = np.asarray(self.t, dtype=np.float64)
-        if t.ndim != 1 or len(t) < 2 or np.any(np.diff(t) <= 0):
-            raise InputShapeError("t must be a strictly increasing (N,) array with N ≥ 2")
-        q, _ = as_batch(self.q, "q", (4,))
-        check_unit_quaternions(q, "q")
-        arrays = {}
-        for name in ("gyr", "gyr_dot", "acc_ref"):
-            a, _ = as_batch(getattr(self, name), name, (3,))
-            if len(a) != len(t):
-                raise InputShapeError(f"{name} must have {len(t)} rows like t; got {len(a)}")
-            arrays[name] = a
-        if len(q) != len(t):
-            raise InputShapeError(f"q must have {len(t)} rows like t; got {len(q)}")
-        object.__setattr__(self, "t", t)
-        object.__setattr__(self, "q", q)
-        for k, v in arrays.items():
-            object.__setattr__(self, k, v)
-
-    @classmethod
-    def static(
-        cls, q: ArrayLike, duration: float, rate_hz: float, frame: Frame = Frame.ENU
-    ) -> RigidBodyMotion:
-        """The body at rest in one orientation.
-
-        Parameters
-        ----------
-        q : array_like, shape (4,)
-            Orientation body → Earth, ``[w, x, y, z]`` (normalised here).
-        duration : float
-            Length in s; ``round(duration · rate_hz)`` samples (at least 2).
-        rate_hz : float
-            Sample rate in Hz.
-        frame : Frame, default Frame.ENU
-            Earth frame.
-
-        Returns
-        -------
-        RigidBodyMotion
-            Zero rate, angular acceleration and reference-point acceleration.
-
-        Raises
-        ------
-        InputShapeError
-            Fewer than 2 samples.
-        """
-        n = int(round(duration * rate_hz))
-        qq = np.tile(quat_normalize(np.asarray(q, dtype=np.float64)), (n, 1))
-        z = np.zeros((n, 3))
-        return cls(np.arange(n) / rate_hz, qq, z, z.copy(), z.copy(), frame)
-
-    @classmethod
-    def constant_rate(
-        cls,
-        q0: ArrayLike,
-        rate: ArrayLike,
-        duration: float,
-        rate_hz: float,
-        frame: Frame = Frame.ENU,
-    ) -> RigidBodyMotion:
-        """Rotation at a constant body rate from ``q0``, with the exact orientation.
-
-        Parameters
-        ----------
-        q0 : array_like, shape (4,)
-            Initial orientation body → Earth, ``[w, x, y, z]`` (normalised here).
-        rate : array_like, shape (3,)
-            Body angular rate ω in rad/s (body frame).
-        duration : float
-            Length in s; ``round(duration · rate_hz)`` samples (at least 2).
-        rate_hz : float
-            Sample rate in Hz.
-        frame : Frame, default Frame.ENU
-            Earth frame.
-
-        Returns
-        -------
-        RigidBodyMotion
-            ``q(t) = q0 ⊗ exp(ω t / 2)``, zero angular and reference-point acceleration.
-
-        Raises
-        ------
-        InputShapeError
-            Fewer than 2 samples.
-        """
-        n = int(round(duration * rate_hz))
-        t = np.arange(n) / rate_hz
-        w = np.asarray(rate, dtype=np.float64)
-        from poise.rotation.axis_angle import quaternion_from_rotvec
-
-        dq = quaternion_from_rotvec(t[:, None] * w)
-        q = quat_multiply(np.broadcast_to(quat_normalize(np.asarray(q0, float)), (n, 4)), dq)
-        z = np.zeros((n, 3))
-        return cls(t, quat_normalize(q), np.tile(w, (n, 1)), z, z.copy(), frame)
-
-
-def motion_from_synthetic(
-    spec: MotionSpec | None = None, seed: int = 0, *, h: float = 1e-4
-) -> RigidBodyMotion:
-    """A :class:`RigidBodyMotion` from :func:`poise.sim.motion.synthetic_motion`.
-
-    The angular acceleration is the central difference of the analytic body rate evaluated at
-    ``t ± h`` (error O(h²) ≈ 1e-8 relative), the linear acceleration the analytic one.
-
-    Parameters
-    ----------
-    spec : MotionSpec, optional
-    seed : int, default 0
-    h : float, default 1e-4
-        Half step of the central difference in s.
-    """
-    m = synthetic_motion(spec, seed)
-    wp = synthetic_motion(spec, seed, time_offset=h).gyr
-    wm = synthetic_motion(spec, seed, time_offset=-h).gyr
-    return RigidBodyMotion(m.t, m.q, m.gyr, (wp - wm) / (2 * h), m.lin_acc, Frame.ENU)
 
 
 def specific_force_at(motion: RigidBodyMotion, lever_arm: ArrayLike) -> Array:

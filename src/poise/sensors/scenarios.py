@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 from poise.rotation.axis_angle import quaternion_from_rotvec, rotvec_from_quaternion
 from poise.rotation.frames import Frame
 from poise.rotation.quaternion import quat_conjugate, quat_multiply, quat_normalize
-from poise.sensors.imu import RigidBodyMotion
+from poise.sensors.motion import RigidBodyMotion
 
 __all__ = [
     "concatenate_motions",

@@ -2,8 +2,9 @@
 
 Modules:
 
-- :mod:`poise.sim.motion` — seeded synthetic 3-D rigid-body motion with an analytic truth
-  (re-exported here: :class:`Motion`, :class:`MotionSpec`, :func:`synthetic_motion`);
+- the seeded synthetic 3-D rigid-body motion with an analytic truth is
+  :mod:`poise.sensors.motion` (re-exported here for compatibility: :class:`Motion`,
+  :class:`MotionSpec`, :func:`synthetic_motion`);
 - :mod:`poise.sim.closed_loop` — a generic fixed-rate loop: plant, sampled sensors,
   estimator, controller, sensing and actuation delays, events;
 - :mod:`poise.sim.twin` — the digital twin of the thesis prototype
@@ -15,13 +16,12 @@ Modules:
 - :mod:`poise.sim.comparison` — PID against LQR and the estimators in the loop, on the twin;
 - :mod:`poise.sim.experiments` — the experiments behind ``poise demo``.
 
-Only the motion is imported here; import the twin from :mod:`poise.sim.twin`. (Importing it
-here would create an import cycle: :mod:`poise.sensors.imu` imports :mod:`poise.sim.motion`,
-and the twin's sensors import :mod:`poise.sensors.imu`.)
+Only the motion is imported here; import the twin from :mod:`poise.sim.twin` (importing it
+here would load the whole twin, plants and control with ``import poise.sim``).
 """
 
 from __future__ import annotations
 
-from poise.sim.motion import Motion, MotionSpec, synthetic_motion
+from poise.sensors.motion import Motion, MotionSpec, synthetic_motion
 
 __all__ = ["Motion", "MotionSpec", "synthetic_motion"]

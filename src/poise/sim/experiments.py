@@ -6,7 +6,7 @@ several noise seeds, with the capture regions) and the estimators in the loop
 (:mod:`poise.sim.comparison`).
 
 :func:`run_measurement_experiment` is the measurement experiment on a 3-D motion: a seeded
-synthetic motion (:func:`poise.sim.motion.synthetic_motion`) is measured by an accelerometer,
+synthetic motion (:func:`poise.sensors.motion.synthetic_motion`) is measured by an accelerometer,
 a magnetometer and a gyroscope with simple additive errors; attitude is then
 
 1. measured from single samples — roll and pitch from the accelerometer (thesis 3.3–3.5),
@@ -36,9 +36,9 @@ from poise.rotation import (
     integrate_gyro,
     quat_distance,
 )
+from poise.sensors.motion import Motion, MotionSpec, synthetic_motion
 from poise.sim.closed_loop import ClosedLoopTrajectory
 from poise.sim.comparison import Summary, compare_controllers, compare_estimators
-from poise.sim.motion import Motion, MotionSpec, synthetic_motion
 from poise.sim.twin import DigitalTwin, Scenario, TwinConfig, recovery, tap
 
 __all__ = [
