@@ -35,15 +35,26 @@ from numpy.typing import ArrayLike, NDArray
 
 from poise import __version__
 from poise._validate import as_batch
-from poise.errors import InputShapeError
+from poise.errors import InputShapeError, PoiseError
 
-__all__ = ["FORMAT", "VERSION", "UNITS", "TriadCalibration", "ImuCalibration"]
+__all__ = [
+    "FORMAT",
+    "VERSION",
+    "UNITS",
+    "CalibrationFileError",
+    "TriadCalibration",
+    "ImuCalibration",
+]
 
 Array = NDArray[np.float64]
 FORMAT = "poise-calibration"
 VERSION = 1
 #: Unit of each sensor's raw and calibrated values in the file.
 UNITS = {"gyr": "rad/s", "acc": "m/s^2", "mag": "uT"}
+
+
+class CalibrationFileError(PoiseError):
+    """A file that is not a readable poise calibration file (the message names it)."""
 
 
 @dataclass(frozen=True)
@@ -258,22 +269,27 @@ class ImuCalibration:
         return d
 
     def save(self, path: str | Path) -> Path:
-        """Write the JSON file (parent directories created).
+        """Write the JSON file (parent directories created), atomically.
+
+        Non-finite numbers (e.g. a standard deviation that could not be estimated) are written
+        as ``null``; the file is replaced only by a complete one and keeps its permission bits
+        (:func:`poise._jsonio.write_json`).
 
         Parameters
         ----------
         path : str or Path
-            File to write (overwritten if it exists).
+            File to write (replaced if it exists).
 
         Returns
         -------
         Path
             ``path`` as a :class:`~pathlib.Path`.
         """
+        from poise._jsonio import write_json
+
         p = Path(path)
         p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(json.dumps(self.to_dict(), indent=2) + "\n", encoding="utf-8")
-        return p
+        return write_json(p, self.to_dict())
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ImuCalibration:
@@ -334,7 +350,32 @@ class ImuCalibration:
 
         Raises
         ------
-        ValueError
-            Not a poise calibration file (see :meth:`from_dict`), or not valid JSON.
+        FileNotFoundError
+            The file does not exist.
+        CalibrationFileError
+            The file is not valid JSON, or not a poise calibration file (see
+            :meth:`from_dict`); the message names the file.
         """
-        return cls.from_dict(json.loads(Path(path).read_text(encoding="utf-8")))
+        p = Path(path)
+        try:
+            d = json.loads(p.read_text(encoding="utf-8"))
+        except UnicodeDecodeError:
+            raise CalibrationFileError(
+                f"{p}: not a poise calibration file (not UTF-8 text)"
+            ) from None
+        except json.JSONDecodeError as exc:
+            raise CalibrationFileError(
+                f"{p}: not valid JSON ({exc.msg} at line {exc.lineno} column {exc.colno}), so "
+                "not a poise calibration file"
+            ) from None
+        if not isinstance(d, dict):
+            raise CalibrationFileError(
+                f"{p}: not a poise calibration file (a JSON {type(d).__name__}, not an object)"
+            )
+        try:
+            return cls.from_dict(d)
+        except (ValueError, KeyError, TypeError, AttributeError) as exc:
+            text = f"missing entry {exc}" if isinstance(exc, KeyError) else str(exc)
+            if not text.startswith("not a poise"):
+                text = f"not a valid poise calibration file: {text}"
+            raise CalibrationFileError(f"{p}: {text}") from None

@@ -30,11 +30,12 @@ __all__ = [
 
 
 def _save(fig: plt.Figure, path: str | Path) -> Path:
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
-    return out
+    from poise.io._atomic import atomic_savefig  # replaced only by a complete file
+
+    try:
+        return atomic_savefig(fig, path, dpi=100)
+    finally:
+        plt.close(fig)
 
 
 def noise_figure(

@@ -2,16 +2,13 @@
 
 The quaternion is the orientation of the body in the chosen Earth frame (body → Earth,
 ``[w, x, y, z]``); the Euler angles are poise's default intrinsic Z-Y-X
-(``R = Rz(yaw) Ry(pitch) Rx(roll)``), in degrees. Writing is atomic: the rows go to a temporary
-file in the same directory that is renamed over the target only when complete, so a failure
-never leaves a half-written file.
+(``R = Rz(yaw) Ry(pitch) Rx(roll)``), in degrees. Writing is atomic
+(:func:`poise.io._atomic.atomic_write`): the target is replaced only by a complete file, keeps
+its permission bits, and an error or a signal leaves no temporary file behind.
 """
 
 from __future__ import annotations
 
-import contextlib
-import os
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from poise.errors import InputShapeError, PoiseError
+from poise.io._atomic import atomic_write
 
 __all__ = [
     "ORIENTATION_COLUMNS",
@@ -93,7 +91,8 @@ def write_orientation_csv(
     Parameters
     ----------
     path : str or Path
-        Output file; its directory must exist. Replaced only once the new file is complete.
+        Output file; its directory must exist. Replaced only once the new file is complete
+        (an existing file's permission bits are kept).
     t : array_like, shape (N,)
         Sample times in s.
     quat : array_like, shape (N, 4)
@@ -143,17 +142,8 @@ def write_orientation_csv(
     table = np.column_stack([tt, q, rpy, *cols])
     qd, ad = int(precision), max(int(precision) - 3, 3)
     fmt = [f"%.{qd}f"] * 5 + [f"%.{ad}f"] * 3 + ["%.6e"] * len(cols)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-    try:
-        with os.fdopen(fd, "w", newline="") as f:
-            np.savetxt(f, table, fmt=fmt, delimiter=",", header=",".join(names), comments="")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+    with atomic_write(p, "w", newline="") as f:
+        np.savetxt(f, table, fmt=fmt, delimiter=",", header=",".join(names), comments="")
     return p
 
 
