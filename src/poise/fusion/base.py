@@ -57,6 +57,7 @@ from typing import Any, ClassVar, Generic, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from poise._gyro_units import GYRO_PEAK_LIMIT, gyro_unit_evidence
 from poise.errors import InputShapeError, NonFiniteInputError, PoiseError, UnitsWarning
 from poise.rotation.frames import Frame, convert_orientation
 
@@ -314,7 +315,8 @@ class AttitudeFilter(ABC, Generic[P, S]):
             if len(m) != len(g):
                 raise InputShapeError(f"gyr and mag lengths differ: {len(g)} and {len(m)}")
         d = self._dt_fixed if dt is None else _periods(dt, len(g), self.dt)
-        warn_if_degrees(g)
+        if not getattr(self, "_units_warned", False):  # once per instance (chunked runs)
+            self._units_warned = warn_if_degrees(g, a, d)
         res = self._run_batch(g, a, m, d)
         if self.frame is not Frame.ENU:
             res.quat = convert_orientation(res.quat, Frame.ENU, self.frame)
@@ -361,20 +363,30 @@ class AttitudeFilter(ABC, Generic[P, S]):
         }
 
 
-#: |ω| above this (rad/s, ≈ 2000 °/s, the largest MEMS range) suggests a gyro logged in °/s.
-DEGREES_SUSPECT_RATE = 35.0
+#: |ω| above this (rad/s, ≈ 2000 °/s, the largest MEMS range) suggests a gyro logged in °/s
+#: (:data:`poise._gyro_units.GYRO_PEAK_LIMIT`).
+DEGREES_SUSPECT_RATE = GYRO_PEAK_LIMIT
 
 
-def warn_if_degrees(gyr: Array, name: str = "gyr") -> bool:
-    """Warn (:class:`~poise.errors.UnitsWarning`) when a gyro looks like it is in °/s.
+def warn_if_degrees(
+    gyr: Array, acc: Array | None = None, dt: ArrayLike | None = None, *, name: str = "gyr"
+) -> bool:
+    """Warn (:class:`~poise.errors.UnitsWarning`) when a gyro does not look like rad/s.
 
-    A rate above :data:`DEGREES_SUSPECT_RATE` rad/s exceeds every MEMS gyro's range, while
-    the same numbers read as °/s are ordinary; returns True when it warned.
+    Delegates to :func:`poise._gyro_units.gyro_unit_evidence`: a peak above
+    :data:`DEGREES_SUSPECT_RATE` rad/s (beyond every MEMS range), or — with ``acc`` and
+    ``dt`` — the gyro-integrated tilt change over windows of motion against the
+    accelerometer's (57× too large: °/s read as rad/s; 57× too small: rad/s converted as if
+    °/s). The warning says what was found.
 
     Parameters
     ----------
     gyr : ndarray, shape (N, 3)
         Gyroscope samples, expected in rad/s; NaN and Inf are ignored.
+    acc : ndarray, shape (N, 3), optional
+        Specific force of the same samples (m/s²); without it only the peak is judged.
+    dt : float or array_like, shape (N,), optional
+        Sample period(s) in s; without it only the peak is judged.
     name : str, default "gyr"
         Argument name used in the warning.
 
@@ -383,17 +395,10 @@ def warn_if_degrees(gyr: Array, name: str = "gyr") -> bool:
     bool
         True when it warned.
     """
-    finite = np.abs(gyr[np.isfinite(gyr)])
-    if finite.size and finite.max() > DEGREES_SUSPECT_RATE:
-        warnings.warn(
-            f"{name} reaches {finite.max():.1f} rad/s (≈ {np.degrees(finite.max()):.0f} °/s), "
-            "beyond any MEMS gyro's range: is it in °/s? poise expects rad/s "
-            "(multiply by π/180)",
-            UnitsWarning,
-            stacklevel=3,
-        )
-        return True
-    return False
+    verdict = gyro_unit_evidence(gyr, acc, dt, name=name)
+    if verdict.suspect:
+        warnings.warn(verdict.message, UnitsWarning, stacklevel=3)
+    return verdict.suspect
 
 
 def sample_periods(t: ArrayLike, first: float | None = None) -> Array:

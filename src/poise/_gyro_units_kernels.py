@@ -1,0 +1,179 @@
+"""numba kernels of :mod:`poise._gyro_units` (the °/s check): pure functions on arrays."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+__all__ = ["max_abs_finite"]
+
+Array = NDArray[np.float64]
+
+
+@njit(cache=True)
+def max_abs_finite(x: Array) -> float:
+    """Largest finite |x| over all elements (-1.0 if none), one pass without temporaries.
+
+    Parameters
+    ----------
+    x : ndarray, any shape, C-contiguous float64
+        Values; NaN and ±Inf are skipped.
+
+    Returns
+    -------
+    float
+        The largest finite absolute value, or -1.0 when no element is finite.
+    """
+    m = -1.0
+    for v in x.ravel():
+        a = abs(v)
+        if a > m and a < math.inf:  # NaN compares False
+            m = a
+    return m
+
+
+@njit(cache=True)
+def _angle(ax: float, ay: float, az: float, bx: float, by: float, bz: float) -> float:
+    cx = ay * bz - az * by
+    cy = az * bx - ax * bz
+    cz = ax * by - ay * bx
+    return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), ax * bx + ay * by + az * bz)
+
+
+@njit(cache=True, inline="always")
+def _rotate(
+    x: float, y: float, z: float, rx: float, ry: float, rz: float
+) -> tuple[float, float, float]:
+    """``(x, y, z)`` rotated by the rotation vector ``(rx, ry, rz)`` (Rodrigues, exact)."""
+    t2 = rx * rx + ry * ry + rz * rz
+    if t2 < 2.5e-3:  # |r| < 0.05 rad: series, error < 1e-13
+        c = 1.0 - 0.5 * t2 * (1.0 - t2 / 12.0)
+        s = 1.0 - t2 / 6.0 * (1.0 - t2 / 20.0)  # sin(t) / t
+        d = 0.5 * (1.0 - t2 / 12.0)  # (1 - cos t) / t²
+    else:
+        t = math.sqrt(t2)
+        c = math.cos(t)
+        s = math.sin(t) / t
+        d = (1.0 - c) / t2
+    p = (rx * x + ry * y + rz * z) * d
+    return (
+        x * c + (ry * z - rz * y) * s + rx * p,
+        y * c + (rz * x - rx * z) * s + ry * p,
+        z * c + (rx * y - ry * x) * s + rz * p,
+    )
+
+
+@njit(cache=True)
+def _tilt_residuals_impl(
+    gyr: Array,
+    dt: Array,
+    starts: NDArray[np.int64],
+    stops: NDArray[np.int64],
+    u0: Array,
+    u1: Array,
+    factors: Array,
+    block: int,
+    resid: Array,
+    turned: Array,
+) -> None:
+    """Carry ``u0`` over each window with ``factor · gyr``; residual and tilt per hypothesis.
+
+    Three hypotheses (``factors``, shape (3,)). ``resid[w, h]`` is the angle between the carried
+    direction and ``u1[w]``, ``turned[w, h]`` the angle it turned from ``u0[w]`` (rad); NaN for
+    a window with a non-finite rate. The rate of sample ``k`` acts over ``dt[k]`` (``dt`` of
+    length 1: one period for all); rotation vectors are summed over ``block`` samples.
+    """
+    per_sample = dt.shape[0] > 1
+    f0 = -factors[0]  # gravity turns against the body
+    f1 = -factors[1]
+    f2 = -factors[2]
+    for w in range(starts.shape[0]):
+        ax, ay, az = u0[w, 0], u0[w, 1], u0[w, 2]
+        bx, by, bz = ax, ay, az
+        cx, cy, cz = ax, ay, az
+        ok = True
+        k = starts[w] + 1
+        stop = stops[w] + 1
+        while k < stop and ok:
+            e = min(k + block, stop)
+            px = 0.0
+            py = 0.0
+            pz = 0.0
+            for m in range(k, e):
+                hh = dt[m] if per_sample else dt[0]
+                px += gyr[m, 0] * hh
+                py += gyr[m, 1] * hh
+                pz += gyr[m, 2] * hh
+            k = e
+            if not (math.isfinite(px) and math.isfinite(py) and math.isfinite(pz)):
+                ok = False
+                break
+            ax, ay, az = _rotate(ax, ay, az, f0 * px, f0 * py, f0 * pz)
+            bx, by, bz = _rotate(bx, by, bz, f1 * px, f1 * py, f1 * pz)
+            cx, cy, cz = _rotate(cx, cy, cz, f2 * px, f2 * py, f2 * pz)
+        if not ok:
+            for h in range(3):
+                resid[w, h] = np.nan
+                turned[w, h] = np.nan
+            continue
+        ex, ey, ez = u1[w, 0], u1[w, 1], u1[w, 2]
+        sx, sy, sz = u0[w, 0], u0[w, 1], u0[w, 2]
+        resid[w, 0] = _angle(ax, ay, az, ex, ey, ez)
+        resid[w, 1] = _angle(bx, by, bz, ex, ey, ez)
+        resid[w, 2] = _angle(cx, cy, cz, ex, ey, ez)
+        turned[w, 0] = _angle(sx, sy, sz, ax, ay, az)
+        turned[w, 1] = _angle(sx, sy, sz, bx, by, bz)
+        turned[w, 2] = _angle(sx, sy, sz, cx, cy, cz)
+
+
+@njit(cache=True)
+def _window_sums_impl(
+    omega: Array, dt: Array, starts: NDArray[np.int64], stops: NDArray[np.int64], out: Array
+) -> None:
+    """``out[w]`` = Σ ω_k Δt_k over ``starts[w] < k ≤ stops[w]`` (NaN if a rate is not finite)."""
+    per_sample = dt.shape[0] > 1
+    for w in range(starts.shape[0]):
+        acc = 0.0
+        for k in range(starts[w] + 1, stops[w] + 1):
+            acc += omega[k] * (dt[k] if per_sample else dt[0])
+        out[w] = acc if math.isfinite(acc) else np.nan
+
+
+@njit(cache=True)
+def _end_tilts_impl(
+    acc: Array, starts: NDArray[np.int64], stops: NDArray[np.int64], tol: float, tilt: Array
+) -> None:
+    """Tilt change (rad) between the ends of each window whose ends are quasi-static, else NaN.
+
+    An end is quasi-static when its |a| is within ``tol`` (relative) of the median |a| over
+    all ends.
+    """
+    m = starts.shape[0]
+    norms = np.empty(2 * m)
+    stride = max(1, (2 * m) // 512)  # the median of at most ~512 of them
+    finite = np.empty(2 * m // stride + 1)
+    nf = 0
+    for w in range(m):
+        for e in range(2):
+            k = starts[w] if e == 0 else stops[w]
+            x = acc[k, 0]
+            y = acc[k, 1]
+            z = acc[k, 2]
+            r = math.sqrt(x * x + y * y + z * z)
+            norms[2 * w + e] = r
+            if (2 * w + e) % stride == 0 and math.isfinite(r):
+                finite[nf] = r
+                nf += 1
+    g = np.median(finite[:nf]) if nf else np.nan
+    for w in range(m):
+        r0 = norms[2 * w]
+        r1 = norms[2 * w + 1]
+        if not (g > 0.0 and abs(r0 / g - 1.0) < tol and abs(r1 / g - 1.0) < tol):
+            tilt[w] = np.nan
+            continue
+        i = starts[w]
+        j = stops[w]
+        tilt[w] = _angle(acc[i, 0], acc[i, 1], acc[i, 2], acc[j, 0], acc[j, 1], acc[j, 2])
