@@ -227,9 +227,9 @@ def test_shape_errors():
 
 def test_units_warnings(rng):
     _, omega, z = motion(rng)
-    with pytest.warns(UnitsWarning, match="looks like deg/s"):
+    with pytest.warns(UnitsWarning, match="is it in °/s"):
         Complementary1D().run(np.rad2deg(omega) * 40, z)  # peaks ~1300 °/s
-    with pytest.warns(UnitsWarning, match="beyond 2000 deg/s"):
+    with pytest.warns(UnitsWarning, match="beyond 2000 °/s"):
         Complementary1D().run(np.full(10, 5000.0), np.zeros(10))
     with pytest.warns(UnitsWarning, match="looks like degrees"):
         Complementary1D().run(omega, np.rad2deg(z) * 30)

@@ -249,7 +249,7 @@ def test_param_and_input_errors():
 
 def test_units_warning_for_degrees_per_second(rng):
     _, omega, z = pendulum(rng, n=500)
-    with pytest.warns(UnitsWarning, match="deg/s"):
+    with pytest.warns(UnitsWarning, match="°/s"):
         ThetaBiasKF().run(np.rad2deg(omega) * 30, z)
     with warnings.catch_warnings():
         warnings.simplefilter("error")

@@ -56,14 +56,14 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from poise.fusion.complementary1d import Angle1DResult, _check_units, _prepare_inputs
-from poise.fusion.kalman1d import (
-    ThetaBiasKF,
-    ThetaBiasKFParams,
-    ThetaBiasKFState,
-    _result_from,
-    _theta_bias_step,
+from poise.fusion._filter1d import (
+    Angle1DResult,
+    check_units,
+    prepare_inputs,
+    theta_bias_result,
+    theta_bias_step,
 )
+from poise.fusion.kalman1d import ThetaBiasKF, ThetaBiasKFParams, ThetaBiasKFState
 
 __all__ = [
     "AdaptiveKFParams",
@@ -205,7 +205,7 @@ def _adaptive_kf_impl(
             w_prev = math.nan
         alpha2 = s if s > 0.0 else 0.0
         r = a * alpha2 + r0
-        theta, bias, p00, p01, p11, initialized, f = _theta_bias_step(
+        theta, bias, p00, p01, p11, initialized, f = theta_bias_step(
             theta, bias, p00, p01, p11, initialized, w, theta_acc[k], h, qt, qb, r, wrap
         )
         out[0, k] = theta
@@ -277,9 +277,9 @@ class AdaptiveThetaBiasKF(ThetaBiasKF):
             As :meth:`ThetaBiasKF.run`, plus ``extra["r"]`` (rad²) and
             ``extra["sharpness"]`` ((rad/s²)²).
         """
-        w, z, h = _prepare_inputs(omega, theta_acc, dt, self.dt)
+        w, z, h = prepare_inputs(omega, theta_acc, dt, self.dt)
         if not self._units_checked:
-            self._units_checked = _check_units(w, z)
+            self._units_checked = check_units(w, z, h)
         p = self.params
         st = self._state
         state = np.array(
@@ -307,7 +307,7 @@ class AdaptiveThetaBiasKF(ThetaBiasKF):
         self._state = AdaptiveKFState(
             state[:2].copy(), P, bool(init), float(state[5]), float(state[6])
         )
-        res = _result_from(out[:4], flags)
+        res = theta_bias_result(out[:4], flags)
         res.extra = {"r": out[4], "sharpness": out[5]}
         return res
 

@@ -40,21 +40,31 @@ pass ±π); ``wrap=True`` takes the innovation :math:`\theta_{acc} - \theta^-` m
 :math:`2\pi` into :math:`(-\pi, \pi]` and reports :math:`\theta` in :math:`(-\pi, \pi]`, which
 is right for a heading-like angle that crosses ±π.
 
-This module also holds the input checks and the result type shared by the 1-D estimators
-(:mod:`poise.fusion.kalman1d`, :mod:`poise.fusion.adaptive`).
+The result type and the input checks shared by the 1-D estimators are in
+:mod:`poise.fusion._filter1d` (:class:`Angle1DResult` is re-exported here).
 """
 
 from __future__ import annotations
 
 import math
-import warnings
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from poise.errors import InputShapeError, NonFiniteInputError, PoiseError, UnitsWarning
+from poise._gyro_units import GYRO_PEAK_LIMIT
+from poise.fusion._filter1d import (
+    FLAG_INVALID_ACC,
+    FLAG_INVALID_GYR,
+    Angle1DResult,
+    check_period,
+    check_units,
+    flag_dict,
+    prepare_inputs,
+    scalar_sample,
+    wrap_pi,
+)
 
 __all__ = [
     "Angle1DResult",
@@ -71,175 +81,8 @@ Array = NDArray[np.float64]
 #: The thesis's complementary gain c (5.2: "97 % of the measurement comes from the gyroscope").
 THESIS_GAIN = 0.97
 #: |ω| in rad/s above which a gyroscope is suspected to be in °/s (35 rad/s ≈ 2000 °/s, the
-#: largest common MEMS full scale).
-GYRO_DEGREES_THRESHOLD = 35.0
-#: Largest |ω| in °/s still read as "a gyroscope in °/s" (a 2000 °/s full scale, 10 % margin).
-GYRO_MAX_DEG_S = 2200.0
-#: |θ_acc| in rad above which an accelerometer angle is suspected to be in degrees (an angle
-#: from atan2 lies in [-π, π]; 2π leaves room for an unwrapped one).
-ANGLE_DEGREES_THRESHOLD = 2.0 * math.pi
-
-FLAG_INVALID_GYR = 1  # bit 0: gyro sample NaN/Inf -> propagation held
-FLAG_INVALID_ACC = 2  # bit 1: accelerometer angle NaN/Inf -> correction skipped
-
-
-# ---------------------------------------------------------------------------------------------
-# shared by the 1-D estimators
-# ---------------------------------------------------------------------------------------------
-@dataclass
-class Angle1DResult:
-    """Output of a 1-D estimator's batch run.
-
-    Attributes
-    ----------
-    angle : ndarray, shape (N,)
-        Estimated angle after each sample, rad.
-    bias : ndarray, shape (N,) or None
-        Estimated gyroscope bias in rad/s (filters that estimate it).
-    angle_var : ndarray, shape (N,) or None
-        Posterior variance of the angle, rad² (Kalman filters).
-    bias_var : ndarray, shape (N,) or None
-        Posterior variance of the bias, (rad/s)² (Kalman filters).
-    flags : dict of str to ndarray of bool, shape (N,)
-        ``"invalid_gyr"`` (gyro NaN/Inf: propagation held) and ``"invalid_acc"``
-        (accelerometer angle NaN/Inf: correction skipped).
-    extra : dict of str to ndarray, shape (N,)
-        Filter-specific signals, e.g. ``"r"`` (rad²) and ``"sharpness"`` ((rad/s²)²) for the
-        adaptive filter.
-    """
-
-    angle: Array
-    bias: Array | None = None
-    angle_var: Array | None = None
-    bias_var: Array | None = None
-    flags: dict[str, NDArray[np.bool_]] = field(default_factory=dict)
-    extra: dict[str, Array] = field(default_factory=dict)
-
-
-def _flag_dict(bits: NDArray[np.uint8]) -> dict[str, NDArray[np.bool_]]:
-    return {
-        "invalid_gyr": (bits & FLAG_INVALID_GYR) != 0,
-        "invalid_acc": (bits & FLAG_INVALID_ACC) != 0,
-    }
-
-
-def _check_period(dt: float, name: str = "dt") -> float:
-    try:
-        dt = float(dt)
-    except (TypeError, ValueError) as exc:
-        raise InputShapeError(f"{name} must be a sample period in s; got {dt!r}") from exc
-    if not math.isfinite(dt):
-        raise NonFiniteInputError(f"{name} must be a finite sample period in s; got {dt!r}")
-    if dt <= 0.0:
-        raise PoiseError(f"{name} must be a positive sample period in s; got {dt!r}")
-    return dt
-
-
-def _prepare_dt(dt: ArrayLike | None, default: float, n: int) -> Array:
-    """Per-sample periods as a float64 array of length 1 (constant) or ``n``; refuses dt ≤ 0."""
-    if dt is None:
-        return np.array([default])
-    arr = np.asarray(dt, dtype=np.float64)
-    if arr.ndim == 0:
-        return np.array([_check_period(float(arr))])
-    if arr.shape != (n,):
-        raise InputShapeError(
-            f"dt must be a scalar or have shape ({n},) (one period per sample); got {arr.shape}"
-        )
-    bad = ~np.isfinite(arr)
-    if bad.any():
-        raise NonFiniteInputError(
-            f"dt holds NaN or Inf in {int(bad.sum())} sample(s), first at index "
-            f"{int(np.flatnonzero(bad)[0])}"
-        )
-    nonpos = arr <= 0.0
-    if nonpos.any():
-        i = int(np.flatnonzero(nonpos)[0])
-        raise PoiseError(
-            f"dt must be > 0 s for every sample (timestamps strictly increasing); "
-            f"{int(nonpos.sum())} sample(s) have dt <= 0, first at index {i} (dt = {arr[i]:g})"
-        )
-    return np.ascontiguousarray(arr)
-
-
-def _as_series(x: ArrayLike, name: str) -> Array:
-    try:
-        arr = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InputShapeError(f"{name} must be a numeric array; got {type(x).__name__}") from exc
-    if arr.ndim != 1:
-        raise InputShapeError(f"{name} must have shape (N,); got {arr.shape}")
-    return np.ascontiguousarray(arr)
-
-
-@njit(cache=True)
-def _max_abs_finite(x: Array) -> float:
-    """Largest finite |x| (-1.0 if none), in one pass without temporaries."""
-    m = -1.0
-    for v in x:
-        if math.isfinite(v):
-            a = abs(v)
-            if a > m:
-                m = a
-    return m
-
-
-def _check_units(omega: Array, theta_acc: Array | None) -> bool:
-    """Warn (:class:`UnitsWarning`) if ω looks like °/s or θ_acc like degrees; True if warned."""
-    warned = False
-    wmax = _max_abs_finite(omega)
-    if wmax > GYRO_DEGREES_THRESHOLD:
-        if wmax <= GYRO_MAX_DEG_S:
-            msg = (
-                f"gyroscope rate reaches |omega| = {wmax:.4g}, above {GYRO_DEGREES_THRESHOLD:g} "
-                f"rad/s (about 2000 deg/s) but within a 2000 deg/s range if read as deg/s: it "
-                f"looks like deg/s where rad/s is expected; convert with np.deg2rad"
-            )
-        else:
-            msg = (
-                f"gyroscope rate reaches |omega| = {wmax:.4g}, beyond 2000 deg/s even if read "
-                f"as deg/s: check its unit (rad/s expected) and scale"
-            )
-        warnings.warn(msg, UnitsWarning, stacklevel=4)
-        warned = True
-    if theta_acc is not None:
-        amax = _max_abs_finite(theta_acc)
-        if amax > ANGLE_DEGREES_THRESHOLD:
-            warnings.warn(
-                f"accelerometer angle reaches |theta_acc| = {amax:.4g} rad, beyond "
-                f"2*pi: it looks like degrees where rad is expected; convert with np.deg2rad",
-                UnitsWarning,
-                stacklevel=4,
-            )
-            warned = True
-    return warned
-
-
-def _prepare_inputs(
-    omega: ArrayLike, theta_acc: ArrayLike, dt: ArrayLike | None, default_dt: float
-) -> tuple[Array, Array, Array]:
-    w = _as_series(omega, "omega")
-    z = _as_series(theta_acc, "theta_acc")
-    if len(z) != len(w):
-        raise InputShapeError(f"omega and theta_acc lengths differ: {len(w)} and {len(z)}")
-    return w, z, _prepare_dt(dt, default_dt, len(w))
-
-
-def _scalar_sample(x: float, name: str) -> float:
-    try:
-        return float(x)
-    except (TypeError, ValueError) as exc:
-        raise InputShapeError(f"{name} must be one number for one sample; got {x!r}") from exc
-
-
-@njit(cache=True, inline="always")
-def _wrap_pi(a: float) -> float:
-    """``a`` modulo 2π into (-π, π]."""
-    two_pi = 2.0 * math.pi
-    r = a - two_pi * math.floor((a + math.pi) / two_pi)  # [-π, π)
-    if r == -math.pi:
-        r = math.pi
-    return r
+#: largest common MEMS full scale): :data:`poise._gyro_units.GYRO_PEAK_LIMIT`.
+GYRO_DEGREES_THRESHOLD = GYRO_PEAK_LIMIT
 
 
 # ---------------------------------------------------------------------------------------------
@@ -351,7 +194,7 @@ def complementary_transfer_functions(gain: float, dt: float) -> dict[str, tuple[
     """
     if not (0.0 <= gain < 1.0):
         raise ValueError(f"gain must be in [0, 1); got {gain!r}")
-    dt = _check_period(dt)
+    dt = check_period(dt)
     a = np.array([1.0, -gain])
     return {
         "high": (np.array([gain, -gain]), a),
@@ -392,7 +235,7 @@ def _complementary_impl(
             if initialized:
                 e = z - theta
                 if wrap:
-                    e = _wrap_pi(e)
+                    e = wrap_pi(e)
                 theta += g * e
             else:
                 theta = z
@@ -400,7 +243,7 @@ def _complementary_impl(
         else:
             f |= FLAG_INVALID_ACC
         if wrap:
-            theta = _wrap_pi(theta)
+            theta = wrap_pi(theta)
         out[k] = theta
         flags[k] = f
     return theta, initialized
@@ -419,17 +262,18 @@ class Complementary1D:
     Notes
     -----
     Bad input: a NaN/Inf rate holds the angle for that sample (no propagation), a NaN/Inf
-    accelerometer angle skips the correction; both are flagged. A rate above 35 rad/s or an
-    accelerometer angle beyond 2π raises :class:`poise.errors.UnitsWarning` (°/s or degrees
-    where SI is expected), at most once per instance. Per-sample periods ``dt`` handle jitter
-    and gaps; ``dt <= 0`` is refused.
+    accelerometer angle skips the correction; both are flagged. A rate in °/s (a peak above
+    35 rad/s, or an integrated rate that turns the angle 57× more than θ_acc changes:
+    :func:`poise._gyro_units.angle_rate_unit_evidence`) or an accelerometer angle beyond 2π
+    raises :class:`poise.errors.UnitsWarning`, at most once per instance. Per-sample periods
+    ``dt`` handle jitter and gaps; ``dt <= 0`` is refused.
     """
 
     def __init__(self, params: Complementary1DParams | None = None, dt: float = 0.01) -> None:
         self.params = Complementary1DParams() if params is None else params
         if not isinstance(self.params, Complementary1DParams):
             raise TypeError(f"params must be Complementary1DParams; got {type(params).__name__}")
-        self.dt = _check_period(dt)
+        self.dt = check_period(dt)
         self.tau = self.params.tau_for(self.dt)
         self._state = self._initial_state()
         self._units_checked = False
@@ -454,8 +298,8 @@ class Complementary1D:
         dt : float, optional
             Period ending at this sample in s, > 0; default the nominal ``dt``.
         """
-        w = np.array([_scalar_sample(omega, "omega")])
-        z = np.array([_scalar_sample(theta_acc, "theta_acc")])
+        w = np.array([scalar_sample(omega, "omega")])
+        z = np.array([scalar_sample(theta_acc, "theta_acc")])
         return float(self.run(w, z, None if dt is None else float(dt)).angle[0])
 
     def run(
@@ -478,9 +322,9 @@ class Complementary1D:
         Angle1DResult
             ``angle`` and ``flags`` (no bias or variances).
         """
-        w, z, h = _prepare_inputs(omega, theta_acc, dt, self.dt)
+        w, z, h = prepare_inputs(omega, theta_acc, dt, self.dt)
         if not self._units_checked:
-            self._units_checked = _check_units(w, z)
+            self._units_checked = check_units(w, z, h)
         out = np.empty(len(w))
         flags = np.empty(len(w), dtype=np.uint8)
         s = self._state
@@ -488,7 +332,7 @@ class Complementary1D:
             w, z, h, self.tau, self.params.wrap, s.theta, s.initialized, out, flags
         )
         self._state = Complementary1DState(float(theta), bool(init))
-        return Angle1DResult(out, flags=_flag_dict(flags))
+        return Angle1DResult(out, flags=flag_dict(flags))
 
     def get_state(self) -> Complementary1DState:
         """A copy of the state, for :meth:`set_state` on this or another instance."""

@@ -44,8 +44,12 @@ Thesis slips corrected:
 
 Bad input: a NaN/Inf rate holds the state for that sample (no propagation;
 :math:`P \leftarrow P + Q_k`); a NaN/Inf accelerometer angle skips the correction; both are
-flagged. Per-sample periods handle jitter and gaps; ``dt <= 0`` is refused; a rate above
-35 rad/s warns (:class:`poise.errors.UnitsWarning`, °/s suspected).
+flagged. Per-sample periods handle jitter and gaps; ``dt <= 0`` is refused; a rate that looks
+like °/s (peak above 35 rad/s, or the integrated rate against the change of θ_acc:
+:func:`poise._gyro_units.angle_rate_unit_evidence`) warns (:class:`poise.errors.UnitsWarning`).
+
+The predict + correct step is :func:`poise.fusion._filter1d.theta_bias_step`, shared with
+:mod:`poise.fusion.adaptive`.
 """
 
 from __future__ import annotations
@@ -57,16 +61,14 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from poise.fusion.complementary1d import (
-    FLAG_INVALID_ACC,
-    FLAG_INVALID_GYR,
+from poise.fusion._filter1d import (
     Angle1DResult,
-    _check_period,
-    _check_units,
-    _flag_dict,
-    _prepare_inputs,
-    _scalar_sample,
-    _wrap_pi,
+    check_period,
+    check_units,
+    prepare_inputs,
+    scalar_sample,
+    theta_bias_result,
+    theta_bias_step,
 )
 
 __all__ = [
@@ -184,7 +186,7 @@ class ThetaBiasKFParams:
         ValueError
             If ``dt`` is not a positive finite period or an override is out of range.
         """
-        dt = _check_period(dt)
+        dt = check_period(dt)
         names = [f.name for f in fields(cls)]
         unknown = sorted(set(overrides) - set(names))
         if unknown:
@@ -238,7 +240,7 @@ def theta_bias_model(dt: float) -> tuple[Array, Array, Array]:
     H : ndarray, shape (1, 2)
         ``[[1, 0]]``.
     """
-    dt = _check_period(dt)
+    dt = check_period(dt)
     return np.array([[1.0, -dt], [0.0, 1.0]]), np.array([[dt], [0.0]]), np.array([[1.0, 0.0]])
 
 
@@ -264,64 +266,6 @@ def observability_matrix(dt: float) -> Array:
 # ---------------------------------------------------------------------------------------------
 # kernels
 # ---------------------------------------------------------------------------------------------
-@njit(cache=True, inline="always")
-def _theta_bias_step(
-    theta: float,
-    bias: float,
-    p00: float,
-    p01: float,
-    p11: float,
-    initialized: bool,
-    w: float,
-    z: float,
-    h: float,
-    qt: float,
-    qb: float,
-    r: float,
-    wrap: bool,
-) -> tuple[float, float, float, float, float, bool, int]:
-    """One predict + correct of the [θ, b] filter (5.8, 3.33–3.35, Joseph form)."""
-    f = 0
-    if math.isfinite(w):
-        theta += h * (w - bias)
-        # P- = A P A^T + Q with A = [[1, -h], [0, 1]]
-        p00 = p00 - 2.0 * h * p01 + h * h * p11 + qt
-        p01 = p01 - h * p11
-        p11 = p11 + qb
-    else:  # hold the state; P grows by Q
-        f |= FLAG_INVALID_GYR
-        p00 += qt
-        p11 += qb
-    if math.isfinite(z):
-        if initialized:
-            y = z - theta
-            if wrap:
-                y = _wrap_pi(y)
-            s = p00 + r
-            k0 = p00 / s
-            k1 = p01 / s
-            theta += k0 * y
-            bias += k1 * y
-            # Joseph: (I - K H) P (I - K H)^T + K R K^T, H = [1, 0]
-            a = 1.0 - k0
-            n00 = a * a * p00 + k0 * k0 * r
-            n01 = a * (p01 - k1 * p00) + k0 * k1 * r
-            n11 = k1 * k1 * p00 - 2.0 * k1 * p01 + p11 + k1 * k1 * r
-            p00 = n00
-            p01 = n01
-            p11 = n11
-        else:
-            theta = z
-            p00 = r
-            p01 = 0.0
-            initialized = True
-    else:
-        f |= FLAG_INVALID_ACC
-    if wrap:
-        theta = _wrap_pi(theta)
-    return theta, bias, p00, p01, p11, initialized, f
-
-
 @njit(cache=True)
 def _theta_bias_kf_impl(
     omega: Array,
@@ -356,7 +300,7 @@ def _theta_bias_kf_impl(
             h = dt[k]
             qt = (s_w * h) ** 2
             qb = s_b * s_b * h
-        theta, bias, p00, p01, p11, initialized, f = _theta_bias_step(
+        theta, bias, p00, p01, p11, initialized, f = theta_bias_step(
             theta, bias, p00, p01, p11, initialized, omega[k], theta_acc[k], h, qt, qb, r, wrap
         )
         out[0, k] = theta
@@ -390,7 +334,7 @@ class ThetaBiasKF:
         self.params = ThetaBiasKFParams() if params is None else params
         if not isinstance(self.params, ThetaBiasKFParams):
             raise TypeError(f"params must be ThetaBiasKFParams; got {type(params).__name__}")
-        self.dt = _check_period(dt)
+        self.dt = check_period(dt)
         self._state = self._initial_state()
         self._units_checked = False
 
@@ -422,8 +366,8 @@ class ThetaBiasKF:
         dt : float, optional
             Period ending at this sample in s, > 0; default the nominal ``dt``.
         """
-        w = np.array([_scalar_sample(omega, "omega")])
-        z = np.array([_scalar_sample(theta_acc, "theta_acc")])
+        w = np.array([scalar_sample(omega, "omega")])
+        z = np.array([scalar_sample(theta_acc, "theta_acc")])
         return float(self.run(w, z, None if dt is None else float(dt)).angle[0])
 
     def run(
@@ -446,9 +390,9 @@ class ThetaBiasKF:
             ``angle``, ``bias``, ``angle_var``, ``bias_var`` and ``flags`` (the angle–bias
             covariance of the last sample is in :meth:`get_state`).
         """
-        w, z, h = _prepare_inputs(omega, theta_acc, dt, self.dt)
+        w, z, h = prepare_inputs(omega, theta_acc, dt, self.dt)
         if not self._units_checked:
-            self._units_checked = _check_units(w, z)
+            self._units_checked = check_units(w, z, h)
         p = self.params
         state, out = self._pack(len(w))
         flags = np.empty(len(w), dtype=np.uint8)
@@ -466,7 +410,7 @@ class ThetaBiasKF:
             flags,
         )
         self._unpack(state, bool(init))
-        return _result_from(out, flags)
+        return theta_bias_result(out, flags)
 
     def _pack(self, n: int) -> tuple[Array, Array]:
         s = self._state
@@ -503,12 +447,3 @@ class ThetaBiasKF:
         """Back to the state right after construction."""
         self._state = self._initial_state()
 
-
-def _result_from(out: Array, flags: NDArray[np.uint8]) -> Angle1DResult:
-    return Angle1DResult(
-        angle=out[0],
-        bias=out[1],
-        angle_var=out[2],
-        bias_var=out[3],
-        flags=_flag_dict(flags),
-    )
