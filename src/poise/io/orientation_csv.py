@@ -172,17 +172,20 @@ def read_orientation_csv(path: str | Path) -> OrientationTable:
     if not p.is_file():
         raise FileNotFoundError(f"orientation CSV not found: {p}")
     lines = p.read_text().splitlines()
-    if not lines:
+    first = 0  # leading '#' lines: the provenance of poise.io.orientation.write_orientation
+    while first < len(lines) and lines[first].startswith("#"):
+        first += 1
+    if first == len(lines):
         raise OrientationCsvError(f"{p.name}: empty file")
-    header = tuple(c.strip() for c in lines[0].split(","))
+    header = tuple(c.strip() for c in lines[first].split(","))
     ncol = len(header)
     if header[: len(ORIENTATION_COLUMNS)] != ORIENTATION_COLUMNS or len(set(header)) != ncol:
         raise OrientationCsvError(
-            f"{p.name} line 1: header {', '.join(header)!r}; "
+            f"{p.name} line {first + 1}: header {', '.join(header)!r}; "
             f"expected {', '.join(ORIENTATION_COLUMNS)} (then any further, distinct columns)"
         )
     rows = []
-    for i, line in enumerate(lines[1:], start=2):
+    for i, line in enumerate(lines[first + 1 :], start=first + 2):
         if not line.strip():
             continue
         cells = line.split(",")
