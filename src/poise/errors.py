@@ -12,6 +12,7 @@ __all__ = [
     "NonFiniteInputError",
     "NotUnitQuaternionError",
     "DegenerateInputError",
+    "ParameterError",
     "GimbalLockWarning",
     "UnitsWarning",
 ]
@@ -38,6 +39,15 @@ class DegenerateInputError(PoiseError):
 
     Examples: a zero-norm accelerometer sample, a magnetometer parallel to gravity, two
     accelerometers at the same lever arm, too few non-parallel vectors for an alignment.
+    """
+
+
+class ParameterError(PoiseError):
+    """A parameter that cannot be used: an unknown name, a malformed ``KEY=VALUE`` or a value of
+    the wrong type (estimator parameters, :mod:`poise.fusion.params`), or a non-physical value
+    (negative mass, NaN, I < m l², …: plants and controllers, :mod:`poise.plants.base`).
+
+    One class for both, re-exported by those modules.
     """
 
 

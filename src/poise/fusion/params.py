@@ -17,7 +17,7 @@ import typing
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-from poise.errors import PoiseError
+from poise.errors import ParameterError
 
 __all__ = [
     "ParameterError",
@@ -35,10 +35,6 @@ _TRUE = {"1", "true", "yes", "on"}
 _FALSE = {"0", "false", "no", "off"}
 _NONE = {"none", "null"}
 _ENTRY_RE = re.compile(r"^([A-Za-z_]\w*(?:\s*,\s*[A-Za-z_]\w*)*)\s*:\s*(.*)$")
-
-
-class ParameterError(PoiseError):
-    """An unknown parameter name, a malformed ``KEY=VALUE`` or a value of the wrong type."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -24,7 +24,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from poise.errors import InputShapeError, NonFiniteInputError, PoiseError
+from poise.errors import InputShapeError, NonFiniteInputError, ParameterError
 
 __all__ = [
     "ParameterError",
@@ -38,10 +38,6 @@ __all__ = [
     "finite_difference_jacobians",
     "to_nonlinear_iosystem",
 ]
-
-
-class ParameterError(PoiseError):
-    """A plant or controller parameter is non-physical (negative mass, NaN, I < m l², …)."""
 
 
 def unit_field(unit: str, default: Any = dataclasses.MISSING, doc: str = "") -> Any:
