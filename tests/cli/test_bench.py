@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +33,11 @@ def test_tables_json_and_progress(trial_dir: Path, tmp_path: Path) -> None:
     for title in ("Total RMSE", "Heading RMSE", "Inclination RMSE", "Mean over trials"):
         assert title in r.stdout
     assert "01_synthetic_a" in r.stdout and "02_synthetic_b" in r.stdout
-    assert "[1/2] 01_synthetic_a" in r.stderr and "[2/2] 02_synthetic_b" in r.stderr
+    # progress with the time left, one line per (trial, estimator) when stderr is no terminal
+    assert "bench: 1/4 (25 %, " in r.stderr and "ETA" in r.stderr
+    assert "01_synthetic_a mahony: total" in r.stderr and "bench: 4/4 (100 %" in r.stderr
+    png = js.with_suffix(".png")  # the bar chart beside the JSON
+    assert f"wrote {png}" in r.stderr and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     d = json.loads(js.read_text())
     assert d["trials"] == ["01_synthetic_a", "02_synthetic_b"]
     assert [e["label"] for e in d["estimators"]] == ["mahony", "madgwick"]
@@ -91,3 +96,25 @@ def test_errors(trial_dir: Path, tmp_path: Path) -> None:
     assert r.exit_code == 2 and "unknown parameter 'beta'" in r.output
     r = _run(trial_dir, "--filters", "none")
     assert r.exit_code == 2 and "nothing to benchmark" in r.output
+
+
+def test_figures_dir_no_figures_and_json_to_stdout(trial_dir: Path, tmp_path: Path) -> None:
+    figs = tmp_path / "figs"
+    r = _run(trial_dir, "--filters", "mahony", "--figures", figs, "-q")
+    assert r.exit_code == 0, r.output
+    png = figs / "bench-broad.png"
+    data = png.read_bytes()
+    w, h = struct.unpack(">II", data[16:24])
+    assert len(data) > 15_000 and w >= 800 and h >= 600 and r.stderr == ""
+    r = _run(trial_dir, "--filters", "mahony", "--json", tmp_path / "n.json", "--no-figures")
+    assert r.exit_code == 0 and not (tmp_path / "n.png").exists()
+    r = _run(trial_dir, "--filters", "mahony", "--trials", "02", "--json")  # alone: stdout
+    assert r.exit_code == 0 and json.loads(r.stdout)["trials"] == ["02_synthetic_b"]
+
+
+def test_json_may_not_be_a_trial(trial_dir: Path) -> None:
+    trial = sorted(trial_dir.iterdir())[0]
+    before = trial.read_bytes()
+    r = _run(trial_dir, "--filters", "mahony", "--json", trial)
+    assert r.exit_code == 2 and "refusing to overwrite an input" in r.output
+    assert trial.read_bytes() == before

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import os
 import re
+import stat
 from dataclasses import replace
 from pathlib import Path
 
@@ -217,3 +219,142 @@ def test_unreadable_logs(tmp_path: Path) -> None:
     bad.write_text("t_s,gyr_x_rad_s,gyr_y_rad_s,gyr_z_rad_s\n0,0,0,0\n0.01,nan,0,0\n")
     code, out = run("calibrate", "gyro", str(bad), "-o", str(tmp_path / "c.json"))
     assert code == 1 and "line 3" in out
+
+
+# --- issue 9: outputs that are inputs, unwritable outputs, corrupt files, numeric options ---
+
+
+@pytest.fixture
+def rest_log(tmp_path: Path) -> Path:
+    r = simulate_imu(RigidBodyMotion.static([1.0, 0, 0, 0], 30.0, FS), consumer_mems_imu(), seed=4)
+    return _log(tmp_path / "rest.csv", r)
+
+
+def _invoke(*args: object) -> object:
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def test_output_may_not_be_the_input(rest_log: Path, tmp_path: Path) -> None:
+    before = rest_log.read_bytes()
+    (tmp_path / "link.csv").symlink_to(rest_log)
+    for out in (rest_log, tmp_path / "link.csv"):
+        r = _invoke("calibrate", "gyro", rest_log, "-o", out)
+        assert r.exit_code == 2 and "refusing to overwrite an input" in r.output
+    assert rest_log.read_bytes() == before
+
+
+def test_unwritable_outputs_are_one_line_errors(rest_log: Path, tmp_path: Path) -> None:
+    """-o, --figures and noise --out under a file used to end in tracebacks."""
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    cases = [
+        ["calibrate", "gyro", rest_log, "-o", blocker / "c.json"],
+        ["calibrate", "gyro", rest_log, "-o", tmp_path / "c.json", "--figures", blocker / "f"],
+        ["noise", rest_log, "--all-samples", "--out", blocker / "figs"],
+    ]
+    for args in cases:
+        r = _invoke(*args)
+        assert r.exit_code == 1, (args, r.output)
+        assert r.output.startswith("error: cannot write") and "not a directory" in r.output
+        assert (
+            "Traceback" not in r.output
+            and r.exception is None
+            or isinstance(r.exception, SystemExit)
+        )
+    assert not (tmp_path / "c.json").exists()  # checked before anything is written
+    r = _invoke("noise", rest_log, "--all-samples", "--out", blocker)  # a file as directory
+    assert r.exit_code == 2 and "is a file" in r.output
+
+
+def test_debug_shows_the_traceback(rest_log: Path, tmp_path: Path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    r = _invoke("calibrate", "gyro", rest_log, "-o", tmp_path / "c.json", "--no-figures")
+    assert r.exit_code == 0
+    (tmp_path / "c.json").write_text("{not json")
+    r = _invoke("calibrate", "gyro", rest_log, "-o", tmp_path / "c.json", "--debug")
+    assert r.exit_code == 1 and r.exception is not None
+    assert "not valid JSON" in str(r.exception)  # raised, not turned into one line
+
+
+def test_a_corrupt_calibration_file_is_named_and_kept(rest_log: Path, tmp_path: Path) -> None:
+    """A corrupt calib.json used to say "Expecting value: line 1 column 1 (char 0)"."""
+    cal = tmp_path / "calib.json"
+    for text, want in [
+        ("", "not valid JSON"),
+        ("{oops", "not valid JSON"),
+        ("[1, 2]", "not a poise calibration file"),
+        ('{"format": "poise-calibration", "version": 1, "sensors": {"gyr": {"unit": "rad/s"}}}',
+         "missing entry 'bias'"),
+    ]:  # fmt: skip
+        cal.write_text(text)
+        r = _invoke("calibrate", "gyro", rest_log, "-o", cal, "--no-figures")
+        assert r.exit_code == 1 and r.output.startswith(f"error: {cal}: "), r.output
+        assert want in r.output and cal.read_text() == text  # not overwritten
+        r = _invoke(
+            "fuse", rest_log, "--filter", "mahony", "--calib", cal, "-o", tmp_path / "o.csv"
+        )
+        assert r.exit_code == 1 and f"{cal}: " in r.output and want in r.output
+
+
+def test_calibration_file_keeps_its_mode(rest_log: Path, tmp_path: Path) -> None:
+    cal = tmp_path / "calib.json"
+    ImuCalibration().save(cal)
+    os.chmod(cal, 0o640)
+    r = _invoke("calibrate", "gyro", rest_log, "-o", cal, "--no-figures")
+    assert r.exit_code == 0, r.output
+    assert stat.S_IMODE(cal.stat().st_mode) == 0o640 and ImuCalibration.load(cal).gyr is not None
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["calib.json", "rest.csv"]
+
+
+@pytest.mark.parametrize(
+    ("args", "option"),
+    [
+        (["--window-s", "nan"], "--window-s"),
+        (["--window-s", "0"], "--window-s"),
+        (["--window-s", "-1"], "--window-s"),
+        (["--gyr-std", "inf"], "--gyr-std"),
+        (["--acc-std", "0"], "--acc-std"),
+        (["--min-static-s", "-1"], "--min-static-s"),
+        (["--bins", "0"], "--bins"),
+        (["--bins", "2.5"], "--bins"),
+    ],
+)
+def test_noise_options_are_checked(rest_log: Path, args: list[str], option: str) -> None:
+    """``--window-s nan`` said "cannot convert float NaN to integer", ``0`` was accepted."""
+    r = _invoke("noise", rest_log, "--no-figures", *args)
+    assert r.exit_code == 2 and f"Invalid value for '{option}'" in r.output, r.output
+    assert "Traceback" not in r.output
+
+
+@pytest.mark.parametrize(
+    ("cmd", "args", "option"),
+    [
+        ("gyro", ["--angle-deg", "nan"], "--angle-deg"),
+        ("gyro", ["--angle-deg", "0"], "--angle-deg"),
+        ("accel", ["--g", "-9.8"], "--g"),
+        ("accel", ["--smooth", "0"], "--smooth"),
+        ("mag", ["--field-ut", "nan"], "--field-ut"),
+        ("align", ["--window-s", "inf"], "--window-s"),
+    ],
+)
+def test_calibrate_options_are_checked(
+    rest_log: Path, tmp_path: Path, cmd: str, args: list[str], option: str
+) -> None:
+    r = _invoke("calibrate", cmd, rest_log, "-o", tmp_path / "c.json", *args)
+    assert r.exit_code == 2 and f"Invalid value for '{option}'" in r.output, r.output
+
+
+def test_noise_json_and_quiet(rest_log: Path, tmp_path: Path) -> None:
+    js = tmp_path / "n.json"
+    r = _invoke("noise", rest_log, "--all-samples", "--out", tmp_path / "figs", "--json", js, "-q")
+    assert r.exit_code == 0, r.output
+    assert r.stderr == "" and "Allan deviation over" in r.stdout
+    d = json.loads(js.read_text())
+    assert d["sensor"] == "gyr" and d["unit"] == "rad/s" and set(d["axes"]) == {"x", "y", "z"}
+    assert d["allan"]["coefficients"]["x"]["random_walk"] > 0
+    r = _invoke("noise", rest_log, "--all-samples", "--no-figures", "--json")
+    assert r.exit_code == 0 and json.loads(r.stdout)["samples"] == d["samples"]
+    for name in ("noise-gyr-histogram.png", "noise-gyr-allan.png"):
+        data = (tmp_path / "figs" / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000

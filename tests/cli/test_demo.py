@@ -74,3 +74,21 @@ def test_bad_option_is_a_clear_error(tmp_path: Path) -> None:
     assert "multiple of the 100 Hz control rate" in res.output
     res = runner.invoke(main, ["demo", "--tilt-deg", "0", "--out", str(tmp_path)])
     assert res.exit_code != 0 and "tilt" in res.output.lower()
+
+
+def test_json_file_quiet_and_unwritable_out(tmp_path: Path) -> None:
+    quick = ["demo", "--quick", "--seeds", "1", "--duration", "1.5", "--no-measurement"]
+    js = tmp_path / "elsewhere.json"
+    res = CliRunner().invoke(main, [*quick, "--no-figures", "--out", str(tmp_path / "o"),
+                                    "--json", str(js), "-q"])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert res.stderr == "" and "PID vs LQR on the twin" in res.stdout
+    assert json.loads(js.read_text())["seeds"] == [0] and not (tmp_path / "o").exists()
+    res = CliRunner().invoke(main, [*quick, "--no-figures", "--json"])  # alone: to stdout
+    assert res.exit_code == 0 and json.loads(res.stdout)["seeds"] == [0]
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    res = CliRunner().invoke(main, [*quick, "--out", str(blocker / "d")])
+    assert res.exit_code == 1 and res.output.startswith("error: cannot write")  # before the runs
+    res = CliRunner().invoke(main, [*quick, "--tilt-deg", "nan"])
+    assert res.exit_code == 2 and "Invalid value for '--tilt-deg'" in res.output

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +15,13 @@ from poise.cli import main
 
 
 def run(*args: str) -> tuple[int, str]:
+    """Exit code and stdout (results only: notes go to stderr)."""
+    res = CliRunner().invoke(main, ["design", *args])
+    return res.exit_code, res.stdout
+
+
+def run_all(*args: str) -> tuple[int, str]:
+    """Exit code and stdout + stderr."""
     res = CliRunner().invoke(main, ["design", *args])
     return res.exit_code, res.output
 
@@ -89,13 +97,71 @@ def test_pid_json_reports_internal_instability_of_tilt_only_pd() -> None:
         (["lqr", "--q", "1,2"], "needs 3 values"),
         (["lqr", "--q", "1,-1,1"], "Q must be positive semidefinite"),
         (["lqr", "--q", "a,b,c"], "comma-separated numbers"),
-        (["lqr", "--r", "0"], "R must be positive definite"),
-        (["lqr", "--dt", "-1"], "dt must be a positive"),
+        (["lqr", "--r", "0"], "Invalid value for '--r': must be a finite number > 0"),
+        (["lqr", "--dt", "-1"], "Invalid value for '--dt': must be a finite number > 0"),
         (["lqr", "--plant", "segway"], "Invalid value for '--plant'"),
-        (["pid", "--pole", "-3"], "pole must be a positive"),
+        (["pid", "--pole", "-3"], "Invalid value for '--pole': must be a finite number > 0"),
+        (["lqr", "--dt", "nan"], "Invalid value for '--dt'"),
+        (["lqr", "--r", "inf"], "Invalid value for '--r'"),
+        (["lqr", "--q", "1,nan,1"], "finite numbers"),
+        (["lqr", "--tilt-deg", "nan"], "Invalid value for '--tilt-deg'"),
+        (["lqr", "--tilt-deg", "0"], "!= 0"),
+        (["lqr", "--t-end", "0"], "Invalid value for '--t-end'"),
+        (["pid", "--kp", "nan"], "Invalid value for '--kp'"),
+        (["pid", "--tf", "-0.1"], "Invalid value for '--tf'"),
     ],
 )
 def test_bad_input_gives_clear_error(args: list[str], message: str) -> None:
-    code, out = run(*args, "--no-capture")
-    assert code != 0
+    code, out = run_all(*args, "--no-capture")
+    assert code != 0 and "Traceback" not in out
     assert message in out
+
+
+def test_json_file_plot_and_header_in_one_run(tmp_path: Path) -> None:
+    """--json FILE writes the report (as on every command); --plot draws the same run."""
+    js, h, png = tmp_path / "lqr.json", tmp_path / "lqr.h", tmp_path / "lqr.png"
+    args = ["--json", str(js), "--header", str(h), "--plot", str(png)]
+    res = CliRunner().invoke(main, ["design", "lqr", "--plant", "thesis", "--no-capture", *args])
+    assert res.exit_code == 0, res.output
+    assert "K = [" in res.stdout  # the text report stays on stdout with --json FILE
+    assert f"wrote {js}" in res.stderr and f"wrote {h}" in res.stderr and "wrote" not in res.stdout
+    rep = json.loads(js.read_text())
+    assert f"{rep['K'][0][0]:.9g}f" in h.read_text()
+    data = png.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+    w, hgt = struct.unpack(">II", data[16:24])
+    assert w >= 1000 and hgt >= 500
+
+
+def test_plot_redraws_the_reported_recovery(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import poise.report.figures as figs
+
+    seen = {}
+
+    def capture(t, theta, u, poles, path, **kw):  # noqa: ANN001, ANN003, ANN202
+        seen.update(t=t, theta=theta, poles=poles)
+        return Path(path)
+
+    monkeypatch.setattr(figs, "design_figure", capture)
+    for kind in ("lqr", "pid"):
+        code, out = run(kind, "--no-capture", "--json", "--plot", str(tmp_path / "x.png"))
+        assert code == 0, out
+        rep = json.loads(out)
+        assert seen["theta"][0] == pytest.approx(np.radians(rep["recovery_from_tilt_deg"]))
+        assert seen["theta"][-1] == pytest.approx(rep["final_state"][0], abs=1e-12)
+        assert len(seen["poles"]) == len(rep["closed_loop_poles_z"])
+
+
+def test_unwritable_outputs_are_one_line_errors(tmp_path: Path) -> None:
+    """`design --header` on an unwritable path used to end in a traceback."""
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    for opt in ("--header", "--json", "--plot"):
+        code, out = run_all("lqr", "--no-capture", opt, str(blocker / "x"))
+        assert code == 1 and out.startswith("error: cannot write") and "Traceback" not in out
+        assert "not a directory" in out
+    code, out = run_all("lqr", "--no-capture", "--header", str(tmp_path / "g.h"), "--json",
+                        str(tmp_path / "g.h"))  # fmt: skip
+    assert code == 2 and "give them different files" in out

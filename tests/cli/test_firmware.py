@@ -5,6 +5,7 @@ the simavr commands skip (with the reason) without the AVR toolchain."""
 from __future__ import annotations
 
 import csv
+import json
 import math
 import re
 from pathlib import Path
@@ -187,3 +188,26 @@ def test_monitor_errors(server) -> None:
     server.paused.set()
     r = _run("monitor", server.path, "--reset-delay", 0, "--timeout", 0.05, "--count", 1)
     assert r.exit_code == 1 and server.path in r.output and "GET_STATE" in r.output
+
+
+def test_sil_json_and_checked_numbers(tmp_path: Path) -> None:
+    js = tmp_path / "sil.json"
+    r = _run("sil", "--device", "virtual", "--duration", 1.0, "--seed", 3, "--json", js)
+    assert r.exit_code == 0, r.output
+    d = json.loads(js.read_text())
+    assert d["device"] == "virtual" and d["armed"] is True and d["seed"] == 3
+    assert set(d["metrics"]) >= {"overshoot_pct", "u_peak", "est_rmse_deg"}
+    assert f"wrote {js}" in r.stderr and "overshoot:" in r.stdout
+    for opt, value in (("--duration", "nan"), ("--tilt-deg", "inf"), ("--timeout", "nan")):
+        r = _run("sil", "--device", "virtual", opt, value)
+        assert r.exit_code == 2 and f"Invalid value for '{opt}'" in r.output
+
+
+def test_monitor_quiet_with_csv_prints_nothing(server, tmp_path: Path) -> None:
+    out = tmp_path / "s.csv"
+    r = _run("monitor", server.path, "--count", 2, "--rate", 200, "--csv", out,
+             "--reset-delay", 0, "-q")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    assert r.stdout == "" and r.stderr == "" and len(list(csv.DictReader(out.open()))) == 2
+    r = _run("monitor", server.path, "--count", 1, "--rate", "nan", "--reset-delay", 0)
+    assert r.exit_code == 2 and "Invalid value for '--rate'" in r.output

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import json
+import os
+import stat
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -54,7 +58,7 @@ def test_every_filter_tracks_a_known_motion(
     out = tmp_path / "o.csv"
     r = _run(log_csv, "--filter", name, "-o", out)
     assert r.exit_code == 0, r.output
-    assert f"wrote {out} ({len(motion.t)} rows, frame ENU)" in r.stdout
+    assert f"wrote {out} ({len(motion.t)} rows, frame ENU)" in r.stderr  # a note, not a result
     tab = read_orientation_csv(out)
     np.testing.assert_allclose(tab.t, motion.t, atol=1e-9)
     np.testing.assert_allclose(np.linalg.norm(tab.quat, axis=1), 1.0, atol=1e-8)
@@ -69,7 +73,7 @@ def test_frames_are_conversions_of_enu(log_csv: Path, tmp_path: Path) -> None:
     for fr in ("ned", "NWU"):
         out = tmp_path / f"{fr}.csv"
         r = _run(log_csv, "--filter", "mahony", "--frame", fr, "-o", out)
-        assert r.exit_code == 0 and f"frame {fr.upper()}" in r.stdout
+        assert r.exit_code == 0 and f"frame {fr.upper()}" in r.stderr
         q = read_orientation_csv(out).quat
         want = convert_orientation(q_enu, Frame.ENU, Frame(fr.lower()))
         # same rotation (q and -q are the same orientation), to the CSV's 9 decimals
@@ -137,8 +141,11 @@ def test_gaps_and_unit_slips_are_reported(tmp_path: Path, motion) -> None:  # no
     assert "warning: g.csv: 1 timestamp gap(s)" in r.stderr and "line 1002" in r.stderr
     assert "integrated over its own period" in r.stderr
     assert "1 period(s) longer than 50 ms (5× the median 10 ms)" in r.stderr
-    assert "flagged samples: gap 1" in r.stderr and "per-sample periods" in r.stderr
-    assert "is it in °/s?" in r.stderr
+    flagged = next(ln for ln in r.stderr.splitlines() if ln.startswith("flagged samples:"))
+    assert flagged.endswith("gap 1") and "per-sample periods" in r.stderr
+    assert any(  # the unit slip is reported (its wording belongs to poise.fusion)
+        ln.startswith("warning:") and "gyr" in ln and "rad/s" in ln for ln in r.stderr.splitlines()
+    )
     np.testing.assert_allclose(read_orientation_csv(tmp_path / "o.csv").t, t, atol=1e-9)
     r = _run(p, "--filter", "mahony", "--rate", "100", "-o", tmp_path / "o.csv")
     assert r.exit_code == 0 and "fixed period 10 ms" in r.stderr and "gap 1" not in r.stderr
@@ -167,7 +174,7 @@ def test_max_gap_and_gyro_hold_options(tmp_path: Path, motion) -> None:  # noqa:
     assert not np.allclose(out["default"][1500:1510], out["nohold"][1500:1510])
     for opt in ("--max-gap", "--gyr-hold-max"):
         r = _run(p, "--filter", "mekf", opt, "-1", "-o", tmp_path / "x.csv")
-        assert r.exit_code == 2 and "must be a time >= 0 in s" in r.output
+        assert r.exit_code == 2 and "must be a finite time in s >= 0" in r.output
 
 
 @pytest.mark.parametrize("name", ["mahony", "mekf"])
@@ -215,9 +222,10 @@ def test_bad_input_gets_clear_errors(log_csv: Path, tmp_path: Path) -> None:
     r = _run(log_csv, "-o", out)
     assert r.exit_code == 2 and "--filter NAME is required" in r.output
     r = _run(log_csv, "--filter", "mahony", "--rate", "-5", "-o", out)
-    assert r.exit_code == 2 and "positive rate" in r.output
+    assert r.exit_code == 2 and "'--rate': must be a finite rate in Hz > 0" in r.output
     r = _run(log_csv, "--filter", "mahony", "-o", tmp_path / "no" / "o.csv")
-    assert r.exit_code == 1 and "directory does not exist" in r.output
+    assert r.exit_code == 1 and r.output.startswith("error: cannot write")
+    assert f"directory {tmp_path / 'no'} does not exist" in r.output
 
 
 def test_help_lists_filters_and_parameters() -> None:
@@ -323,3 +331,100 @@ def test_chunked_run_keeps_the_extras_only_when_asked(
     assert set(chunked) == set(one) and len(chunked["p_diag"]) == len(q1)
     np.testing.assert_array_equal(chunked["p_att_offdiag"], one["p_att_offdiag"])
     assert fuse_mod.run_filter(cls, cls.params_type(), data, show_progress=True, **kw)[2] == {}
+
+
+# --- issue 9: outputs that are inputs, modes, messages, INPUT with --list-params, figures ----
+
+
+def test_the_output_may_not_be_the_input(log_csv: Path, tmp_path: Path) -> None:
+    """``poise fuse v.csv -o v.csv`` used to replace the IMU log with orientations."""
+    before = log_csv.read_bytes()
+    (tmp_path / "link.csv").symlink_to(log_csv)
+    os.link(log_csv, tmp_path / "hard.csv")
+    for out in (log_csv, tmp_path / "link.csv", tmp_path / "hard.csv"):
+        r = _run(log_csv, "--filter", "mahony", "-o", out)
+        assert r.exit_code == 2 and "refusing to overwrite an input" in r.output, r.output
+        assert "'-o/--output'" in r.output
+    assert log_csv.read_bytes() == before
+    cal = tmp_path / "calib.json"
+    from poise.calibrate import ImuCalibration
+
+    ImuCalibration().save(cal)
+    r = _run(log_csv, "--filter", "mahony", "--calib", cal, "-o", cal)
+    assert r.exit_code == 2 and "(--calib)" in r.output
+    r = _run(log_csv, "--filter", "mahony", "-o", tmp_path / "o.csv", "--plot", log_csv)
+    assert r.exit_code == 2 and "'--plot'" in r.output
+    r = _run(log_csv, "--filter", "mahony", "-o", tmp_path / "o.csv", "--json", tmp_path / "o.csv")
+    assert r.exit_code == 2 and "also the output of --json" in r.output
+
+
+def test_output_keeps_its_mode_and_follows_the_umask(log_csv: Path, tmp_path: Path) -> None:
+    """The output used to be written with mode 0600, replacing a 0644 file."""
+    out = tmp_path / "o.csv"
+    out.write_text("old")
+    os.chmod(out, 0o644)
+    assert _run(log_csv, "--filter", "mahony", "-q", "-o", out).exit_code == 0
+    assert stat.S_IMODE(out.stat().st_mode) == 0o644 and len(read_orientation_csv(out)) > 0
+    old = os.umask(0o022)
+    try:
+        assert _run(log_csv, "--filter", "mahony", "-q", "-o", tmp_path / "new.csv").exit_code == 0
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "new.csv").stat().st_mode) == 0o644
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["log.csv", "new.csv", "o.csv"]
+
+
+def test_input_directory_and_unwritable_output(log_csv: Path, tmp_path: Path) -> None:
+    r = _run(tmp_path, "--filter", "mahony", "-o", tmp_path / "o.csv")
+    assert r.exit_code == 1 and "is a directory" in r.output and "CSV IMU log" in r.output
+    assert "input not found" not in r.output and "Traceback" not in r.output
+    r = _run(log_csv, "--filter", "mahony", "-o", log_csv / "o.csv")  # under a file
+    assert (
+        r.exit_code == 1
+        and r.output.startswith("error: cannot write")
+        and "not a directory" in r.output
+    )
+    r = _run(log_csv, "--filter", "mahony", "-o", tmp_path)
+    assert r.exit_code == 2  # click: a directory given as a file
+
+
+def test_list_params_needs_no_input_and_help_is_not_cut() -> None:
+    r = _run("--list-params", "--filter", "mekf")
+    assert r.exit_code == 0 and "acc_noise (float" in r.stdout
+    assert "…" not in r.stdout  # descriptions in full, wrapped
+    r = _run("--filter", "mekf")
+    assert r.exit_code == 2 and "Missing argument 'INPUT'" in r.output
+    r = CliRunner().invoke(main, ["fuse", "--filter", "mekf", "--help"], terminal_width=80)
+    section = r.stdout.split("Parameters of mekf (--param KEY=VALUE):")[1]
+    assert r.exit_code == 0 and "acc_noise (float" in section and "…" not in section
+    assert max(len(ln) for ln in r.stdout.splitlines()) <= 80
+    # a description that used to stop at its first ';' is there in full
+    text = " ".join(r.stdout.split())
+    assert "(zero or free fall; " in text
+
+
+def test_plot_and_json_summary(log_csv: Path, tmp_path: Path, motion) -> None:  # noqa: ANN001
+    png, js = tmp_path / "o.png", tmp_path / "o.json"
+    r = _run(log_csv, "--filter", "mekf", "-o", tmp_path / "o.csv", "--plot", png, "--json", js)
+    assert r.exit_code == 0, r.output
+    assert f"wrote {png}" in r.stderr and f"wrote {js}" in r.stderr and r.stdout == ""
+    data = png.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 30_000
+    w, h = struct.unpack(">II", data[16:24])
+    assert w >= 1000 and h >= 700  # four panels: roll/pitch, yaw, flags, bias
+    d = json.loads(js.read_text())
+    assert d["filter"] == "mekf" and d["samples"] == len(motion.t) and d["dims"] == 9
+    assert d["params"]["acc_noise"] == 0.015 and d["columns"][:2] == ["t", "qw"]
+    r = _run(log_csv, "--filter", "mahony", "-o", tmp_path / "p.csv", "--json")
+    assert r.exit_code == 0 and json.loads(r.stdout)["filter"] == "mahony"
+
+
+def test_run_filter_returns_the_bias_when_asked(log_csv: Path, monkeypatch) -> None:  # noqa: ANN001
+    data = fuse_mod.load_fuse_input(log_csv)
+    cls = get_filter("mekf")
+    kw = dict(frame=Frame.ENU, use_mag=True, keep_bias=True)
+    _, _, one = fuse_mod.run_filter(cls, cls.params_type(), data, show_progress=False, **kw)
+    monkeypatch.setattr(fuse_mod, "CHUNK", 300)
+    _, _, chunked = fuse_mod.run_filter(cls, cls.params_type(), data, show_progress=True, **kw)
+    assert one["gyr_bias"].shape == (len(data.t), 3)
+    np.testing.assert_array_equal(one["gyr_bias"], chunked["gyr_bias"])

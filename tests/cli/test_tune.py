@@ -36,7 +36,8 @@ def _check(r: object, js: Path, trial_dir: Path) -> dict:
     assert d["best"]["values"] == best["values"]
     kp, ki = best["values"]["kp"], best["values"]["ki"]
     assert f"-p kp={kp} -p ki={ki}" in r.stdout
-    assert "[8/8" in r.stderr  # 4 candidates × 2 trials, progress as they complete
+    # 4 candidates × 2 trials, progress (with the time left) as they complete
+    assert "tune: 8/8 tasks (100 %" in r.stderr and "ETA" in r.stderr
     # same numbers as the library call in this process
     ref = tune(sorted(trial_dir.glob("*.hdf5")), "mahony", {"kp": [kp], "ki": [ki]})
     assert ref.rows[0].mean() == pytest.approx(best["mean_total_rmse_deg"], rel=1e-12)
@@ -120,7 +121,8 @@ def test_loto(trial_dir: Path, tmp_path: Path) -> None:
     assert held == pytest.approx(ref.held_out_mean(), rel=1e-12)
     assert d["fixed"]["label"] == "mahony defaults" and "vqf" in d["loto"]["references"]
     assert f"held-out mean total RMSE {held:.3f}°" in r.stdout and "vs vqf " in r.stdout
-    assert "[8/8" in r.stderr and "[2/2" in r.stderr  # 4 candidates × 2 trials, then defaults
+    # 4 candidates × 2 trials, then the defaults on 2: progress with the time left
+    assert "loto: 8/8 tasks (100 %" in r.stderr and "loto: 2/2 tasks (100 %" in r.stderr
 
 
 def test_loto_errors(trial_dir: Path) -> None:
@@ -136,3 +138,12 @@ def test_loto_errors(trial_dir: Path) -> None:
               "--peers", "none", "--no-defaults", "--metric", "heading")  # fmt: skip
     assert r.exit_code == 0 and "heading RMSE (degrees)" in r.stdout and "vs " not in r.stdout
     assert "mahony defaults" not in r.stdout
+
+
+def test_json_alone_goes_to_stdout_and_may_not_be_a_trial(trial_dir: Path) -> None:
+    r = _run(trial_dir, "--filter", "mahony", "--grid", "kp=0.5", "--workers", "0", "--json")
+    assert r.exit_code == 0 and json.loads(r.stdout)["grid"] == {"kp": [0.5]}
+    assert "best:" not in r.stdout  # the JSON replaces the text results on stdout
+    trial = sorted(trial_dir.glob("*.hdf5"))[0]
+    r = _loto(trial_dir, "--filter", "mahony", *GRID, "--workers", "0", "--json", trial)
+    assert r.exit_code == 2 and "refusing to overwrite an input" in r.output

@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 
 from poise import __version__
+from poise.cli._common import PoiseGroup
 
 #: Module and command attribute of every subcommand, by name. A command's module is imported
 #: only when that command runs (or ``--help`` lists it), so ``poise fuse`` does not load
@@ -13,7 +14,7 @@ _COMMANDS = {
     "demo": ("poise.cli.demo", "demo"),
     "design": ("poise.cli.design", "design"),
     "calibrate": ("poise.cli.calibrate", "calibrate"),
-    "noise": ("poise.cli.calibrate", "noise"),
+    "noise": ("poise.cli.noise", "noise"),
     "fuse": ("poise.cli.fuse", "fuse"),
     "bench": ("poise.cli.bench", "bench"),
     "tune": ("poise.cli.tune", "tune"),
@@ -21,7 +22,7 @@ _COMMANDS = {
 }
 
 
-class _LazyGroup(click.Group):
+class _LazyGroup(PoiseGroup):
     """A group whose subcommands are imported from :data:`_COMMANDS` on first use."""
 
     def list_commands(self, ctx: click.Context) -> list[str]:
@@ -38,12 +39,21 @@ class _LazyGroup(click.Group):
         return self.commands.get(cmd_name)
 
 
-@click.group(cls=_LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=_LazyGroup)
 @click.version_option(__version__, prog_name="poise")
 def main() -> None:
     """poise — attitude measurement and control on the Earth's surface.
 
     Run ``poise COMMAND --help`` for the options of each command.
+
+    \b
+    On every command:
+      results (tables, JSON) go to stdout; notes, progress, warnings to stderr
+      -q, --quiet    no notes or progress on stderr
+      --debug        on an error, the full traceback instead of one 'error:' line
+      --json FILE    the results as JSON in FILE ('--json' alone or '-': on stdout)
+      --no-figures   no PNG figures (commands that write them by default)
+    An output that is one of the inputs is refused; files are replaced atomically.
     """
 
 

@@ -2,18 +2,19 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from functools import wraps
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
 import numpy as np
 
-from poise.calibrate.calibfile import ImuCalibration
-from poise.calibrate.static import StaticSegments, detect_static
-from poise.errors import PoiseError
-from poise.io.imu_csv import ImuLog, read_imu_csv
+from poise.cli._common import NON_NEGATIVE, POSITIVE, check_paths, check_writable
+
+if TYPE_CHECKING:  # poise.calibrate loads SciPy: only when a command runs, not for --help
+    from poise.calibrate.calibfile import ImuCalibration
+    from poise.calibrate.static import StaticSegments
+    from poise.io.imu_csv import ImuLog
 
 __all__ = [
     "R2D",
@@ -21,10 +22,10 @@ __all__ = [
     "OUT",
     "FIG",
     "NOFIG",
-    "friendly",
     "read_log",
     "load_output",
     "fig_path",
+    "check_outputs",
     "static",
     "static_options",
 ]
@@ -38,37 +39,33 @@ OUT = click.option(
     type=click.Path(dir_okay=False, path_type=Path),
     default=Path("calib.json"),
     show_default=True,
-    help="Calibration file to write (updated if it exists).",
+    help="Calibration file to write (updated if it exists; may not be INPUT).",
 )
 FIG = click.option(
     "--figures",
     "fig_dir",
     type=click.Path(file_okay=False, path_type=Path),
     default=None,
-    help="Directory for the PNG figures [default: next to the output].",
+    help="Directory for the PNG figures (created) [default: next to the output].",
 )
 NOFIG = click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
 
 
-def friendly(fn: F) -> F:
-    """Turn poise's input errors into a one-line click error (exit code 1)."""
-
-    @wraps(fn)
-    def run(*args: Any, **kwargs: Any) -> Any:
-        try:
-            return fn(*args, **kwargs)
-        except (PoiseError, ValueError) as exc:
-            raise click.ClickException(str(exc)) from exc
-
-    return run  # type: ignore[return-value]
-
-
 def read_log(path: Path) -> ImuLog:
+    from poise.io.imu_csv import read_imu_csv
+
     """The log in SI units; every sample must be finite (a calibration needs them all)."""
     return read_imu_csv(path, require=(), allow_nonfinite=False)
 
 
 def load_output(path: Path, log_path: Path) -> ImuCalibration:
+    """The calibration in ``path`` to update (empty if none) with ``log_path`` as a source.
+
+    A file there that is not a calibration raises (its message names it): it is not
+    overwritten.
+    """
+    from poise.calibrate.calibfile import ImuCalibration
+
     cal = ImuCalibration.load(path) if path.exists() else ImuCalibration()
     meta = dict(cal.metadata)
     meta.setdefault("sources", [])
@@ -78,13 +75,48 @@ def load_output(path: Path, log_path: Path) -> ImuCalibration:
 
 
 def fig_path(output: Path, fig_dir: Path | None, name: str) -> Path:
+    """The figure ``name`` of a calibration written to ``output`` (in ``fig_dir`` if given)."""
     d = fig_dir if fig_dir is not None else (output.parent if str(output.parent) else Path("."))
     return d / f"{output.stem}-{name}.png"
+
+
+def check_outputs(
+    input_path: Path,
+    output: Path | None,
+    figures: Iterable[Path] = (),
+    fig_dir: Path | None = None,
+) -> None:
+    """Before any work: no output is INPUT, and the output and figure directories can be
+    written (missing directories are created later).
+
+    Parameters
+    ----------
+    input_path : Path
+        The log read.
+    output : Path or None
+        The calibration file written (None: none).
+    figures : iterable of Path
+        The figure files written.
+    fig_dir : Path, optional
+        The ``--figures`` directory.
+    """
+    figs = list(figures)
+    outs: dict[str, Path | None] = {"-o/--output": output}
+    outs.update({f"figure {p.name}": p for p in figs})
+    check_paths(outs, {"INPUT": input_path})
+    if output is not None:
+        check_writable(output, create=True)
+    if fig_dir is not None:
+        check_writable(fig_dir, directory=True, create=True)
+    for p in figs:
+        check_writable(p, create=True)
 
 
 def static(
     log: ImuLog, window_s: float, gyr_std: float, acc_std: float, min_s: float
 ) -> StaticSegments:
+    from poise.calibrate.static import detect_static
+
     return detect_static(
         log.sensors.get("gyr"),
         log.sensors.get("acc"),
@@ -97,15 +129,20 @@ def static(
 
 
 def static_options(fn: F) -> F:
-    fn = click.option("--min-static-s", default=1.0, show_default=True, help="Shortest rest, s.")(
-        fn
-    )
+    """The rest-detection options (window, thresholds, shortest rest), checked finite > 0."""
     fn = click.option(
-        "--acc-std", default=0.15, show_default=True, help="Rest threshold, accelerometer m/s²."
-    )(fn)
+        "--min-static-s", type=NON_NEGATIVE, default=1.0, show_default=True,
+        help="Shortest rest, s.",
+    )(fn)  # fmt: skip
     fn = click.option(
-        "--gyr-std", default=0.02, show_default=True, help="Rest threshold, gyro rad/s."
-    )(fn)
+        "--acc-std", type=POSITIVE, default=0.15, show_default=True,
+        help="Rest threshold, accelerometer m/s².",
+    )(fn)  # fmt: skip
+    fn = click.option(
+        "--gyr-std", type=POSITIVE, default=0.02, show_default=True,
+        help="Rest threshold, gyro rad/s.",
+    )(fn)  # fmt: skip
     return click.option(
-        "--window-s", default=0.5, show_default=True, help="Rest-detection window, s."
-    )(fn)
+        "--window-s", type=POSITIVE, default=0.5, show_default=True,
+        help="Rest-detection window, s.",
+    )(fn)  # fmt: skip

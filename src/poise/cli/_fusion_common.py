@@ -3,29 +3,21 @@
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
-from functools import wraps
-from typing import Any, TypeVar
+from typing import Any
 
 import click
 
-from poise.errors import PoiseError
+from poise.cli._common import note
 
-F = TypeVar("F", bound=Callable[..., Any])
-
-
-def friendly(fn: F) -> F:
-    """Turn poise's input errors and missing files into a one-line click error (exit code 1)."""
-
-    @wraps(fn)
-    def run(*args: Any, **kwargs: Any) -> Any:
-        try:
-            return fn(*args, **kwargs)
-        except (PoiseError, ValueError, FileNotFoundError, ImportError) as exc:
-            raise click.ClickException(str(exc)) from exc
-
-    return run  # type: ignore[return-value]
+__all__ = [
+    "warnings_to_stderr",
+    "progress",
+    "filter_names",
+    "filter_class",
+    "filter_params_text",
+]
 
 
 @contextmanager
@@ -46,8 +38,8 @@ def warnings_to_stderr() -> Iterator[None]:
 
 
 def progress(text: str) -> None:
-    """One progress line on stderr."""
-    click.echo(text, err=True)
+    """One note or progress line on stderr, unless ``-q/--quiet`` (:func:`~._common.note`)."""
+    note(text)
 
 
 def filter_names() -> list[str]:
@@ -67,8 +59,37 @@ def filter_class(name: str) -> type:
         raise click.BadParameter(str(exc), param_hint="'--filter'") from None
 
 
-def filter_params_text(name: str) -> str:
-    """``--param`` keys of filter ``name`` (type, default, unit), for help texts."""
-    from poise.fusion.params import describe_params
+def filter_params_text(name: str, width: int | None = None) -> str:
+    """``--param`` keys of filter ``name`` with type, default and their whole description.
 
-    return describe_params(filter_class(name).params_type)
+    Parameters
+    ----------
+    name : str
+        A registered filter.
+    width : int, optional
+        Line width the descriptions are wrapped to (indented under their key) [default: the
+        terminal's, at most 100].
+
+    Returns
+    -------
+    str
+        One entry per parameter, ``  key (type, default): description``.
+    """
+    import dataclasses
+    import shutil
+    import textwrap
+
+    from poise.fusion.params import param_info
+
+    w = width if width is not None else min(shutil.get_terminal_size((100, 20)).columns, 100)
+    lines = []
+    for p in param_info(filter_class(name).params_type):
+        default = "required" if p.default is dataclasses.MISSING else f"default {p.default!r}"
+        tdoc = p.type_doc if "default" in p.type_doc else f"{p.type_doc}, {default}"
+        desc = getattr(p, "description", "") or p.doc  # the whole description where known
+        entry = f"{p.name} ({tdoc})" + (f": {desc}" if desc else "")
+        lines += textwrap.wrap(
+            entry, max(w, 40), initial_indent="  ", subsequent_indent="      ",
+            break_long_words=False, break_on_hyphens=False,
+        )  # fmt: skip
+    return "\n".join(lines) if lines else "  (no parameters)"

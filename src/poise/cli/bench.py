@@ -3,25 +3,48 @@
 ``broad`` prints per-trial total, heading and inclination RMSE (BROAD's definitions, movement
 samples only) on the BROAD trials, then the means over the trials (TAGP) with samples/s;
 ``synthetic`` prints the same RMSEs per category of the synthetic disturbance suite
-(:mod:`poise.fusion.synthetic`), mean over seeds, with the ratio to vqf. ``--json`` writes
-everything. Progress goes to stderr.
+(:mod:`poise.fusion.synthetic`), mean over seeds, with the ratio to vqf. ``--json FILE`` writes
+everything, with a bar chart of the RMSEs (per trial or category) beside it as ``FILE.png``
+(or into ``--figures DIR``; ``--no-figures`` for none). Progress, with the time left, goes to
+stderr.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any, TypeVar
 
 import click
 
+from poise.cli._common import (
+    Number,
+    PoiseGroup,
+    check_paths,
+    check_writable,
+    echo_result,
+    emit_json,
+    json_option,
+    json_to_stdout,
+    wrote,
+)
 from poise.cli._fusion_common import (
     filter_class,
     filter_names,
-    friendly,
     progress,
     warnings_to_stderr,
 )
 
-__all__ = ["bench", "select_trials", "split_names", "filter_param_items"]
+__all__ = [
+    "bench",
+    "select_trials",
+    "split_names",
+    "filter_param_items",
+    "figure_path",
+    "prepare_outputs",
+]
+
+F = TypeVar("F", bound=Callable[..., Any])
 
 
 def split_names(values: tuple[str, ...]) -> list[str]:
@@ -50,6 +73,37 @@ def select_trials(directory: Path, patterns: tuple[str, ...]) -> list[Path]:
     return paths
 
 
+def _figure_options(fn: F) -> F:
+    """``--figures DIR`` and ``--no-figures``."""
+    fn = click.option("--no-figures", is_flag=True, help="No bar chart.")(fn)
+    return click.option(
+        "--figures", "fig_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+        help="Directory for the bar chart PNG (created) [default: beside the --json FILE].",
+    )(fn)  # fmt: skip
+
+
+def figure_path(
+    json_path: Path | None, fig_dir: Path | None, no_figures: bool, name: str
+) -> Path | None:
+    """Where the bar chart goes: ``--figures DIR/NAME.png``, else beside the JSON, else none."""
+    if no_figures:
+        return None
+    if fig_dir is not None:
+        return fig_dir / f"{name}.png"
+    if json_path is not None and not json_to_stdout(json_path):
+        return json_path.with_suffix(".png")
+    return None
+
+
+def prepare_outputs(json_path: Path | None, fig: Path | None, inputs: dict[str, Path]) -> None:
+    """Before the run: the JSON and figure are not inputs and can be written."""
+    check_paths({"--json": json_path, "figure": fig}, inputs)
+    if json_path is not None and not json_to_stdout(json_path):
+        check_writable(json_path)
+    if fig is not None:
+        check_writable(fig, create=True)
+
+
 def filter_param_items(items: tuple[str, ...], names: list[str]) -> dict[str, list[str]]:
     """``FILTER:KEY=VALUE`` items grouped by filter (each filter must be benchmarked)."""
     out: dict[str, list[str]] = {}
@@ -66,7 +120,7 @@ def filter_param_items(items: tuple[str, ...], names: list[str]) -> dict[str, li
     return out
 
 
-@click.group("bench")
+@click.group("bench", cls=PoiseGroup)
 def bench() -> None:
     """Benchmark the 3-D estimators on a dataset."""
 
@@ -97,8 +151,8 @@ def bench() -> None:
 )
 @click.option("--no-mag", is_flag=True, help="6-D: every estimator ignores the magnetometer.")
 @click.option("--trials", multiple=True, metavar="TEXT", help="Only trials whose name contains.")
-@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path))
-@friendly
+@json_option("every score and the means")
+@_figure_options
 def broad_cmd(
     directory: Path,
     filters: tuple[str, ...],
@@ -108,12 +162,17 @@ def broad_cmd(
     no_mag: bool,
     trials: tuple[str, ...],
     json_path: Path | None,
+    fig_dir: Path | None,
+    no_figures: bool,
 ) -> None:
     """Score estimators on the BROAD trials in DIR (NN_name.mat / .hdf5)."""
+    from poise.cli._progress import Progress
     from poise.fusion.bench import FilterEstimator, TrialScore, peer_estimators, run_bench
     from poise.fusion.params import ParameterError, params_from_strings
 
     paths = select_trials(directory, trials)
+    fig = figure_path(json_path, fig_dir, no_figures, "bench-broad")
+    prepare_outputs(json_path, fig, {f"trial {p.name}": p for p in paths})
     names = split_names(filters)
     if names == ["none"]:
         names = []
@@ -140,24 +199,29 @@ def broad_cmd(
         + ", ".join(e.label for e in estimators)
     )
 
-    def on_trial(i: int, n: int, name: str) -> None:
-        progress(f"[{i}/{n}] {name}")
+    bar = Progress(len(paths) * len(estimators), "bench")
 
     def on_score(s: TrialScore) -> None:
         if s.error:
-            progress(f"    {s.estimator:<16} FAILED: {s.error}")
+            bar.note(f"FAILED {s.estimator} on {s.trial}: {s.error}")
+            res = "FAILED"
         else:
-            progress(
-                f"    {s.estimator:<16} total {s.total_rmse_deg:7.3f}°  "
-                f"{s.samples_per_s:10.4g} samples/s"
-            )
+            res = f"total {s.total_rmse_deg:.3f}°, {s.samples_per_s:.4g} samples/s"
+        bar.update(item=f"{s.trial} {s.estimator}: {res}")
 
-    with warnings_to_stderr():
-        res = run_bench(paths, estimators, progress=on_trial, on_score=on_score)
-    click.echo(res.table(per_trial=("total", "heading", "inclination")))
-    if json_path is not None:
-        res.write_json(json_path)
-        click.echo(f"wrote {json_path}")
+    with warnings_to_stderr(), bar:
+        res = run_bench(paths, estimators, on_score=on_score)
+    echo_result(res.table(per_trial=("total", "heading", "inclination")))
+    emit_json(json_path, res.as_dict())
+    if fig is not None:
+        from poise.report.figures import bench_figure
+
+        rmse = {m: {t: {} for t in res.trials} for m in ("total", "heading", "inclination")}
+        for sc in res.scores:
+            for m in rmse:
+                rmse[m][sc.trial][sc.estimator] = getattr(sc, f"{m}_rmse_deg")
+        title = f"poise bench broad {directory.name}: RMSE per trial (movement samples)"
+        wrote(bench_figure(res.trials, res.labels, rmse, fig, title=title))
 
 
 @bench.command("synthetic")
@@ -202,9 +266,9 @@ def broad_cmd(
 @click.option(
     "--duration",
     "duration_s",
-    type=click.FloatRange(min=4.0),
+    type=Number(ge=4.0, what="a finite time in s"),
     default=None,
-    help="Approximate trial length in s [default: 60; 10 with --quick].",
+    help="Approximate trial length in s (>= 4) [default: 60; 10 with --quick].",
 )
 @click.option("--quick", is_flag=True, help="Short trials (10 s) for a fast look.")
 @click.option(
@@ -214,8 +278,8 @@ def broad_cmd(
     show_default=True,
     help="Consumer MEMS error model, or white noise matched to the filters.",
 )
-@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path))
-@friendly
+@json_option("every score, the category means and the ratios")
+@_figure_options
 def synthetic_cmd(
     seeds: int,
     categories: tuple[str, ...],
@@ -226,6 +290,8 @@ def synthetic_cmd(
     quick: bool,
     variant: str,
     json_path: Path | None,
+    fig_dir: Path | None,
+    no_figures: bool,
 ) -> None:
     """Score estimators on the synthetic disturbance suite (exact truth), per category.
 
@@ -233,8 +299,12 @@ def synthetic_cmd(
     definitions, movement samples, mean over the seeds) and the ratio of the total RMSE to
     vqf's (6-D estimators to vqf-6d's) when vqf runs.
     """
+    from poise.cli._progress import Progress
     from poise.fusion.estimators import PeerEstimator, available_peers
     from poise.fusion.synthetic import CATEGORIES, default_estimators, run_synthetic
+
+    fig = figure_path(json_path, fig_dir, no_figures, "bench-synthetic")
+    prepare_outputs(json_path, fig, {})
 
     cats = split_names(categories) or list(CATEGORIES)
     unknown = [c for c in cats if c not in CATEGORIES]
@@ -263,10 +333,13 @@ def synthetic_cmd(
         f"{'y' if len(cats) == 1 else 'ies'} × {seeds} seed(s), ~{dur:g} s per trial"
     )
 
-    def on_trial(i: int, n: int, name: str) -> None:
-        progress(f"[{i}/{n}] {name}")
+    bar = Progress(len(cats) * seeds, "bench synthetic", unit=" trials")
 
-    with warnings_to_stderr():
+    def on_trial(i: int, n: int, name: str) -> None:  # called before trial i (from 1)
+        bar.total = n
+        bar.update(i - 1, item=f"running {name}")
+
+    with warnings_to_stderr(), bar:
         res = run_synthetic(
             estimators,
             seeds=range(seeds),
@@ -275,10 +348,23 @@ def synthetic_cmd(
             variant=variant,
             progress=on_trial,
         )
-    click.echo(res.table())
+        bar.update(bar.total, item="done")
+    echo_result(res.table())
     failed = [s for s in res.bench.scores if s.error]
     for s in failed:
         progress(f"FAILED {s.estimator} on {s.trial}: {s.error}")
-    if json_path is not None:
-        res.write_json(json_path)
-        click.echo(f"wrote {json_path}")
+    emit_json(json_path, res.as_dict())
+    if fig is not None:
+        from poise.report.figures import bench_figure
+
+        means = res.category_means()
+        rmse = {
+            m: {c: {lab: v[f"{m}_rmse_deg"] for lab, v in means[c].items()} for c in means}
+            for m in ("total", "heading", "inclination")
+        }
+        title = (
+            f"poise bench synthetic: RMSE per category, mean over {seeds} seed(s), "
+            f"~{dur:g} s trials ({variant})"
+        )
+        wrote(bench_figure(res.categories, res.labels, rmse, fig, title=title,
+                           group_name="category"))  # fmt: skip

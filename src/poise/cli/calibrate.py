@@ -1,8 +1,10 @@
-"""``poise calibrate gyro|accel|mag|align INPUT -o calib.json`` and ``poise noise INPUT``.
+"""``poise calibrate gyro|accel|mag|align INPUT -o calib.json``.
 
 INPUT is a CSV IMU log (:mod:`poise.io.imu_csv`, format in ``docs/imu-csv.md``). Each command
-prints its table and writes PNG figures next to the output file (or into ``--figures DIR``). An
-existing output file is updated: only the calibrated sensor's section is replaced.
+prints its table (stdout) and writes PNG figures next to the output file (or into
+``--figures DIR``), unless ``--no-figures``. An existing output file is updated: only the
+calibrated sensor's section is replaced (a file there that is not a calibration is an error,
+not overwritten). The output may not be INPUT. ``poise noise`` is in :mod:`poise.cli.noise`.
 """
 
 from __future__ import annotations
@@ -13,39 +15,29 @@ from typing import Any
 import click
 import numpy as np
 
-from poise.calibrate.alignment import align_from_gravity, align_from_motion
-from poise.calibrate.allan import allan_coefficients, allan_deviation
-from poise.calibrate.calibfile import ImuCalibration, TriadCalibration
-from poise.calibrate.ellipsoid import calibrate_accel_ellipsoid, calibrate_mag_ellipsoid
-from poise.calibrate.gyro import (
-    gyro_bias_from_rest,
-    gyro_scale_from_rotation,
-    gyro_scale_from_rotations,
-    integrate_rate,
-)
-from poise.calibrate.minmax import accel_minmax
-from poise.calibrate.noise import noise_statistics
-from poise.calibrate.static import detect_static
 from poise.cli._calib_common import (
     FIG,
     IN,
     NOFIG,
     OUT,
     R2D,
+    check_outputs,
     fig_path,
-    friendly,
     load_output,
     read_log,
     static,
     static_options,
 )
+from poise.cli._common import POSITIVE, CliError, Number, PoiseGroup, note, wrote
 from poise.conventions import GRAVITY
 from poise.errors import PoiseError
 
-__all__ = ["calibrate", "noise"]
+# poise.calibrate (SciPy) is imported inside each command, so `poise --help` stays fast.
+
+__all__ = ["calibrate"]
 
 
-@click.group("calibrate")
+@click.group("calibrate", cls=PoiseGroup)
 def calibrate() -> None:
     """Calibrate a sensor from a CSV IMU log (format: docs/imu-csv.md, poise.io.imu_csv)."""
 
@@ -55,7 +47,7 @@ def calibrate() -> None:
 @OUT
 @click.option(
     "--angle-deg",
-    type=float,
+    type=Number(nonzero=True, what="a finite angle in degrees"),
     multiple=True,
     help="True angle (°, signed) of a turn in the log: once for one turn between the first "
     "and the last rest, or once per turn between consecutive rests, in order.",
@@ -66,7 +58,6 @@ def calibrate() -> None:
 @static_options
 @FIG
 @NOFIG
-@friendly
 def gyro_cmd(
     input_path: Path,
     output: Path,
@@ -80,6 +71,18 @@ def gyro_cmd(
     no_figures: bool,
 ) -> None:
     """Gyro bias and noise from the rests in INPUT; scale from known turns (--angle-deg)."""
+    from poise.calibrate.calibfile import TriadCalibration
+    from poise.calibrate.gyro import (
+        gyro_bias_from_rest,
+        gyro_scale_from_rotation,
+        gyro_scale_from_rotations,
+        integrate_rate,
+    )
+    from poise.calibrate.noise import noise_statistics
+
+    names = [] if no_figures else ["gyro-noise"] + (["gyro-angle"] if angle_deg else [])
+    check_outputs(input_path, output, [fig_path(output, fig_dir, n) for n in names], fig_dir)
+    base = load_output(output, input_path)  # a corrupt file there: an error now, not after
     log = read_log(input_path)
     gyr = log.get("gyr")
     dt = 1.0 / log.rate_hz
@@ -120,7 +123,7 @@ def gyro_cmd(
         if axis is not None:
             raise click.UsageError("--axis applies to a single turn; each turn's axis is found")
         if len(angle_deg) != len(segs) - 1:
-            raise click.ClickException(
+            raise CliError(
                 f"{len(angle_deg)} angles given but the log has {len(segs) - 1} turn(s) between "
                 f"its {len(segs)} rests: give one --angle-deg per turn, or a single one"
             )
@@ -156,11 +159,9 @@ def gyro_cmd(
         ang = integrate_rate(gyr, dt, gb.bias)
         raw_angle = ang[:, fig_axis] * R2D
         cal_angle = (ang @ matrix.T)[:, fig_axis] * R2D
-    cal = load_output(output, input_path).with_sensor(
-        "gyr", TriadCalibration(gb.bias, matrix, method, quality)
-    )
+    cal = base.with_sensor("gyr", TriadCalibration(gb.bias, matrix, method, quality))
     cal.save(output)
-    click.echo(f"wrote {output}")
+    wrote(output)
     if not no_figures:
         from poise.calibrate.figures import gyro_angle_figure, noise_figure
 
@@ -172,12 +173,12 @@ def gyro_cmd(
             unit="°/s",
             scale=R2D,
         )
-        click.echo(f"wrote {p}")
+        wrote(p)
         if raw_angle is not None:
             p = gyro_angle_figure(
                 log.t, raw_angle, cal_angle, ref_deg, fig_path(output, fig_dir, "gyro-angle")
             )
-            click.echo(f"wrote {p}")
+            wrote(p)
 
 
 @calibrate.command("accel")
@@ -191,8 +192,11 @@ def gyro_cmd(
     help="auto: both where possible; the file keeps the ellipsoid when the samples cover the "
     "sphere, else min/max.",
 )
-@click.option("--g", "g", type=float, default=GRAVITY, show_default=True, help="Gravity, m/s².")
-@click.option("--smooth", type=int, default=15, show_default=True, help="Min/max smoothing.")
+@click.option("--g", "g", type=POSITIVE, default=GRAVITY, show_default=True, help="Gravity, m/s².")
+@click.option(
+    "--smooth", type=Number(integer=True, ge=1), default=15, show_default=True,
+    help="Min/max smoothing (samples).",
+)  # fmt: skip
 @click.option(
     "--poses",
     type=click.Choice(["auto", "static", "continuous"]),
@@ -204,7 +208,6 @@ def gyro_cmd(
 @static_options
 @FIG
 @NOFIG
-@friendly
 def accel_cmd(
     input_path: Path,
     output: Path,
@@ -220,6 +223,14 @@ def accel_cmd(
     no_figures: bool,
 ) -> None:
     """Accelerometer zero-state error and scale (Tables 1–2) and/or a full ellipsoid fit."""
+    from poise.calibrate.calibfile import TriadCalibration
+    from poise.calibrate.ellipsoid import calibrate_accel_ellipsoid
+    from poise.calibrate.minmax import accel_minmax
+    from poise.calibrate.static import detect_static
+
+    names = [] if no_figures else ["accel-minmax", "accel-sphere"]
+    check_outputs(input_path, output, [fig_path(output, fig_dir, n) for n in names], fig_dir)
+    base = load_output(output, input_path)  # a corrupt file there: an error now, not after
     log = read_log(input_path)
     acc = log.get("acc")
     if poses != "continuous":
@@ -234,7 +245,7 @@ def accel_cmd(
             require=poses == "static",
         )
         if poses == "static" and len(st.segments) < 6:
-            raise click.ClickException(
+            raise CliError(
                 f"too few poses: {len(st.segments)} rest(s) found, the static method needs ≥ 6 "
                 "(each axis up and down)"
             )
@@ -283,9 +294,9 @@ def accel_cmd(
                 raise
             errors.append(f"ellipsoid: {exc}")
     if mm is None and ell is None:
-        raise click.ClickException("no accelerometer calibration possible — " + "; ".join(errors))
+        raise CliError("no accelerometer calibration possible — " + "; ".join(errors))
     for e in errors:
-        click.echo(f"note: {e}")
+        note(f"note: {e}")
     if ell is not None:
         tc = TriadCalibration(
             ell.bias,
@@ -311,32 +322,35 @@ def accel_cmd(
                 "poses": len(data) if use_static else None,
             },
         )
-    load_output(output, input_path).with_sensor("acc", tc).save(output)
-    click.echo(f"wrote {output}")
+    base.with_sensor("acc", tc).save(output)
+    wrote(output)
     if not no_figures:
         from poise.calibrate.figures import ellipsoid_figure, minmax_figure
 
         if mm is not None:
-            click.echo(
-                f"wrote {minmax_figure(log.t, acc, mm, fig_path(output, fig_dir, 'accel-minmax'))}"
-            )
+            wrote(minmax_figure(log.t, acc, mm, fig_path(output, fig_dir, "accel-minmax")))
         p = ellipsoid_figure(
             data, tc.apply(data), g, fig_path(output, fig_dir, "accel-sphere"), unit="m/s²"
         )
-        click.echo(f"wrote {p}")
+        wrote(p)
 
 
 @calibrate.command("mag")
 @IN
 @OUT
-@click.option("--field-ut", type=float, default=None, help="Known field strength, µT.")
+@click.option("--field-ut", type=POSITIVE, default=None, help="Known field strength, µT.")
 @FIG
 @NOFIG
-@friendly
 def mag_cmd(
     input_path: Path, output: Path, field_ut: float | None, fig_dir: Path | None, no_figures: bool
 ) -> None:
     """Magnetometer hard- and soft-iron ellipsoid fit, field strength and residuals."""
+    from poise.calibrate.calibfile import TriadCalibration
+    from poise.calibrate.ellipsoid import calibrate_mag_ellipsoid
+
+    names = [] if no_figures else ["mag-sphere"]
+    check_outputs(input_path, output, [fig_path(output, fig_dir, n) for n in names], fig_dir)
+    base = load_output(output, input_path)  # a corrupt file there: an error now, not after
     log = read_log(input_path)
     mag = log.get("mag")
     mc = calibrate_mag_ellipsoid(mag, field_strength=field_ut)
@@ -357,8 +371,8 @@ def mag_cmd(
         "ellipsoid (hard + soft iron)",
         {"field_strength_uT": mc.field_strength, "rms_uT": mc.rms, "coverage": mc.fit.coverage},
     )
-    load_output(output, input_path).with_sensor("mag", tc).save(output)
-    click.echo(f"wrote {output}")
+    base.with_sensor("mag", tc).save(output)
+    wrote(output)
     if not no_figures:
         from poise.calibrate.figures import ellipsoid_figure
 
@@ -369,7 +383,7 @@ def mag_cmd(
             fig_path(output, fig_dir, "mag-sphere"),
             unit="µT",
         )
-        click.echo(f"wrote {p}")
+        wrote(p)
 
 
 @calibrate.command("align")
@@ -386,7 +400,6 @@ def mag_cmd(
 @static_options
 @FIG
 @NOFIG
-@friendly
 def align_cmd(
     input_path: Path,
     output: Path,
@@ -399,6 +412,12 @@ def align_cmd(
     no_figures: bool,
 ) -> None:
     """Rotation from IMU 2's frame (columns *2_*) to IMU 1's, written as ``alignment``."""
+    from poise.calibrate.alignment import align_from_gravity, align_from_motion
+    from poise.calibrate.calibfile import ImuCalibration
+
+    check_outputs(input_path, output, [] if no_figures else [fig_path(output, fig_dir, "align")],
+                  fig_dir)  # fmt: skip
+    base = load_output(output, input_path)  # a corrupt file there: an error now, not after
     log = read_log(input_path)
     if source == "gravity":
         st = static(log, window_s, gyr_std, acc_std, min_static_s)
@@ -417,7 +436,7 @@ def align_cmd(
         f"{np.array2string(rv / max(np.linalg.norm(rv), 1e-15), precision=3)}"
     )
     click.echo(f"  residual RMS       {res.residual * R2D:.4f}°")
-    cal = load_output(output, input_path)
+    cal = base
     al = {
         "q_ab": res.q_ab,
         "from": "imu2",
@@ -426,7 +445,7 @@ def align_cmd(
         "residual_rad": res.residual,
     }
     ImuCalibration(cal.gyr, cal.acc, cal.mag, al, cal.metadata).save(output)
-    click.echo(f"wrote {output}")
+    wrote(output)
     if not no_figures:
         from poise.calibrate.figures import alignment_figure
 
@@ -435,78 +454,4 @@ def align_cmd(
             fig_path(output, fig_dir, "align"),
             what="static pose" if source == "gravity" else "moving sample",
         )
-        click.echo(f"wrote {p}")
-
-
-@click.command("noise")
-@IN
-@click.option(
-    "--sensor",
-    type=click.Choice(["gyr", "acc", "mag", "gyr2", "acc2", "mag2"]),
-    default="gyr",
-    show_default=True,
-)
-@click.option("--all-samples", is_flag=True, help="Use every sample (the log is one long rest).")
-@click.option("--bins", default=50, show_default=True, help="Histogram bins.")
-@static_options
-@click.option(
-    "--out",
-    "out_dir",
-    type=click.Path(file_okay=False, path_type=Path),
-    default=Path("."),
-    show_default=True,
-    help="Directory for the PNG figures.",
-)
-@NOFIG
-@friendly
-def noise(
-    input_path: Path,
-    sensor: str,
-    all_samples: bool,
-    bins: int,
-    window_s: float,
-    gyr_std: float,
-    acc_std: float,
-    min_static_s: float,
-    out_dir: Path,
-    no_figures: bool,
-) -> None:
-    """Noise of one sensor at rest: variance, histogram + Gaussian fit, Allan deviation."""
-    log = read_log(input_path)
-    x = log.get(sensor)
-    kind = sensor.rstrip("2")
-    unit, scale = {"gyr": ("°/s", R2D), "acc": ("m/s²", 1.0), "mag": ("µT", 1.0)}[kind]
-    if all_samples:
-        seg = x
-        t = log.t
-        longest = x
-    else:
-        st = static(log, window_s, gyr_std, acc_std, min_static_s)
-        seg, t = x[st.mask], log.t[st.mask]
-        s0, e0 = max(st.segments, key=lambda se: se[1] - se[0])
-        longest = x[s0:e0]
-    ns = noise_statistics(seg, bins=bins)
-    click.echo(f"Noise of {sensor} at rest ({ns.n} samples at {log.rate_hz:.4g} Hz):")
-    click.echo(ns.format_table(unit, scale))
-    ad = allan_deviation(longest, log.rate_hz)
-    coefs = [allan_coefficients(ad, i) for i in range(3)]
-    rw = "angle random walk" if kind == "gyr" else "random walk"
-    click.echo(f"Allan deviation over {len(longest) / log.rate_hz:.4g} s (longest rest):")
-    click.echo(
-        f"{'axis':<6}{'N (' + unit + '/√Hz)':>18}{'B (' + unit + ')':>14}"
-        f"{'K (' + unit + '·√Hz)':>18}   N = {rw}, B = bias instability, "
-        "K = rate random walk"
-    )
-    for i, c in enumerate(coefs):
-        click.echo(
-            f"{'xyz'[i]:<6}{c.random_walk * scale:>18.4g}"
-            f"{c.bias_instability * scale:>14.4g}{c.rate_random_walk * scale:>18.4g}"
-        )
-    if not no_figures:
-        from poise.calibrate.figures import allan_figure, noise_figure
-
-        p1 = noise_figure(
-            t, seg, ns, out_dir / f"noise-{sensor}-histogram.png", unit=unit, scale=scale
-        )
-        p2 = allan_figure(ad, coefs, out_dir / f"noise-{sensor}-allan.png", unit=unit, scale=scale)
-        click.echo(f"wrote {p1}\nwrote {p2}")
+        wrote(p)

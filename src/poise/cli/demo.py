@@ -4,19 +4,33 @@ Prints (1) the twin (plant, sensors, rates, gains), (2) PID against LQR on the t
 recovery from a tilt and a tap, over several noise seeds, with the capture regions (the
 thesis's future work, ch. 6), (3) the Kalman, complementary and adaptive filters in the loop,
 and (4) unless ``--no-measurement``, the measurement and gyro-integration tables on a
-synthetic 3-D motion. Writes OUT/demo.json and OUT/demo.png (and OUT/demo-measurement.png).
+synthetic 3-D motion. Writes OUT/demo.json (or ``--json FILE``) and OUT/demo.png (and
+OUT/demo-measurement.png; ``--no-figures`` for none). Progress by stage goes to stderr.
 """
 
 from __future__ import annotations
 
-import json
 import math
+import time
 from dataclasses import asdict
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import click
 import numpy as np
+
+from poise.cli._common import (
+    Number,
+    PoiseCommand,
+    check_paths,
+    check_writable,
+    echo_result,
+    emit_json,
+    json_option,
+    json_to_stdout,
+    note,
+    wrote,
+)
 
 if TYPE_CHECKING:  # the twin and python-control load only when the demo runs
     from poise.sim.comparison import Summary
@@ -172,34 +186,39 @@ def _summary_json(res: TwinDemoResult) -> dict[str, Any]:
     }
 
 
-def _json_default(x: Any) -> Any:
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, np.generic):
-        return x.item()
-    return str(x)
+def _check_out(out_dir: Path | None, files: list[Path]) -> None:
+    """Before the runs: OUT (None: not used) and the files can be written (not only after a
+    minute of simulation)."""
+    check_paths({f"{p.name}": p for p in files})
+    if out_dir is not None:
+        check_writable(out_dir, directory=True, create=True)
+    for p in files:
+        check_writable(p, create=out_dir is not None and out_dir in p.parents)
 
 
-@click.command()
+@click.command(cls=PoiseCommand)
 @click.option("--seed", type=int, default=0, show_default=True, help="First noise seed.")
 @click.option(
     "--seeds", "n_seeds", type=click.IntRange(min=1, max=100), default=None,
     help="Number of noise seeds per comparison [default: 5, or 2 with --quick].",
 )  # fmt: skip
 @click.option(
-    "--duration", type=click.FloatRange(min=1.0, max=60.0), default=None,
-    help="Simulated time of each twin run in s [default: 4, or 3 with --quick].",
+    "--duration", type=Number(ge=1.0, le=60.0, what="a finite time in s"), default=None,
+    help="Simulated time of each twin run in s, 1 to 60 [default: 4, or 3 with --quick].",
 )  # fmt: skip
 @click.option(
-    "--rate", "rate_hz", type=click.FloatRange(min=10.0, max=10000.0), default=100.0,
-    show_default=True,
+    "--rate", "rate_hz", type=Number(ge=10.0, le=10000.0, what="a finite rate in Hz"),
+    default=100.0, show_default=True,
     help="IMU sample rate in Hz (a multiple of the 100 Hz control rate; also the rate of the "
     "synthetic motion).",
 )  # fmt: skip
-@click.option("--tilt-deg", type=float, default=3.0, show_default=True,
-              help="Initial tilt of the recovery scenario (degrees).")  # fmt: skip
-@click.option("--tap", "tap_mnms", type=float, default=2.0, show_default=True,
-              help="Impulse of the tap scenario in mN·m·s.")  # fmt: skip
+@click.option(
+    "--tilt-deg", type=Number(gt=-90, lt=90, nonzero=True, what="a finite angle in degrees"),
+    default=3.0, show_default=True,
+    help="Initial tilt of the recovery scenario (degrees, 0 < |tilt| < 90).",
+)  # fmt: skip
+@click.option("--tap", "tap_mnms", type=Number(what="a finite impulse in mN·m·s"), default=2.0,
+              show_default=True, help="Impulse of the tap scenario in mN·m·s.")  # fmt: skip
 @click.option(
     "--estimator", type=click.Choice(["kalman", "complementary", "adaptive"]), default="kalman",
     show_default=True, help="Estimator of the PID-vs-LQR comparison.",
@@ -209,29 +228,32 @@ def _json_default(x: Any) -> Any:
     help="Also run the measurement and gyro-integration experiment on a synthetic 3-D motion.",
 )  # fmt: skip
 @click.option(
-    "--motion-duration", type=click.FloatRange(min=1.0, max=3600.0), default=None,
-    help="Length of the synthetic motion in s [default: 60, or 10 with --quick].",
+    "--motion-duration", type=Number(ge=1.0, le=3600.0, what="a finite time in s"), default=None,
+    help="Length of the synthetic motion in s, 1 to 3600 [default: 60, or 10 with --quick].",
 )  # fmt: skip
 @click.option(
     "--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
-    default=Path("poise-demo"), show_default=True, help="Directory for demo.png and demo.json.",
+    default=Path("poise-demo"), show_default=True,
+    help="Directory for demo.png and demo.json (created).",
 )  # fmt: skip
+@json_option("the summary", default_text="OUT/demo.json")
 @click.option("--quick", is_flag=True, help="Fewer seeds, shorter runs, coarse capture search.")
-@click.option("--no-figure", is_flag=True, help="Skip the PNG figures.")
+@click.option("--no-figures", "--no-figure", "no_figure", is_flag=True,
+              help="Skip the PNG figures.")  # fmt: skip
 def demo(
     seed: int, n_seeds: int | None, duration: float | None, rate_hz: float, tilt_deg: float,
     tap_mnms: float, estimator: str, measurement: bool, motion_duration: float | None,
-    out_dir: Path, quick: bool, no_figure: bool,
+    out_dir: Path, json_path: Path | None, quick: bool, no_figure: bool,
 ) -> None:  # fmt: skip
     """Run the digital twin of the thesis prototype: PID vs LQR, and the estimators in the loop.
 
     The twin is the nonlinear reaction-wheel pendulum (voltage-driven motor, friction,
     limits) with the prototype's two noisy IMUs at their lever arms, a wheel encoder, 8-bit
     PWM and the thesis's estimators, sampled at 100 Hz. No hardware needed. Writes
-    OUT/demo.json and OUT/demo.png.
+    OUT/demo.json (or --json FILE) and OUT/demo.png.
     """
-    from poise.sim.experiments import run_measurement_experiment, run_twin_demo
     from poise.sensors.motion import MotionSpec
+    from poise.sim.experiments import run_measurement_experiment, run_twin_demo
 
     ratio = rate_hz / 100.0
     if abs(ratio - round(ratio)) > 1e-9:
@@ -239,19 +261,24 @@ def demo(
             f"the IMU rate must be a multiple of the 100 Hz control rate; got {rate_hz:g} Hz",
             param_hint="--rate",
         )
-    if not (0.0 < abs(tilt_deg) < 90.0):
-        raise click.BadParameter(
-            f"expected 0 < |tilt| < 90°; got {tilt_deg}", param_hint="--tilt-deg"
-        )
+    json_file = out_dir / "demo.json" if json_path is None else json_path
+    figs = [] if no_figure else [out_dir / "demo.png"]
+    if measurement and not no_figure:
+        figs.append(out_dir / "demo-measurement.png")
+    files = [*figs, *([] if json_to_stdout(json_file) else [json_file])]
+    uses_out = any(out_dir in p.parents for p in files)
+    _check_out(out_dir if uses_out else None, files)
     n = n_seeds if n_seeds is not None else (2 if quick else 5)
     dur = duration if duration is not None else (3.0 if quick else 4.0)
-    click.echo(f"Simulating the twin: {n} seeds from {seed}, {dur:g} s runs …", err=True)
+    stages = 2 if measurement else 1
+    t0 = time.perf_counter()
+    note(f"demo [1/{stages}]: simulating the twin: {n} seeds from {seed}, {dur:g} s runs …")
     res = run_twin_demo(
         seed=seed, n_seeds=n, duration=dur, imu_rate_hz=rate_hz, tilt_deg=tilt_deg,
         tap_impulse=tap_mnms * 1e-3, estimator=estimator,
         capture_resolution_deg=0.5 if quick else 0.1,
     )  # fmt: skip
-    click.echo(
+    echo_result(
         "\n\n".join(
             [
                 f"poise demo — digital twin, seed {seed}",
@@ -265,8 +292,10 @@ def demo(
     meas = None
     if measurement:
         mdur = motion_duration if motion_duration is not None else (10.0 if quick else 60.0)
+        note(f"demo [2/2]: measurement on a {mdur:g} s synthetic motion "
+             f"({time.perf_counter() - t0:.1f} s so far) …")  # fmt: skip
         meas = run_measurement_experiment(MotionSpec(duration=mdur, rate_hz=rate_hz), seed=seed)
-        click.echo("\n" + render_report(meas))
+        echo_result("\n" + render_report(meas))
         summary["measurement"] = {
             "spec": asdict(meas.motion.spec),
             "noise": asdict(meas.noise),
@@ -274,12 +303,13 @@ def demo(
             "gyro_ideal": [asdict(r) for r in meas.gyro_ideal],
             "gyro_noisy": [asdict(r) for r in meas.gyro_noisy],
         }
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "demo.json").write_text(json.dumps(summary, indent=2, default=_json_default))
-    click.echo(f"\nwrote {out_dir / 'demo.json'}")
+    note(f"demo: done in {time.perf_counter() - t0:.1f} s")
+    if uses_out:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    emit_json(json_file, summary)
     if not no_figure:
         from poise.report.figures import demo_figure, twin_figure
 
-        click.echo(f"wrote {twin_figure(res, out_dir / 'demo.png')}")
+        wrote(twin_figure(res, figs[0]))
         if meas is not None:
-            click.echo(f"wrote {demo_figure(meas, out_dir / 'demo-measurement.png')}")
+            wrote(demo_figure(meas, figs[1]))

@@ -10,13 +10,27 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import dataclasses
 import math
 import time
 from pathlib import Path
 
 import click
 
-from poise.cli._fusion_common import friendly, progress
+from poise.cli._common import (
+    NON_NEGATIVE,
+    Number,
+    PoiseGroup,
+    check_paths,
+    check_writable,
+    echo_result,
+    emit_json,
+    is_quiet,
+    json_option,
+    json_to_stdout,
+    quiet_flag,
+)
+from poise.cli._fusion_common import progress
 
 __all__ = ["firmware"]
 
@@ -25,11 +39,12 @@ _SIM_DEVICES = ("simavr", "virtual")
 
 def _serial_options(fn):
     fn = click.option(
-        "--timeout", type=click.FloatRange(min=0.01), default=1.0, show_default=True,
+        "--timeout", type=Number(ge=0.01, what="a finite time in s"), default=1.0,
+        show_default=True,
         help="Seconds to wait for each reply from a serial port.",
     )(fn)  # fmt: skip
     fn = click.option(
-        "--reset-delay", type=click.FloatRange(min=0.0), default=2.0, show_default=True,
+        "--reset-delay", type=NON_NEGATIVE, default=2.0, show_default=True,
         help="Seconds to wait after opening a serial port (the UNO resets and runs its "
         "bootloader); 0 for a board without auto-reset.",
     )(fn)  # fmt: skip
@@ -59,7 +74,7 @@ def _open_device(name: str, build_dir: Path | None, baud: int, timeout: float, d
     return _open_serial(name, baud, timeout, delay)
 
 
-@click.group("firmware")
+@click.group("firmware", cls=PoiseGroup)
 def firmware() -> None:
     """The Arduino firmware: build it, count its cycles, run it in the loop, monitor a board.
 
@@ -75,7 +90,6 @@ def firmware() -> None:
     "--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
     help="Build directory [default: firmware/build].",
 )  # fmt: skip
-@friendly
 def build_cmd(out: Path | None) -> None:
     """Build the firmware (ELF, HEX) and the simavr harness; print their sizes.
 
@@ -87,12 +101,12 @@ def build_cmd(out: Path | None) -> None:
     progress("make ...")
     b = build_firmware(out)
     size = firmware_size(b.elf)
-    click.echo(f"firmware ELF:   {b.elf}")
-    click.echo(f"firmware HEX:   {b.elf.with_suffix('.hex')}")
-    click.echo(f"simavr harness: {b.harness}")
-    click.echo(f"gain header:    {b.header}")
-    click.echo(f"size: text {size.text} B, data {size.data} B, bss {size.bss} B")
-    click.echo(size.summary())
+    echo_result(f"firmware ELF:   {b.elf}")
+    echo_result(f"firmware HEX:   {b.elf.with_suffix('.hex')}")
+    echo_result(f"simavr harness: {b.harness}")
+    echo_result(f"gain header:    {b.header}")
+    echo_result(f"size: text {size.text} B, data {size.data} B, bss {size.bss} B")
+    echo_result(size.summary())
 
 
 # ---------------------------------------------------------------------------------- bench
@@ -106,8 +120,8 @@ def build_cmd(out: Path | None) -> None:
     "--build-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
     help="Firmware build directory [default: firmware/build].",
 )  # fmt: skip
-@friendly
-def bench_cmd(samples: int, seed: int, build_dir: Path | None) -> None:
+@json_option("the cycle counts")
+def bench_cmd(samples: int, seed: int, build_dir: Path | None, json_path: Path | None) -> None:
     """Cycle counts of the firmware's steps on a simulated ATmega328P (simavr, 16 MHz).
 
     The firmware times its dual-accelerometer angle, filter and control steps with Timer1;
@@ -116,6 +130,7 @@ def bench_cmd(samples: int, seed: int, build_dir: Path | None) -> None:
     from poise.hardware import SimulatedDevice, build_firmware
     from poise.hardware.cycles import format_cycle_report, measure_cycles, twin_sensor_samples
 
+    _check_json(json_path)
     progress("building the firmware and the simavr harness ...")
     b = build_firmware(build_dir)
     progress(f"simulating the twin for {samples} samples ...")
@@ -126,14 +141,22 @@ def bench_cmd(samples: int, seed: int, build_dir: Path | None) -> None:
     progress(f"running {samples} samples through the firmware, Kalman then complementary ...")
     with SimulatedDevice(b) as dev:
         report = measure_cycles(dev, data)
-    click.echo(
+    echo_result(
         f"poise firmware on a simulated ATmega328P @ 16 MHz (simavr): {len(data)} raw twin "
         f"samples (LQR recovery from 3 deg, seed {seed})\n"
     )
-    click.echo(format_cycle_report(report))
+    echo_result(format_cycle_report(report))
+    emit_json(json_path, {"samples": len(data), "seed": seed, **dataclasses.asdict(report)})
 
 
 # ---------------------------------------------------------------------------------- sil
+def _check_json(json_path: Path | None) -> None:
+    """Before the run: the JSON file can be written."""
+    check_paths({"--json": json_path})
+    if json_path is not None and not json_to_stdout(json_path):
+        check_writable(json_path)
+
+
 def _fmt(v: float, unit: str, spec: str = ".3g") -> str:
     return "not reached" if not math.isfinite(v) else f"{v:{spec}} {unit}"
 
@@ -148,10 +171,12 @@ def _fmt(v: float, unit: str, spec: str = ".3g") -> str:
     default="kalman", show_default=True, help="The firmware's estimator.",
 )  # fmt: skip
 @click.option(
-    "--tilt-deg", type=float, default=3.0, show_default=True, help="Initial tilt in degrees."
-)
+    "--tilt-deg", type=Number(gt=-90, lt=90, what="a finite angle in degrees"), default=3.0,
+    show_default=True, help="Initial tilt in degrees.",
+)  # fmt: skip
 @click.option(
-    "--duration", type=click.FloatRange(min=0.05), default=4.0, show_default=True,
+    "--duration", type=Number(ge=0.05, what="a finite time in s"), default=4.0,
+    show_default=True,
     help="Simulated time after the release in s (the body is held 1 s before).",
 )  # fmt: skip
 @click.option(
@@ -166,10 +191,11 @@ def _fmt(v: float, unit: str, spec: str = ".3g") -> str:
     help="Firmware build directory for simavr [default: firmware/build].",
 )  # fmt: skip
 @_serial_options
-@friendly
+@json_option("the recovery metrics and the cycle costs")
 def sil_cmd(
     device_name: str, filter_name: str, tilt_deg: float, duration: float, arm: bool | None,
     seed: int, build_dir: Path | None, baud: int, reset_delay: float, timeout: float,
+    json_path: Path | None,
 ) -> None:  # fmt: skip
     """The twin recovering from a tilt with the firmware as estimator (and controller).
 
@@ -182,6 +208,7 @@ def sil_cmd(
     from poise.sim.comparison import run_metrics
     from poise.sim.twin import recovery
 
+    _check_json(json_path)
     real = device_name not in _SIM_DEVICES
     arm = (not real) if arm is None else arm
     if real and arm:
@@ -197,38 +224,47 @@ def sil_cmd(
                        mode=filter_name, arm=arm)  # fmt: skip
     m = run_metrics(traj, scenario)
     states = traj.info["device_states"]
-    click.echo(f"device:     {device_name}" + (" (serial port)" if real else ""))
-    click.echo(f"estimator:  firmware {filter_name}")
+    echo_result(f"device:     {device_name}" + (" (serial port)" if real else ""))
+    echo_result(f"estimator:  firmware {filter_name}")
     if arm:
-        click.echo("controller: the firmware's LQR (device armed, its command applied)")
+        echo_result("controller: the firmware's LQR (device armed, its command applied)")
     else:
-        click.echo(
+        echo_result(
             "controller: the firmware's LQR gains evaluated on the host; estimation only: the "
             "device was never armed, its motor output stayed 0"
             + ("" if real else " (pass --arm to apply its own command)")
         )
-    click.echo(f"scenario:   {scenario.name}, {duration:g} s after a 1 s hold, seed {seed}")
-    click.echo(f"{len(states)} SENSOR frames, {len(traj.t)} control ticks\n")
+    echo_result(f"scenario:   {scenario.name}, {duration:g} s after a 1 s hold, seed {seed}")
+    echo_result(f"{len(states)} SENSOR frames, {len(traj.t)} control ticks\n")
     if m.fallen:
-        click.echo(f"FELL: peak tilt {m.peak_tilt_deg:.1f} deg, peak |u| {m.u_peak:.2f} V")
+        echo_result(f"FELL: peak tilt {m.peak_tilt_deg:.1f} deg, peak |u| {m.u_peak:.2f} V")
     else:
-        click.echo("recovery (true tilt of the twin):")
-        click.echo(f"  settling time to 2 %:    {_fmt(m.settling_2pct, 's')}")
-        click.echo(f"  settling time to 5 %:    {_fmt(m.settling_5pct, 's')}")
-        click.echo(f"  overshoot:               {m.overshoot_pct:.1f} % of the initial tilt")
-        click.echo(f"  residual tilt (last s):  {m.residual_tilt_rms_deg:.3f} deg RMS")
-        click.echo(f"  peak |u|:                {m.u_peak:.2f} V (RMS {m.u_rms:.2f} V)")
-    click.echo(f"  estimate error (tilt):   {m.est_rmse_deg:.3f} deg RMS, {m.est_max_deg:.3f} max")
+        echo_result("recovery (true tilt of the twin):")
+        echo_result(f"  settling time to 2 %:    {_fmt(m.settling_2pct, 's')}")
+        echo_result(f"  settling time to 5 %:    {_fmt(m.settling_5pct, 's')}")
+        echo_result(f"  overshoot:               {m.overshoot_pct:.1f} % of the initial tilt")
+        echo_result(f"  residual tilt (last s):  {m.residual_tilt_rms_deg:.3f} deg RMS")
+        echo_result(f"  peak |u|:                {m.u_peak:.2f} V (RMS {m.u_rms:.2f} V)")
+    echo_result(f"  estimate error (tilt):   {m.est_rmse_deg:.3f} deg RMS, {m.est_max_deg:.3f} max")
     cyc = np.array([[s.cycles_angle, s.cycles_filter, s.cycles_control] for s in states])
     if cyc.size and cyc.max() > 0:
         mean = cyc[1:].mean(axis=0) if len(cyc) > 1 else cyc.mean(axis=0)
-        click.echo("\ncycle cost reported by the device (mean per sample, 16 MHz):")
+        echo_result("\ncycle cost reported by the device (mean per sample, 16 MHz):")
         for name, c in zip(("dual-accel angle", f"{filter_name} filter", "LQR"), mean,
                            strict=True):  # fmt: skip
-            click.echo(f"  {name:<22}{c:8.0f} cycles  {c / 16:6.0f} us")
-        click.echo(f"  {'total':<22}{mean.sum():8.0f} cycles  {mean.sum() / 16:6.0f} us")
+            echo_result(f"  {name:<22}{c:8.0f} cycles  {c / 16:6.0f} us")
+        echo_result(f"  {'total':<22}{mean.sum():8.0f} cycles  {mean.sum() / 16:6.0f} us")
     else:
-        click.echo("\ncycle cost: not reported (the virtual device does not count cycles)")
+        echo_result("\ncycle cost: not reported (the virtual device does not count cycles)")
+    cost = None
+    if cyc.size and cyc.max() > 0:
+        cost = dict(zip(("angle", "filter", "control"), map(float, mean), strict=True))
+    emit_json(json_path, {
+        "device": device_name, "serial_port": real, "estimator": filter_name, "armed": arm,
+        "scenario": scenario.name, "tilt_deg": tilt_deg, "duration_s": duration, "seed": seed,
+        "frames": len(states), "ticks": len(traj.t), "metrics": dataclasses.asdict(m),
+        "mean_cycles_per_sample": cost,
+    })  # fmt: skip
 
 
 # ---------------------------------------------------------------------------------- monitor
@@ -245,27 +281,31 @@ _CSV_COLUMNS = (
     help="States to read (0: until Ctrl-C).",
 )  # fmt: skip
 @click.option(
-    "--rate", type=click.FloatRange(min=0.1, max=1000.0), default=20.0, show_default=True,
+    "--rate", type=Number(ge=0.1, le=1000.0, what="a finite rate in Hz"), default=20.0,
+    show_default=True,
     help="GET_STATE polls per second.",
 )  # fmt: skip
 @click.option(
     "--csv", "csv_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
     help="Also write the states to this CSV file (SI units).",
 )  # fmt: skip
-@click.option("--quiet", is_flag=True, help="Do not print the rows (with --csv).")
+@quiet_flag("No notes on stderr; with --csv, no rows on stdout either (they are in the file).")
 @_serial_options
-@friendly
 def monitor_cmd(
-    port: str, count: int, rate: float, csv_path: Path | None, quiet: bool, baud: int,
-    reset_delay: float, timeout: float,
+    port: str, count: int, rate: float, csv_path: Path | None, baud: int, reset_delay: float,
+    timeout: float,
 ) -> None:  # fmt: skip
     """Read the state of the board on PORT (GET_STATE polling): its angles, live.
 
     Never arms the board (and sends DISARM when it closes the port). Rows: host time, sample
     counter, tilt, rate and bias estimates, accelerometer tilt (degrees), motor command,
-    armed, estimator, flags.
+    armed, estimator, flags. The --csv file is written as the rows come (a stopped monitor
+    keeps the rows read so far).
     """
     period = 1.0 / rate
+    quiet = is_quiet() and csv_path is not None  # the rows are the results: kept without --csv
+    if csv_path is not None:
+        check_writable(csv_path)
     with contextlib.ExitStack() as stack:
         dev = stack.enter_context(_open_serial(port, baud, timeout, reset_delay))
         writer = None

@@ -9,8 +9,10 @@ reported on stderr, the sample's rate is integrated over ``max_gap`` only and th
 flagged ``gap`` (no sample is invented or dropped). Without timestamps, or with ``--rate``,
 the period is fixed (``1 / rate``). Samples with NaN/Inf are kept: the filter skips their
 correction and flags them (counts on stderr); a gyro dropout is bridged with the last valid
-rate for up to 0.1 s. Long inputs show progress on
-stderr; online filters run in chunks with the state handed over (identical to one run).
+rate for up to 0.1 s. Long inputs show progress with the time left on stderr; online filters
+run in chunks with the state handed over (identical to one run). ``--plot FILE.png`` draws the
+angles, the flags and the gyro bias over time; ``--json FILE`` writes the run's summary. The
+output may not be the input (nor the calibration file).
 """
 
 from __future__ import annotations
@@ -24,11 +26,27 @@ import click
 import numpy as np
 from numpy.typing import NDArray
 
+from poise.cli._common import (
+    CliError,
+    Number,
+    check_paths,
+    check_writable,
+    emit_json,
+    is_quiet,
+    json_option,
+    wrote,
+)
+from poise.cli._fuse_parts import (
+    FuseCommand,
+    check_input,
+    covariance_columns,
+    params_dict,
+    rpy_deg,
+)
 from poise.cli._fusion_common import (
     filter_class,
     filter_names,
     filter_params_text,
-    friendly,
     progress,
     warnings_to_stderr,
 )
@@ -127,19 +145,19 @@ def apply_calibration(data: FuseInput, path: Path, *, quiet: bool = False) -> Fu
 
     Raises
     ------
-    click.ClickException
+    CliError
         The file is missing or is not a calibration file poise can read.
     """
-    import json
-
     from poise.calibrate.calibfile import ImuCalibration
 
+    if path.is_dir():
+        raise CliError(f"--calib {path} is a directory; give the calibration file (JSON)")
     if not path.is_file():
-        raise click.ClickException(f"calibration file not found: {path}")
+        raise CliError(f"calibration file not found: {path}")
     try:
-        cal = ImuCalibration.load(path)
-    except (ValueError, KeyError, TypeError, json.JSONDecodeError) as exc:
-        raise click.ClickException(f"{path.name}: {exc}") from None
+        cal = ImuCalibration.load(path)  # its errors name the file
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
     out = cal.apply(gyr=data.gyr, acc=data.acc, mag=data.mag)
     done = [k for k in ("gyr", "acc", "mag") if getattr(cal, k) is not None]
     if not quiet:
@@ -166,17 +184,22 @@ def run_filter(
     max_gap: float | None = None,
     gyr_hold_max: float | None = None,
     keep_extra: bool = False,
+    keep_bias: bool = False,
 ) -> tuple[Array, dict[str, NDArray[np.bool_]], dict[str, Array]]:
     """Run filter class ``cls``; returns quaternions (N, 4) in ``frame``, the flags and, with
     ``keep_extra``, the result's per-sample ``extra`` arrays (e.g. the MEKF's covariance;
     chunks concatenated), else an empty dict (they cost ≈ 100 bytes per sample).
 
+    With ``keep_bias``, the filter's gyro bias estimate (N, 3), rad/s in the body frame, is
+    added to that dict as ``"gyr_bias"`` when the filter reports one (``FilterResult.bias``).
     The filter integrates each sample over ``data.periods`` when given (else ``data.dt``).
-    Online filters are run in chunks (state carried) when the input is long, printing
-    progress; an offline filter (class attribute ``offline = True``, e.g. a smoother) runs in
-    one call (:func:`is_offline`). ``max_gap`` and ``gyr_hold_max`` (s) go to the filter's
-    constructor (None: its defaults).
+    Online filters are run in chunks (state carried) when the input is long, showing
+    progress with the time left; an offline filter (class attribute ``offline = True``, e.g.
+    a smoother) runs in one call (:func:`is_offline`). ``max_gap`` and ``gyr_hold_max`` (s) go
+    to the filter's constructor (None: its defaults).
     """
+    from poise.cli._progress import Progress
+
     extra: dict[str, float] = {}
     if max_gap is not None:
         extra["max_gap"] = max_gap
@@ -193,11 +216,15 @@ def run_filter(
             progress(f"fuse: {n} samples in one offline pass …")
         res = f.run(data.gyr, data.acc, mag, dt=per)
         ext = {k: v for k, v in res.extra.items() if getattr(v, "shape", (0,))[0] == n}
-        return res.quat, dict(res.flags), ext if keep_extra else {}
+        ext = ext if keep_extra else {}
+        if keep_bias and res.bias is not None:
+            ext["gyr_bias"] = np.asarray(res.bias)
+        return res.quat, dict(res.flags), ext
     quats: list[Array] = []
     flags: dict[str, list[NDArray[np.bool_]]] = {}
     extras: dict[str, list[Array]] = {}
-    t0 = time.perf_counter()
+    biases: list[Array] = []
+    bar = Progress(n, "fuse", unit=" samples")
     for start in range(0, n, CHUNK):
         stop = min(start + CHUNK, n)
         res = f.run(
@@ -212,89 +239,25 @@ def run_filter(
         for k, v in res.extra.items() if keep_extra else ():
             if getattr(v, "shape", (0,))[0] == stop - start:
                 extras.setdefault(k, []).append(v)
-        el = time.perf_counter() - t0
-        progress(f"fuse: {stop}/{n} samples ({100 * stop / n:.0f} %, {el:.1f} s)")
+        if keep_bias and res.bias is not None:
+            biases.append(np.asarray(res.bias))
+        bar.update(stop)
+    bar.close()
     nchunks = len(quats)
-    return (
-        np.concatenate(quats),
-        {k: np.concatenate(v) for k, v in flags.items()},
-        {k: np.concatenate(v) for k, v in extras.items() if len(v) == nchunks},
-    )
+    ext = {k: np.concatenate(v) for k, v in extras.items() if len(v) == nchunks}
+    if biases and len(biases) == nchunks:
+        ext["gyr_bias"] = np.concatenate(biases)
+    return np.concatenate(quats), {k: np.concatenate(v) for k, v in flags.items()}, ext
 
 
-def covariance_columns(extra: dict[str, Array], frame: Any) -> dict[str, Array]:
-    """The ``--covariance`` output columns from a run's ``extra`` arrays.
-
-    ``cov_xx … cov_zz`` (rad²): the attitude error covariance about the output frame's axes
-    (:func:`poise.fusion.uncertainty.attitude_covariance`); ``mag_offset_x/y/z`` (the
-    magnetometer's units) when the run estimated a hard-iron offset. Empty when the filter
-    reports no covariance.
-
-    Parameters
-    ----------
-    extra : dict of str to ndarray
-        The ``extra`` arrays of a run (:func:`run_filter`).
-    frame : Frame
-        Output frame of the run.
-
-    Returns
-    -------
-    dict of str to ndarray, shape (N,)
-    """
-    from poise.fusion.base import FilterResult
-    from poise.fusion.uncertainty import attitude_covariance
-
-    ext = extra
-    if "p_diag" not in ext or "p_att_offdiag" not in ext:
-        return {}
-    n = len(ext["p_diag"])
-    c = attitude_covariance(FilterResult(np.zeros((n, 4)), frame=frame, extra=ext))
-    cols = {}
-    for i, a in enumerate("xyz"):
-        for j in range(i, 3):
-            cols[f"cov_{a}{'xyz'[j]}"] = c[:, i, j]
-    if "mag_offset" in ext:
-        for i, a in enumerate("xyz"):
-            cols[f"mag_offset_{a}"] = ext["mag_offset"][:, i]
-    return cols
+_RATE = Number(gt=0, what="a finite rate in Hz")
+_TIME = Number(ge=0, what="a finite time in s")
 
 
-def _hint(args: list[str]) -> str | None:
-    """The ``--filter`` value in raw arguments (for ``--help``), if any."""
-    for i, a in enumerate(args):
-        if a == "--filter" and i + 1 < len(args):
-            return args[i + 1]
-        if a.startswith("--filter="):
-            return a.split("=", 1)[1]
-    return None
-
-
-class _FuseCommand(click.Command):
-    """``--help`` lists the filters, and the parameters of the one named by ``--filter``."""
-
-    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
-        ctx.meta["poise_filter_hint"] = _hint(args)
-        return super().parse_args(ctx, args)
-
-    def format_epilog(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
-        super().format_epilog(ctx, formatter)
-        with formatter.section("Filters"):
-            formatter.write_text(", ".join(filter_names()))
-        name = ctx.meta.get("poise_filter_hint")
-        if name:
-            try:
-                text = filter_params_text(name)
-            except click.BadParameter as exc:
-                text = f"  {exc.message}"
-            with formatter.section(f"Parameters of {name} (--param KEY=VALUE)"):
-                formatter.write(text + "\n")
-        else:
-            formatter.write_paragraph()
-            formatter.write_text("poise fuse --filter NAME --help lists NAME's parameters.")
-
-
-@click.command("fuse", cls=_FuseCommand)
-@click.argument("input_path", metavar="INPUT", type=click.Path(path_type=Path))
+@click.command("fuse", cls=FuseCommand)
+@click.argument(
+    "input_path", metavar="INPUT", required=False, type=click.Path(path_type=Path)
+)  # not required with --list-params
 @click.option("--filter", "filter_name", metavar="NAME", help="Estimator (see Filters below).")
 @click.option(
     "--param",
@@ -315,24 +278,26 @@ class _FuseCommand(click.Command):
 @click.option(
     "-o", "--output", type=click.Path(dir_okay=False, path_type=Path), help="Orientation CSV."
 )
-@click.option("--rate", type=float, default=None, help="Sample rate in Hz [default: from t].")
+@click.option(
+    "--rate", type=_RATE, default=None, metavar="HZ", help="Sample rate in Hz [default: from t]."
+)
 @click.option(
     "--max-gap",
-    type=float,
+    type=_TIME,
     default=None,
     metavar="SECONDS",
     help="Longest period integrated in full; longer ones are gaps [default: 5 periods].",
 )
 @click.option(
     "--gyr-hold-max",
-    type=float,
+    type=_TIME,
     default=None,
     metavar="SECONDS",
     help="How long a missing gyro sample is predicted with the last valid rate [default: 0.1].",
 )
 @click.option(
     "--calib",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=click.Path(path_type=Path),
     default=None,
     metavar="FILE",
     help="Apply this calibration file (poise calibrate) to the raw samples first.",
@@ -344,11 +309,18 @@ class _FuseCommand(click.Command):
     help="Add the attitude covariance columns cov_xx … cov_zz (rad², about the output frame's "
     "axes) and, when estimated, mag_offset_x/y/z (mekf, mekf-smooth).",
 )
+@click.option(
+    "--plot",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    metavar="FILE.png",
+    help="Also draw roll, pitch and yaw over time, the flagged samples and the gyro bias "
+    "(when the filter estimates it) as a PNG.",
+)
+@json_option("the run's summary (filter, parameters, samples, rate, flag counts, time)")
 @click.option("--list-params", is_flag=True, help="Print the filter's parameters and exit.")
-@click.option("--quiet", "-q", is_flag=True, help="No progress or summary on stderr.")
-@friendly
 def fuse(
-    input_path: Path,
+    input_path: Path | None,
     filter_name: str | None,
     params: tuple[str, ...],
     frame: str,
@@ -360,13 +332,17 @@ def fuse(
     calib: Path | None,
     skip_bad_rows: bool,
     covariance: bool,
+    plot: Path | None,
+    json_path: Path | None,
     list_params: bool,
-    quiet: bool,
 ) -> None:
-    """Estimate the orientation of every sample of INPUT (CSV IMU log or BROAD trial)."""
+    """Estimate the orientation of every sample of INPUT (CSV IMU log or BROAD trial).
+
+    INPUT is not needed with --list-params.
+    """
     from poise.fusion.base import FLAG_NAMES
     from poise.fusion.params import ParameterError, params_from_strings
-    from poise.io.orientation_csv import write_orientation_csv
+    from poise.io.orientation_csv import ORIENTATION_COLUMNS, write_orientation_csv
     from poise.rotation.frames import Frame
 
     if filter_name is None:
@@ -376,19 +352,23 @@ def fuse(
         click.echo(f"{filter_name} parameters (--param KEY=VALUE):")
         click.echo(filter_params_text(filter_name))
         return
+    if input_path is None:
+        raise click.UsageError("Missing argument 'INPUT' (the IMU log to fuse).")
     if output is None:
         raise click.UsageError("-o/--output OUT.csv is required")
-    if not input_path.is_file():
-        raise click.ClickException(f"input not found: {input_path}")
-    if rate is not None and not (np.isfinite(rate) and rate > 0):
-        raise click.BadParameter(f"must be a positive rate in Hz; got {rate}", param_hint="--rate")
-    for value, hint in ((max_gap, "--max-gap"), (gyr_hold_max, "--gyr-hold-max")):
-        if value is not None and not (np.isfinite(value) and value >= 0):
-            raise click.BadParameter(f"must be a time >= 0 in s; got {value}", param_hint=hint)
+    check_input(input_path, _BROAD_SUFFIXES)
+    check_paths(
+        {"-o/--output": output, "--plot": plot, "--json": json_path},
+        {"INPUT": input_path, "--calib": calib},
+    )
+    for path in (output, plot, json_path):
+        if path is not None and str(path) != "-":
+            check_writable(path)
     try:
         p = params_from_strings(cls.params_type, params)
     except ParameterError as exc:
         raise click.BadParameter(str(exc), param_hint="'--param'") from None
+    quiet = is_quiet()
     with warnings_to_stderr():
         data = load_fuse_input(
             input_path, rate_hz=rate, skip_bad_rows=skip_bad_rows, max_gap=max_gap
@@ -396,7 +376,7 @@ def fuse(
         if calib is not None:
             data = apply_calibration(data, calib, quiet=quiet)
         use_mag = not no_mag and data.mag is not None
-        if not no_mag and data.mag is None and not quiet:
+        if not no_mag and data.mag is None:
             progress("note: no magnetometer columns: 6-D fusion (the heading drifts)")
         t0 = time.perf_counter()
         quat, flags, ext = run_filter(
@@ -409,6 +389,7 @@ def fuse(
             max_gap=max_gap,
             gyr_hold_max=gyr_hold_max,
             keep_extra=covariance,
+            keep_bias=plot is not None,
         )
         secs = time.perf_counter() - t0
     cols = None
@@ -417,18 +398,30 @@ def fuse(
         if not cols:
             raise click.UsageError(f"--covariance: {filter_name} reports no covariance")
     write_orientation_csv(output, data.t, quat, extra=cols)
-    if not quiet:
-        n = len(data.t)
-        counts = [
-            f"{k} {int(np.count_nonzero(flags[k]))}"
-            for k in FLAG_NAMES
-            if k in flags and np.any(flags[k])
-        ]
-        if counts:
-            progress("flagged samples: " + ", ".join(counts))
-        timing = "per-sample periods, median" if data.periods is not None else "fixed period,"
-        progress(
-            f"{filter_name} ({'9-D' if use_mag else '6-D'}) on {n} samples ({timing} "
-            f"{1.0 / data.dt:.6g} Hz) in {secs:.3g} s"
-        )
-    click.echo(f"wrote {output} ({len(data.t)} rows, frame {frame.upper()})")
+    n = len(data.t)
+    counts = {k: int(np.count_nonzero(flags[k])) for k in FLAG_NAMES if k in flags}
+    shown = [f"{k} {c}" for k, c in counts.items() if c]
+    if shown:
+        progress("flagged samples: " + ", ".join(shown))
+    timing = "per-sample periods, median" if data.periods is not None else "fixed period,"
+    progress(
+        f"{filter_name} ({'9-D' if use_mag else '6-D'}) on {n} samples ({timing} "
+        f"{1.0 / data.dt:.6g} Hz) in {secs:.3g} s"
+    )
+    wrote(output, f"{n} rows, frame {frame.upper()}")
+    if plot is not None:
+        from poise.report.figures import orientation_figure
+
+        title = f"poise fuse {input_path.name} --filter {filter_name} ({frame.upper()})"
+        bias = ext.get("gyr_bias")
+        wrote(orientation_figure(data.t, rpy_deg(quat), plot, flags=flags, bias=bias, title=title))
+    summary = {
+        "input": str(input_path), "output": str(output), "input_kind": data.kind,
+        "filter": filter_name, "params": params_dict(p), "frame": frame.upper(),
+        "dims": 9 if use_mag else 6, "samples": n, "rate_hz": 1.0 / data.dt,
+        "timing": "per-sample periods" if data.periods is not None else "fixed period",
+        "calibration": None if calib is None else str(calib), "flag_counts": counts,
+        "seconds": secs, "samples_per_s": n / secs if secs > 0 else None,
+        "columns": [*ORIENTATION_COLUMNS, *(cols or {})],
+    }  # fmt: skip
+    emit_json(json_path, summary)

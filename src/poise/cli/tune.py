@@ -14,14 +14,23 @@ from __future__ import annotations
 
 import logging
 import os
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
 import click
 
-from poise.cli._fusion_common import filter_class, friendly, progress, warnings_to_stderr
+from poise.cli._common import (
+    CliError,
+    PoiseGroup,
+    check_paths,
+    check_writable,
+    echo_result,
+    emit_json,
+    json_option,
+    json_to_stdout,
+)
+from poise.cli._fusion_common import filter_class, progress, warnings_to_stderr
 from poise.cli.bench import select_trials, split_names
 
 __all__ = ["tune"]
@@ -35,7 +44,7 @@ def _default_workers() -> int:
     return max(1, min(2, os.cpu_count() or 1))
 
 
-@click.group("tune")
+@click.group("tune", cls=PoiseGroup)
 def tune() -> None:
     """Tune an estimator's parameters on a dataset."""
 
@@ -78,12 +87,7 @@ def _task_options(fn: Callable[..., Any]) -> Callable[..., Any]:
             default=None,
             help="Local worker processes [default: min(2, CPUs)]; 0: run here.",
         ),
-        click.option(
-            "--json",
-            "json_path",
-            type=click.Path(dir_okay=False, path_type=Path),
-            help="Write the results as JSON.",
-        ),  # fmt: skip
+        json_option("every (candidate, trial) score and the pick(s)"),
     ]
     for opt in reversed(options):
         fn = opt(fn)
@@ -116,18 +120,38 @@ def _grid_and_base(
     return grid, base
 
 
-def _progress_printer() -> Callable[[int, int, dict[str, Any], dict[str, Any]], None]:
-    """A task-completion callback printing one progress line per (candidate, trial)."""
-    t0 = time.perf_counter()
+def _progress_printer(
+    label: str = "tune",
+) -> Callable[[int, int, dict[str, Any], dict[str, Any]], None]:
+    """A task-completion callback showing the progress (with the time left) per task.
+
+    Each call counts one more (candidate, trial) task of a run; a new run (``done`` back to
+    1, e.g. the base parameters after the grid) starts a new count.
+    """
+    from poise.cli._progress import Progress
+
+    state: dict[str, Any] = {"bar": None}
 
     def on_done(done: int, total: int, values: dict[str, Any], r: dict[str, Any]) -> None:
+        bar = state["bar"]
+        if bar is None or done < bar.done or total != bar.total:
+            if bar is not None:
+                bar.close()
+            bar = state["bar"] = Progress(total, label, unit=" tasks")
         shown = ", ".join(f"{k}={v}" for k, v in values.items())
         res = f"FAILED {r['error']}" if r["error"] else f"total {r['total_rmse_deg']:.3f}°"
-        progress(
-            f"[{done}/{total} {time.perf_counter() - t0:6.1f} s] {r['trial']} ({shown}): {res}"
-        )
+        bar.update(done, item=f"{r['trial']} ({shown}): {res}")
+        if done >= total:
+            bar.close()
 
     return on_done
+
+
+def _check_json(json_path: Path | None, paths: list[Path]) -> None:
+    """Before the run: the JSON file is not a trial and can be written."""
+    check_paths({"--json": json_path}, {f"trial {p.name}": p for p in paths})
+    if json_path is not None and not json_to_stdout(json_path):
+        check_writable(json_path)
 
 
 def _run_tasks(scheduler: str | None, workers: int | None, fn: Callable[[Any], T]) -> T:
@@ -163,7 +187,6 @@ def _run_tasks(scheduler: str | None, workers: int | None, fn: Callable[[Any], T
 @tune.command("broad")
 @_task_options
 @click.option("--top", type=click.IntRange(min=1), default=10, show_default=True)
-@friendly
 def broad_cmd(
     directory: Path,
     filter_name: str,
@@ -182,6 +205,7 @@ def broad_cmd(
 
     grid, base = _grid_and_base(filter_name, grid_items, params)
     paths = select_trials(directory, trials)
+    _check_json(json_path, paths)
     progress(f"tune {filter_name}: {len(expand_grid(grid))} candidates × {len(paths)} trials")
     on_done = _progress_printer()
     result = _run_tasks(
@@ -191,18 +215,13 @@ def broad_cmd(
             paths, filter_name, grid, client, use_mag=not no_mag, base_params=base, progress=on_done
         ),  # fmt: skip
     )
-    click.echo(result.table(top=top))
-    try:
-        best = result.best
-    except ValueError as exc:
-        raise click.ClickException(str(exc)) from None
-    click.echo("")
-    click.echo(f"best: mean total RMSE {best.mean():.3f}° with")
+    echo_result(result.table(top=top))
+    emit_json(json_path, result.as_dict())
+    best = result.best  # a ValueError (every candidate failed) is shown as one line
+    echo_result("")
+    echo_result(f"best: mean total RMSE {best.mean():.3f}° with")
     fixed = [f"-p {p}" for p in params]
-    click.echo("  " + " ".join([*fixed, *(f"-p {k}={v}" for k, v in best.values.items())]).strip())
-    if json_path is not None:
-        result.write_json(json_path)
-        click.echo(f"wrote {json_path}")
+    echo_result("  " + " ".join([*fixed, *(f"-p {k}={v}" for k, v in best.values.items())]).strip())
 
 
 @tune.command("loto")
@@ -223,7 +242,6 @@ def broad_cmd(
     "[default: vqf,vqf-offline where installed].",
 )
 @click.option("--no-defaults", is_flag=True, help="Do not score the base parameters beside.")
-@friendly
 def loto_cmd(
     directory: Path,
     filter_name: str,
@@ -253,6 +271,7 @@ def loto_cmd(
 
     grid, base = _grid_and_base(filter_name, grid_items, params)
     paths = select_trials(directory, trials)
+    _check_json(json_path, paths)
     if len(paths) < 2:
         raise click.BadParameter(
             f"leave-one-trial-out needs at least 2 trials; {len(paths)} selected",
@@ -274,7 +293,7 @@ def loto_cmd(
     progress(f"loto {filter_name}: {n} candidates × {len(paths)} trials")
     with warnings_to_stderr():
         refs = reference_scores(paths, peer_estimators(peers, use_mag=not no_mag)) if peers else {}
-    on_done = _progress_printer()
+    on_done = _progress_printer("loto")
     label = f"{filter_name} {'defaults' if not params else 'base (' + ' '.join(params) + ')'}"
 
     def work(client: Any) -> tuple[Any, Any]:
@@ -288,29 +307,26 @@ def loto_cmd(
         return res, fixed
 
     result, fixed = _run_tasks(scheduler, workers, work)
-    click.echo(result.table())
+    echo_result(result.table())
     if fixed is not None:
-        click.echo("")
-        click.echo(fixed.table())
-    click.echo("")
+        echo_result("")
+        echo_result(fixed.table())
+    echo_result("")
     m = result.metric
     line = f"held-out mean {metric} RMSE {result.held_out_mean():.3f}°"
     line += f" (in-sample {result.in_sample_mean():.3f}°"
     if fixed is not None:
         line += f", {label} {fixed.held_out_mean():.3f}°"
-    click.echo(line + ")")
+    echo_result(line + ")")
     for r in refs:
         wt, wr = result.worst_ratio(r, m)
-        click.echo(
+        echo_result(
             f"  vs {r} {result.reference_mean(r):.3f}°: ratio {result.ratio(r):.3f},"
             f" worst trial {wr:.3f} ({wt})"
         )
-    if json_path is not None:
-        out = {"loto": result.as_dict(), "fixed": None if fixed is None else fixed.as_dict()}
-        from poise._jsonio import write_json
-
-        write_json(json_path, out)
-        click.echo(f"wrote {json_path}")
+    emit_json(
+        json_path, {"loto": result.as_dict(), "fixed": None if fixed is None else fixed.as_dict()}
+    )
 
 
 def _distributed() -> Any:
@@ -318,9 +334,7 @@ def _distributed() -> Any:
     try:
         import distributed
     except ImportError as exc:  # pragma: no cover - dask[distributed] is a dependency
-        raise click.ClickException(
-            "poise tune needs Dask: pip install 'dask[distributed]'"
-        ) from exc
+        raise CliError("poise tune needs Dask: pip install 'dask[distributed]'") from exc
     return distributed
 
 
@@ -330,4 +344,4 @@ def _client(*, address: str | None = None, cluster: Any = None) -> Any:
     try:
         return Client(cluster if cluster is not None else address, timeout=CONNECT_TIMEOUT)
     except OSError as exc:
-        raise click.ClickException(f"cannot reach the Dask scheduler at {address}: {exc}") from None
+        raise CliError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
