@@ -28,9 +28,15 @@ def max_abs_finite(x: Array) -> float:
         The largest finite absolute value, or -1.0 when no element is finite.
     """
     m = -1.0
+    for v in x.ravel():  # a select the compiler can vectorise; NaN compares False
+        a = abs(v)
+        m = a if a > m else m
+    if m < math.inf:
+        return m
+    m = -1.0  # an Inf was met: the slow pass that skips it
     for v in x.ravel():
         a = abs(v)
-        if a > m and a < math.inf:  # NaN compares False
+        if a > m and a < math.inf:
             m = a
     return m
 
