@@ -54,6 +54,8 @@ class ParamInfo:
     type_doc : str
         The type text of the docstring entry (e.g. ``"float, default 0.5"``), or the
         annotation.
+    description : str
+        The field's whole description (one line), for help texts that show it in full.
     """
 
     name: str
@@ -61,10 +63,12 @@ class ParamInfo:
     default: Any
     doc: str
     type_doc: str
+    description: str = ""
 
 
-def _docstring_entries(cls: type) -> dict[str, tuple[str, str]]:
-    """``name -> (type text, first description line)`` from a numpydoc Attributes/Parameters."""
+def _docstring_entries(cls: type) -> dict[str, tuple[str, str, str]]:
+    """``name -> (type text, first sentence, whole description)`` from a numpydoc
+    Attributes/Parameters section."""
     lines = (cls.__doc__ or "").expandtabs().splitlines()
     out: dict[str, tuple[str, str]] = {}
     in_section = False
@@ -89,7 +93,7 @@ def _docstring_entries(cls: type) -> dict[str, tuple[str, str]]:
         elif pending and base is not None and indent > base:
             for n in pending:
                 out[n] = (out[n][0], f"{out[n][1]} {stripped}".strip())
-    return {n: (t, _first_sentence(d)) for n, (t, d) in out.items()}
+    return {n: (t, _first_sentence(d), d) for n, (t, d) in out.items()}
 
 
 def _first_sentence(text: str, limit: int = 110) -> str:
@@ -134,9 +138,9 @@ def param_info(params_type: type) -> list[ParamInfo]:
             default = f.default_factory()
         else:
             default = dataclasses.MISSING
-        tdoc, ddoc = docs.get(f.name, ("", ""))
+        tdoc, ddoc, full = docs.get(f.name, ("", "", ""))
         typ = hints.get(f.name, f.type)
-        out.append(ParamInfo(f.name, typ, default, ddoc, tdoc or _type_name(typ)))
+        out.append(ParamInfo(f.name, typ, default, ddoc, tdoc or _type_name(typ), full))
     return out
 
 
