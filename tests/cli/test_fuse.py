@@ -14,7 +14,7 @@ from click.testing import CliRunner
 
 import poise.cli.fuse as fuse_mod
 from poise.cli import main
-from poise.fusion.base import sample_periods
+from poise.fusion.base import FLAG_NAMES, sample_periods
 from poise.fusion.metrics import broad_rmse
 from poise.fusion.registry import available_filters, get_filter
 from poise.io.broad import load_broad_trial
@@ -296,7 +296,9 @@ def test_covariance_columns(log_csv: Path, tmp_path: Path, name: str) -> None:
     r = _run(log_csv, "--filter", name, "-o", out, "--covariance", "--frame", "ned", "-q")
     assert r.exit_code == 0, r.output
     tab = read_orientation_csv(out)
+    flag_cols = [f"flag_{k}" for k in FLAG_NAMES]
     assert list(tab.extra) == [
+        *flag_cols, "bias_x_rad_s", "bias_y_rad_s", "bias_z_rad_s",
         "cov_xx", "cov_xy", "cov_xz", "cov_yy", "cov_yz", "cov_zz",
         "mag_offset_x", "mag_offset_y", "mag_offset_z",
     ]  # fmt: skip
@@ -428,3 +430,40 @@ def test_run_filter_returns_the_bias_when_asked(log_csv: Path, monkeypatch) -> N
     _, _, chunked = fuse_mod.run_filter(cls, cls.params_type(), data, show_progress=True, **kw)
     assert one["gyr_bias"].shape == (len(data.t), 3)
     np.testing.assert_array_equal(one["gyr_bias"], chunked["gyr_bias"])
+
+
+def test_another_tools_file_through_columns_and_delimiter(tmp_path: Path) -> None:
+    """Issue 9: a semicolon-separated file with its own names, mapped on the command line."""
+    from poise.io.orientation import read_orientation_meta
+
+    src = tmp_path / "other.txt"
+    rows = ["time;ax;ay;az;wx;wy;wz;"]  # a trailing delimiter, as some exporters write
+    rows += [f"{k * 10};0;0;1;0;0;0;" for k in range(300)]
+    src.write_text("\n".join(rows) + "\n")
+    out = tmp_path / "o.csv"
+    args = ["--filter", "mahony", "-o", out, "--delimiter", ";", "-q"]
+    r = _run(src, *args, "--columns", "t=time[ms],acc=ax+ay+az[g],gyr=4:7[deg/s]")
+    assert r.exit_code == 0, r.output
+    meta = read_orientation_meta(out)
+    assert meta["filter"] == "mahony" and meta["input_kind"] == "delimited file"
+    assert meta["rate_hz"] == pytest.approx(100.0) and meta["samples"] == 300
+    r = _run(src, *args, "--columns", "gyr=1:4")
+    assert r.exit_code != 0 and "no acc entry" in r.output
+    r = _run(src, "--filter", "mahony", "-o", out, "--delimiter", ";;")
+    assert r.exit_code == 2 and "one character" in r.output
+
+
+def test_output_says_what_it_is(log_csv: Path, tmp_path: Path) -> None:
+    from poise import __version__
+    from poise.io.orientation import read_orientation, read_orientation_meta
+
+    for name in ("o.csv", "o.parquet"):
+        out = tmp_path / name
+        r = _run(log_csv, "--filter", "mekf", "-o", out, "-p", "acc_tau=2", "-q")
+        assert r.exit_code == 0, r.output
+        meta = read_orientation_meta(out)
+        assert meta["poise"] == __version__ and meta["params"]["acc_tau"] == 2.0
+        assert meta["frame"] == "ENU" and meta["input"] == str(log_csv)
+        tab = read_orientation(out)
+        assert "flag_gap" in tab.extra and "bias_z_rad_s" in tab.extra
+        assert np.all(np.isfinite(tab.quat))

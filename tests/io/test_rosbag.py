@@ -393,7 +393,6 @@ def test_fuse_a_bag_with_the_mekf(motion_bag) -> None:  # noqa: ANN001
     assert err.total_rmse_deg < 3.0, err
 
 
-@pytest.mark.xfail(strict=False, reason="poise fuse may not read bags (read_imu) yet")
 def test_fuse_cli_reads_a_bag(motion_bag, tmp_path: Path) -> None:  # noqa: ANN001
     from click.testing import CliRunner
 

@@ -18,14 +18,21 @@ Array = NDArray[np.float64]
 
 
 def check_input(path: Path, suffixes: tuple[str, ...]) -> None:
-    """A clear error for an INPUT that is missing or a directory (``suffixes``: BROAD files)."""
+    """A clear error for an INPUT that is missing or a directory (``suffixes``: BROAD files).
+
+    A directory is accepted when it is a ROS 2 bag (it holds ``metadata.yaml``).
+    """
     if path.is_dir():
+        if (path / "metadata.yaml").is_file():
+            return
         hint = ""
         if any(p.suffix.lower() in suffixes for p in path.iterdir() if p.is_file()):
             hint = f"; to score filters on every BROAD trial in it: poise bench broad {path}"
         raise CliError(
-            f"INPUT {path} is a directory; poise fuse reads one file: a CSV IMU log (.csv, "
-            f"docs/imu-csv.md) or a BROAD trial ({', '.join(suffixes)}){hint}"
+            f"INPUT {path} is a directory; poise fuse reads one recording: a CSV IMU log "
+            f"(.csv, docs/imu-csv.md), a BROAD trial ({', '.join(suffixes)}), a ROS bag (.bag, "
+            ".mcap, .db3, or a ROS 2 bag directory with metadata.yaml), a .parquet table, or "
+            f"any delimited file with --columns{hint}"
         )
     if not path.exists():
         raise CliError(f"input not found: {path}")

@@ -18,7 +18,7 @@ output may not be the input (nor the calibration file).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -78,6 +78,16 @@ class FuseInput:
     dt: float
     kind: str
     periods: Array | None = None  # per-sample periods in s (from timestamps), else fixed dt
+    source: dict[str, Any] = field(default_factory=dict)  # the recording's provenance
+
+
+_KINDS = {
+    "imu-csv": "CSV IMU log",
+    "broad": "BROAD trial",
+    "rosbag": "ROS bag",
+    "delimited": "delimited file",
+    "parquet": "Parquet table",
+}
 
 
 def load_fuse_input(
@@ -86,27 +96,34 @@ def load_fuse_input(
     rate_hz: float | None = None,
     skip_bad_rows: bool = False,
     max_gap: float | None = None,
+    columns: str | None = None,
+    delimiter: str | None = None,
+    imu_topic: str | None = None,
+    mag_topic: str | None = None,
 ) -> FuseInput:
-    """Read a CSV IMU log or a BROAD trial.
+    """Read INPUT through :func:`poise.io.read_imu` (any format it knows).
 
-    The nominal period is ``1 / rate_hz`` or the median of the timestamps; a CSV log with
+    The nominal period is ``1 / rate_hz`` or the median of the timestamps; an input with
     timestamps (and no ``rate_hz``) also gives the per-sample periods (``periods``).
     ``max_gap`` (s) is only used in the note about gaps (default ``DEFAULT_GAP_PERIODS``
-    nominal periods, as the filters).
+    nominal periods, as the filters). ``columns``, ``delimiter``, ``imu_topic`` and
+    ``mag_topic`` go to the reader.
     """
     from poise.fusion.base import DEFAULT_GAP_PERIODS
-    from poise.io.broad import load_broad_trial
-    from poise.io.imu_csv import read_imu_csv
+    from poise.io.read import read_imu
 
-    if path.suffix.lower() in _BROAD_SUFFIXES:
-        tr = load_broad_trial(path)
-        rate = float(rate_hz) if rate_hz is not None else tr.rate_hz
-        t = np.arange(len(tr)) / rate
-        return FuseInput(t, tr.gyr, tr.acc, tr.mag, 1.0 / rate, "BROAD trial")
-    log = read_imu_csv(path, rate_hz=rate_hz, skip_bad_rows=skip_bad_rows)
-    dt = 1.0 / rate_hz if rate_hz is not None else 1.0 / log.rate_hz
-    periods = log.dt if log.source["timestamps"] and rate_hz is None else None
-    if log.source["gaps"]:
+    rec = read_imu(
+        path,
+        rate_hz=rate_hz,
+        columns=columns,
+        delimiter=delimiter,
+        skip_bad_rows=skip_bad_rows,
+        imu_topic=imu_topic,
+        mag_topic=mag_topic,
+    )
+    dt = 1.0 / rate_hz if rate_hz is not None else 1.0 / rec.rate_hz
+    periods = rec.periods if rate_hz is None else None
+    if rec.source.get("gaps"):
         if periods is None:
             progress(
                 f"note: --rate: the filter uses the fixed period {dt * 1e3:.4g} ms for every "
@@ -121,8 +138,18 @@ def load_fuse_input(
                 f"the median {dt * 1e3:.4g} ms) are integrated over {gap * 1e3:.4g} ms only "
                 "and flagged 'gap'; the corrections pull the estimate back"
             )
+    fmt = str(rec.source.get("format", ""))
+    source = {k: v for k, v in rec.source.items() if isinstance(v, str | int | float | bool)}
+    source["units"] = dict(rec.units)
     return FuseInput(
-        log.t, log.get("gyr"), log.get("acc"), log.mag, dt, "CSV IMU log", periods=periods
+        rec.t,
+        rec.get("gyr"),
+        rec.get("acc"),
+        rec.mag,
+        dt,
+        _KINDS.get(fmt, fmt),
+        periods=periods,
+        source=source,
     )
 
 
@@ -304,6 +331,24 @@ _TIME = Number(ge=0, what="a finite time in s")
 )
 @click.option("--skip-bad-rows", is_flag=True, help="Skip corrupt CSV rows (listed) instead.")
 @click.option(
+    "--columns",
+    default=None,
+    metavar="MAP",
+    help="Read any delimited file through a column map, e.g. "
+    "'t=0[ms],gyr=4:7[deg/s],acc=1:4[g],mag=7:10[arb]' (0-based field indices a:b or header "
+    "names joined by +; units optional, SI by default).",
+)
+@click.option(
+    "--delimiter",
+    default=None,
+    metavar="CHAR",
+    help="Field separator of a text INPUT ('\\t' for TAB) [default: guessed from the header].",
+)
+@click.option("--imu-topic", default=None, metavar="TOPIC", help="ROS bag: the Imu topic.")
+@click.option(
+    "--mag-topic", default=None, metavar="TOPIC", help="ROS bag: the MagneticField topic."
+)
+@click.option(
     "--covariance",
     is_flag=True,
     help="Add the attitude covariance columns cov_xx … cov_zz (rad², about the output frame's "
@@ -331,6 +376,10 @@ def fuse(
     gyr_hold_max: float | None,
     calib: Path | None,
     skip_bad_rows: bool,
+    columns: str | None,
+    delimiter: str | None,
+    imu_topic: str | None,
+    mag_topic: str | None,
     covariance: bool,
     plot: Path | None,
     json_path: Path | None,
@@ -340,9 +389,10 @@ def fuse(
 
     INPUT is not needed with --list-params.
     """
+    from poise import __version__
     from poise.fusion.base import FLAG_NAMES
     from poise.fusion.params import ParameterError, params_from_strings
-    from poise.io.orientation_csv import ORIENTATION_COLUMNS, write_orientation_csv
+    from poise.io.orientation import write_orientation
     from poise.rotation.frames import Frame
 
     if filter_name is None:
@@ -371,7 +421,14 @@ def fuse(
     quiet = is_quiet()
     with warnings_to_stderr():
         data = load_fuse_input(
-            input_path, rate_hz=rate, skip_bad_rows=skip_bad_rows, max_gap=max_gap
+            input_path,
+            rate_hz=rate,
+            skip_bad_rows=skip_bad_rows,
+            max_gap=max_gap,
+            columns=columns,
+            delimiter=_delimiter(delimiter),
+            imu_topic=imu_topic,
+            mag_topic=mag_topic,
         )
         if calib is not None:
             data = apply_calibration(data, calib, quiet=quiet)
@@ -389,7 +446,7 @@ def fuse(
             max_gap=max_gap,
             gyr_hold_max=gyr_hold_max,
             keep_extra=covariance,
-            keep_bias=plot is not None,
+            keep_bias=True,
         )
         secs = time.perf_counter() - t0
     cols = None
@@ -397,9 +454,33 @@ def fuse(
         cols = covariance_columns(ext, Frame(frame.lower()))
         if not cols:
             raise click.UsageError(f"--covariance: {filter_name} reports no covariance")
-    write_orientation_csv(output, data.t, quat, extra=cols)
     n = len(data.t)
     counts = {k: int(np.count_nonzero(flags[k])) for k in FLAG_NAMES if k in flags}
+    meta = {
+        "poise": __version__,
+        "command": "fuse",
+        "filter": filter_name,
+        "params": params_dict(p),
+        "frame": frame.upper(),
+        "dims": 9 if use_mag else 6,
+        "input": str(input_path),
+        "input_kind": data.kind,
+        "input_source": data.source,
+        "samples": n,
+        "rate_hz": 1.0 / data.dt,
+        "timing": "per-sample periods" if data.periods is not None else "fixed period",
+        "calibration": None if calib is None else str(calib),
+        "flag_counts": counts,
+    }
+    write_orientation(
+        output,
+        data.t,
+        quat,
+        flags={k: flags[k] for k in FLAG_NAMES if k in flags},
+        bias=ext.get("gyr_bias"),
+        extra=cols,
+        meta=meta,
+    )
     shown = [f"{k} {c}" for k, c in counts.items() if c]
     if shown:
         progress("flagged samples: " + ", ".join(shown))
@@ -422,6 +503,23 @@ def fuse(
         "timing": "per-sample periods" if data.periods is not None else "fixed period",
         "calibration": None if calib is None else str(calib), "flag_counts": counts,
         "seconds": secs, "samples_per_s": n / secs if secs > 0 else None,
-        "columns": [*ORIENTATION_COLUMNS, *(cols or {})],
+        "columns": _output_columns(output),
     }  # fmt: skip
     emit_json(json_path, summary)
+
+
+def _delimiter(text: str | None) -> str | None:
+    """``--delimiter`` as a character (``\\t`` and ``tab`` for TAB)."""
+    if text is None:
+        return None
+    d = {"\\t": "\t", "tab": "\t", "TAB": "\t", "space": " "}.get(text, text)
+    if len(d) != 1:
+        raise click.BadParameter(f"must be one character; got {text!r}", param_hint="--delimiter")
+    return d
+
+
+def _output_columns(path: Path) -> list[str]:
+    """The column names of the orientation file just written."""
+    from poise.io.orientation import read_orientation_columns
+
+    return read_orientation_columns(path)

@@ -35,7 +35,13 @@ from poise.io.orientation_csv import (
     read_orientation_csv,
 )
 
-__all__ = ["write_orientation", "read_orientation", "read_orientation_meta", "BIAS_COLUMNS"]
+__all__ = [
+    "write_orientation",
+    "read_orientation",
+    "read_orientation_meta",
+    "read_orientation_columns",
+    "BIAS_COLUMNS",
+]
 
 Array = NDArray[np.float64]
 
@@ -179,6 +185,30 @@ def read_orientation_meta(path: str | Path) -> dict[str, Any]:
                 except json.JSONDecodeError as exc:
                     raise OrientationCsvError(f"{p.name}: corrupt meta line ({exc})") from None
     return {}
+
+
+def read_orientation_columns(path: str | Path) -> list[str]:
+    """The column names of an orientation file, without reading its rows.
+
+    Parameters
+    ----------
+    path : str or Path
+        A CSV or Parquet orientation file.
+
+    Returns
+    -------
+    list of str
+    """
+    p = Path(path)
+    if p.suffix.lower() == ".parquet":
+        import pyarrow.parquet as pq
+
+        return list(pq.read_schema(p).names)
+    with open(p, encoding="utf-8") as f:
+        for line in f:
+            if not line.startswith("#") and line.strip():
+                return [c.strip() for c in line.split(",")]
+    return []
 
 
 def read_orientation(path: str | Path) -> OrientationTable:
