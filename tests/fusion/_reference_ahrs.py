@@ -60,8 +60,16 @@ def unit(q):
     return q / np.linalg.norm(q)
 
 
+MAX_GYR, MAX_ACC, MAX_MAG = 1e4, 1e5, 1e12  # beyond these a sample is invalid, like NaN
+
+
+def possible(x, bound):
+    """Every component finite and within ±bound."""
+    return bool((np.abs(x) <= bound).all())
+
+
 def acc_status(a, acc_max, acc_reject):
-    if not np.isfinite(a).all():
+    if not possible(a, MAX_ACC):
         return BITS["invalid_acc"], 0.0
     n = float(np.linalg.norm(a))
     if n < ACC_MIN or n > acc_max:
@@ -145,7 +153,7 @@ class Reference:
         self.dt_k = self.dt if dt is None else dt  # this sample's period
         self.h = min(self.dt_k, self.max_gap)  # its integration step
         fl = BITS["gap"] if self.dt_k > self.max_gap else 0
-        g_ok = bool(np.isfinite(g).all())
+        g_ok = possible(g, MAX_GYR)
         if g_ok:
             self.last_g, self.age = np.array(g, dtype=float), 0.0
             self.rate = self.last_g
@@ -158,7 +166,7 @@ class Reference:
         mok = False
         mu = None
         if m is not None:
-            if np.isfinite(m).all() and np.linalg.norm(m) > 0:
+            if possible(m, MAX_MAG) and np.linalg.norm(m) > 0:
                 mok, mu = True, m / np.linalg.norm(m)
             else:
                 fl |= BITS["invalid_mag"]

@@ -23,6 +23,12 @@ from scipy.spatial.transform import Rotation
 F_INVALID_GYR, F_INVALID_ACC, F_INVALID_MAG = 1, 2, 4
 F_ACC_REJECTED, F_MAG_DISTURBED, F_REST, F_GAP = 8, 16, 32, 64
 MAX_NOISE_PERIOD = 1e9  # s: the longest period the process noise accumulates over
+MAX_GYR, MAX_ACC, MAX_MAG = 1e4, 1e5, 1e12  # beyond these a sample is invalid, like NaN
+
+
+def _possible(x, bound) -> bool:  # noqa: ANN001
+    """Every component finite and within ±bound."""
+    return bool(np.all(np.abs(x) <= bound))
 
 
 def _rot(q: np.ndarray) -> np.ndarray:
@@ -90,7 +96,7 @@ class ReferenceMekf:
         self.h = dt
         flags = F_GAP if t_period > self.max_gap else 0
         t_full = min(t_period, MAX_NOISE_PERIOD)  # the process noise's period
-        gyr_ok = bool(np.all(np.isfinite(gyr)))
+        gyr_ok = _possible(gyr, MAX_GYR)
         if gyr_ok:
             self.last_g, self.age = np.array(gyr, dtype=float), 0.0
             rate = self.last_g
@@ -117,7 +123,7 @@ class ReferenceMekf:
         # accelerometer validity, rest detection
         an = float(np.linalg.norm(acc))
         acc_ok = bool(
-            np.isfinite(an) and an >= p.acc_min_norm and np.all(np.abs(acc) < p.acc_range)
+            _possible(acc, MAX_ACC) and an >= p.acc_min_norm and np.all(np.abs(acc) < p.acc_range)
         )
         if not acc_ok:
             flags |= F_INVALID_ACC
@@ -198,7 +204,7 @@ class ReferenceMekf:
                 self.P, dx = self._update(self.P, dx, 1, z[1] - dx[1], r, 0)
         if self.use_mag and not reset:
             mn = float(np.linalg.norm(mag))
-            if not (np.isfinite(mn) and mn > 0.0 and self.init):
+            if not (_possible(mag, MAX_MAG) and mn > 0.0 and self.init):
                 flags |= F_INVALID_MAG
             else:
                 flags, dx = self._mag(mag, mn, gyr, gyr_ok, flags, dx)

@@ -5,12 +5,10 @@ registered filter ever reports a NaN or non-unit quaternion (a corrupted state r
 from __future__ import annotations
 
 import sys
-import warnings
 
 import numpy as np
 import pytest
 
-from poise.errors import UnitsWarning
 from poise.fusion.base import (
     FLAG_NAMES,
     MAX_GYR_RATE,
@@ -20,6 +18,9 @@ from poise.fusion.base import (
 )
 from poise.fusion.registry import available_filters, get_filter
 from tests.fusion._imu_data import angle_deg, inclination_deg, noisy_imu
+
+# the unit heuristic may remark on 1e308 rad/s; these samples are invalid whatever it says
+pytestmark = pytest.mark.filterwarnings("ignore::poise.errors.UnitsWarning")
 
 NAMES = available_filters()
 MODES = [pytest.param(True, id="9d"), pytest.param(False, id="6d")]
@@ -176,9 +177,7 @@ def test_values_inside_the_bounds_are_measurements(data):
     g[K, 2] = 0.9 * MAX_GYR_RATE
     m[K + 50] = 0.9 * MAX_MAG_FIELD / np.sqrt(3)
     for name in NAMES:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UnitsWarning)  # it does look like °/s
-            res = make(name, dt).run(g, acc, m)
+        res = make(name, dt).run(g, acc, m)  # (it looks like °/s: a UnitsWarning, ignored)
         assert_valid(res)
         assert not res.flags["invalid_gyr"][K] and not res.flags["invalid_mag"][K + 50]
 
@@ -286,20 +285,37 @@ def test_a_corrupted_state_restarts_instead_of_writing_nan(data, name, what):
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_the_kernels_guard_against_unchecked_input(data, name):
-    """The interface marks impossible samples; should one reach a kernel anyway (here: the
-    batch method called directly), the filter restarts instead of writing NaN."""
-    truth, gyr, acc, mag, dt = data
-    g = gyr.copy()
-    g[K : K + 10] = 1e308
-    f = make(name, dt)
-    assert isinstance(f, AttitudeFilter)
-    res = f._run_batch(g, acc, mag, np.array([dt]))
+def test_the_kernels_themselves_treat_impossible_samples_like_nan(data, name):
+    """The bounds are tested in the kernels, in place of their finiteness tests: no caller
+    can bypass them (here the batch method called directly)."""
+    _, gyr, acc, mag, dt = data
+    g, a, m = gyr.copy(), acc.copy(), mag.copy()
+    g[K : K + 10], a[K + 20], m[K + 30, 2] = 1e308, -1e200, 3 * MAX_MAG_FIELD
+    gn, an, mn = gyr.copy(), acc.copy(), mag.copy()
+    gn[K : K + 10], an[K + 20], mn[K + 30, 2] = np.nan, np.nan, np.nan
+    res = make(name, dt)._run_batch(g, a, m, np.array([dt]))
     assert_valid(res)
-    reset = res.flags["reset"]
-    assert reset[K : K + 10].any() and not reset[:K].any() and not reset[K + 10 :].any()
-    assert_recovers(res.quat, make(name, dt).run(gyr, acc, mag).quat, truth)
-    assert_valid(f._run_batch(gyr[:50], acc[:50], mag[:50], np.array([dt])))
+    assert not res.flags["reset"].any()
+    assert_same(res, make(name, dt)._run_batch(gn, an, mn, np.array([dt])))
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_step_that_overflows_restarts_instead_of_writing_nan(data, name):
+    """The guard behind the bounds: with ``max_gap`` set to an absurd (but finite, accepted)
+    1e300 s, a period of 1e300 s is integrated in full and the rotation (or the covariance)
+    overflows; the sample holds the last orientation, is flagged ``reset``, and the filter
+    initialises again from the next samples (madgwick wrote zero quaternions, the others NaN)."""
+    truth, gyr, acc, mag, dt = data
+    d = np.full(len(gyr), dt)
+    d[K] = 1e300
+    res = make(name, dt, max_gap=1e300).run(gyr, acc, mag, dt=d)
+    assert_valid(res)
+    np.testing.assert_array_equal(res.flags["reset"], np.arange(len(gyr)) == K)
+    fwd = res.extra.get("quat_forward", res.quat)  # a smoother's forward pass holds it
+    np.testing.assert_array_equal(fwd[K], fwd[K - 1])  # the last orientation held
+    assert not res.flags["gap"].any()  # 1e300 s is no gap for this max_gap
+    clean = make(name, dt, max_gap=1e300).run(gyr, acc, mag)
+    assert_recovers(res.quat, clean.quat, truth)
 
 
 def test_nan_rows_are_flagged_and_skipped(data):

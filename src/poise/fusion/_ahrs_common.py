@@ -16,8 +16,11 @@ up axis at rest) and share:
     acceleration; ``inf`` disables) → no accelerometer correction, flag ``acc_rejected``;
   - magnetometer sample NaN/Inf, zero, or (nearly) vertical in the current estimate (horizontal
     part below :data:`MAG_MIN_HORIZONTAL` of its norm) → a 6-D step, flag ``invalid_mag``;
-  - finite samples beyond the physical bounds of :mod:`poise.fusion.base`
-    (``MAX_GYR_RATE`` etc.) arrive here as NaN rows (the interface marks them).
+  - a finite component beyond the physical bounds of :mod:`poise.fusion.base`
+    (:data:`~poise.fusion.base.MAX_GYR_RATE`, :data:`~poise.fusion.base.MAX_SPECIFIC_FORCE`,
+    :data:`~poise.fusion.base.MAX_MAG_FIELD`) makes its sample invalid exactly as a NaN one
+    (one comparison per component, :func:`bounded3`, in place of the finiteness test: NaN and
+    Inf fail it too).
 
 - **a guard on the state** after every sample (:func:`unit_quat_ok`): should the attitude
   (or Mahony's integral term) ever be non-finite or not of unit norm — input the interface
@@ -58,7 +61,13 @@ from numba import njit
 from numpy.typing import NDArray
 
 from poise.conventions import GRAVITY
-from poise.fusion.base import AttitudeFilter, FilterResult
+from poise.fusion.base import (
+    MAX_GYR_RATE,
+    MAX_MAG_FIELD,
+    MAX_SPECIFIC_FORCE,
+    AttitudeFilter,
+    FilterResult,
+)
 from poise.rotation.kernels import qmul, qnormalize, qrot, quat_from_matrix_rows
 
 __all__ = [
@@ -73,6 +82,7 @@ __all__ = [
     "step_length",
     "gyro_rate",
     "unit_quat_ok",
+    "bounded3",
     "held_quat",
 ]
 
@@ -112,6 +122,13 @@ def finite3(x, y, z):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True, inline="always")
+def bounded3(x, y, z, bound):  # noqa: ANN001, ANN201
+    """True when all three components are within ``[-bound, bound]`` (False for NaN/Inf):
+    a sample a sensor can produce."""
+    return abs(x) <= bound and abs(y) <= bound and abs(z) <= bound
+
+
+@njit(cache=True, inline="always")
 def unit_quat_ok(w, x, y, z):  # noqa: ANN001, ANN201
     """True when ``(w, x, y, z)`` is a finite unit quaternion (``|q|²`` within 1e-6 of 1;
     False for any NaN/Inf component)."""
@@ -142,11 +159,12 @@ def step_length(dts, i, dt, max_gap):  # noqa: ANN001, ANN201
 def gyro_rate(gx, gy, gz, lx, ly, lz, age, dt, hold_max):  # noqa: ANN001, ANN201
     """Rate to predict with and the updated last-valid memory of a gyro sample.
 
-    Returns ``(ok, use, rx, ry, rz, lx, ly, lz, age)``: ``ok`` the sample is finite; ``use`` a
-    rate is available — the sample itself, or (dropout) the last valid one ``l`` while the
-    time ``age`` since it, advanced by this sample's period ``dt``, is at most ``hold_max``.
+    Returns ``(ok, use, rx, ry, rz, lx, ly, lz, age)``: ``ok`` the sample is valid (finite,
+    within :data:`~poise.fusion.base.MAX_GYR_RATE`); ``use`` a rate is available — the sample
+    itself, or (dropout) the last valid one ``l`` while the time ``age`` since it, advanced by
+    this sample's period ``dt``, is at most ``hold_max``.
     """
-    if finite3(gx, gy, gz):
+    if bounded3(gx, gy, gz, MAX_GYR_RATE):
         return True, True, gx, gy, gz, gx, gy, gz, 0.0
     age += dt
     return False, age <= hold_max, lx, ly, lz, lx, ly, lz, age
@@ -156,7 +174,7 @@ def gyro_rate(gx, gy, gz, lx, ly, lz, age, dt, hold_max):  # noqa: ANN001, ANN20
 def acc_status(ax, ay, az, acc_max, acc_reject):  # noqa: ANN001, ANN201
     """(flag bits, norm) of one accelerometer sample: 0 usable, else an ``_INVALID_ACC`` or
     ``_ACC_REJECTED`` bit (see the module docstring for the rule)."""
-    if not finite3(ax, ay, az):
+    if not bounded3(ax, ay, az, MAX_SPECIFIC_FORCE):
         return _INVALID_ACC, 0.0
     n = math.sqrt(ax * ax + ay * ay + az * az)
     if n < ACC_MIN_NORM or n > acc_max:
@@ -168,8 +186,9 @@ def acc_status(ax, ay, az, acc_max, acc_reject):  # noqa: ANN001, ANN201
 
 @njit(cache=True, inline="always")
 def mag_norm(mx, my, mz):  # noqa: ANN001, ANN201
-    """Norm of a magnetometer sample, 0.0 when it is non-finite or zero."""
-    if not finite3(mx, my, mz):
+    """Norm of a magnetometer sample, 0.0 when it is non-finite, beyond
+    :data:`~poise.fusion.base.MAX_MAG_FIELD` or zero."""
+    if not bounded3(mx, my, mz, MAX_MAG_FIELD):
         return 0.0
     return math.sqrt(mx * mx + my * my + mz * mz)
 
@@ -263,7 +282,7 @@ def read_acc(acc, i, acc_max, acc_reject):  # noqa: ANN001, ANN201
 @njit(cache=True, inline="always")
 def read_mag(mag, i, has_mag):  # noqa: ANN001, ANN201
     """``(ok, mx, my, mz, flag)``: magnetometer sample ``i`` normalised, or not usable (missing,
-    NaN/Inf or zero: flag ``_INVALID_MAG``; 6-D mode: no flag) with zeros."""
+    NaN/Inf, beyond the bound or zero: flag ``_INVALID_MAG``; 6-D mode: no flag) with zeros."""
     if not has_mag:
         return False, 0.0, 0.0, 0.0, 0
     mx, my, mz = mag[i, 0], mag[i, 1], mag[i, 2]

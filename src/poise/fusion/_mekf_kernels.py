@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 from poise.fusion import _mag_calib_kernels as MC
-from poise.fusion._ahrs_common import held_quat, tilt_quat, unit_quat_ok
+from poise.fusion._ahrs_common import bounded3, held_quat, tilt_quat, unit_quat_ok
 from poise.fusion._mekf_init import average_add, average_start, average_tilt
 from poise.fusion._mekf_layout import *  # the layout, re-exported (pyproject: F403/F405)
 from poise.fusion._mekf_math import (  # noqa: F401 - re-exported helpers
@@ -34,6 +34,7 @@ from poise.fusion._mekf_math import (  # noqa: F401 - re-exported helpers
     _scalar_update,
     butter2_coefficients,
 )
+from poise.fusion.base import MAX_GYR_RATE, MAX_MAG_FIELD, MAX_SPECIFIC_FORCE
 from poise.rotation.kernels import qmul
 
 #: LLVM fast-math flags of the batch kernel: contraction (FMA), reassociation, reciprocal and
@@ -167,6 +168,8 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
     reports the previous orientation with ``F_RESET`` and the filter restarts
     (:func:`reset_impl`; it initialises again from the next valid accelerometer sample), and
     ``st_h`` of that sample is -1 (no transition for the smoother).
+    A sample with a component beyond its bound of :mod:`poise.fusion.base` (``MAX_GYR_RATE``,
+    ``MAX_SPECIFIC_FORCE``, ``MAX_MAG_FIELD``) is invalid exactly as a NaN one (the same test).
     An invalid gyro sample is predicted with the last valid one (minus the current bias)
     while its age is at most ``hold_max`` s. ``out_pdiag`` may have 0 rows (not written);
     ``st_*`` have ``N`` rows when the smoother needs the propagation step used (``st_h``: h,
@@ -217,7 +220,6 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
     lb0, lb1, la1, la2 = butter2_coefficients(prm[ACC_TAU], dt_nom)
     att_cap = max(ATT_VAR_MAX, prm[TILT_INIT] ** 2, prm[HEADING_INIT] ** 2)
     bias_cap = max(prm[BIAS_INIT] ** 2, prm[BIAS_CLIP] ** 2)
-    qh = held_quat(qt[0], qt[1], qt[2], qt[3])  # the last valid orientation (held on a reset)
     if not unit_quat_ok(qt[0], qt[1], qt[2], qt[3]):
         qt = (math.nan, qt[1], qt[2], qt[3])  # a corrupted state: the guard restarts on it
 
@@ -242,7 +244,7 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
             flags |= F_GAP
         gx, gy, gz = gyr[k, 0], gyr[k, 1], gyr[k, 2]
         ax, ay, az = acc[k, 0], acc[k, 1], acc[k, 2]
-        gyr_ok = math.isfinite(gx) and math.isfinite(gy) and math.isfinite(gz)
+        gyr_ok = bounded3(gx, gy, gz, MAX_GYR_RATE)  # False for NaN/Inf too
         if gyr_ok:
             vgx, vgy, vgz = gx, gy, gz
             age = 0.0
@@ -306,7 +308,7 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
         # ---- accelerometer validity and rest detection ------------------------------------
         an = math.sqrt(ax * ax + ay * ay + az * az)
         acc_ok = (
-            math.isfinite(an)
+            bounded3(ax, ay, az, MAX_SPECIFIC_FORCE)
             and an >= acc_min
             and abs(ax) < acc_range
             and abs(ay) < acc_range
@@ -401,7 +403,7 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
         if use_mag and not tilt_reset:
             mx, my, mz = mag[k, 0], mag[k, 1], mag[k, 2]
             mn = math.sqrt(mx * mx + my * my + mz * mz)
-            mag_ok = math.isfinite(mn) and mn > 0.0 and aux[A_INIT] != 0.0
+            mag_ok = bounded3(mx, my, mz, MAX_MAG_FIELD) and mn > 0.0 and aux[A_INIT] != 0.0
             if not mag_ok:
                 flags |= F_INVALID_MAG
             else:
@@ -509,11 +511,12 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
         fin = bt[0] + bt[1] + bt[2] + pf[0] + pf[7] + pf[14] + pf[21] + pf[28] + pf[35]
         fin += s1[0] + s1[1] + s1[2] + s2[0] + s2[1] + s2[2]
         fin += mc[MC.C_OFF] + mc[MC.C_OFF + 1] + mc[MC.C_OFF + 2]
-        if unit_quat_ok(qt[0], qt[1], qt[2], qt[3]) and math.isfinite(fin):
-            qh = qt
-        else:
+        if not (unit_quat_ok(qt[0], qt[1], qt[2], qt[3]) and math.isfinite(fin)):
             flags |= F_RESET
-            qt = qh
+            if k > 0:  # the previous output, else the state's (identity if corrupted)
+                qt = (out_q[k - 1, 0], out_q[k - 1, 1], out_q[k - 1, 2], out_q[k - 1, 3])
+            else:
+                qt = held_quat(q[0], q[1], q[2], q[3])
             bt = (0.0, 0.0, 0.0)
             s1 = (0.0, 0.0, 0.0)
             s2 = (0.0, 0.0, 0.0)

@@ -34,11 +34,12 @@ of the saved state.
 **Impossible samples.** A finite sample no sensor can produce is corrupt data (a bit flip, a
 wrong column, an uninitialised buffer), not a measurement: a gyro component beyond
 :data:`MAX_GYR_RATE`, an accelerometer component beyond :data:`MAX_SPECIFIC_FORCE` or a
-magnetometer component beyond :data:`MAX_MAG_FIELD`. :meth:`AttitudeFilter.run` and
-:meth:`AttitudeFilter.update` treat such a row exactly as a NaN row (flag ``invalid_gyr``,
-``invalid_acc`` or ``invalid_mag``, and the same bridging or skipping); the bounds are far
-above every real sensor and far below where the filters' products would overflow. Periods
-have no upper bound: a huge one is a gap, and the filters keep their state finite over it.
+magnetometer component beyond :data:`MAX_MAG_FIELD`. The filters treat such a sample exactly
+as a NaN one (flag ``invalid_gyr``, ``invalid_acc`` or ``invalid_mag``, and the same bridging
+or skipping; their kernels test ``|x| ≤ bound``, which NaN and Inf fail too, in place of a
+finiteness test, at no cost); the bounds are far above every real sensor and far below where
+the filters' products would overflow. Periods have no upper bound: a huge one is a gap, and
+the filters keep their state finite over it.
 
 **Never NaN.** Whatever the input, the filters report finite unit quaternions: a kernel whose
 state became non-finite (or a non-unit quaternion, e.g. from a corrupted saved state) holds
@@ -267,9 +268,9 @@ class AttitudeFilter(ABC, Generic[P, S]):
         (:data:`MAX_GYR_RATE`, :data:`MAX_SPECIFIC_FORCE`, :data:`MAX_MAG_FIELD`) is invalid
         (module docstring).
         """
-        g = _one(gyr, "gyr", MAX_GYR_RATE)
-        a = _one(acc, "acc", MAX_SPECIFIC_FORCE)
-        m = None if mag is None else _one(mag, "mag", MAX_MAG_FIELD)
+        g = _one(gyr, "gyr")
+        a = _one(acc, "acc")
+        m = None if mag is None else _one(mag, "mag")
         h = self.dt if dt is None else float(_periods(dt, 1, self.dt)[0])
         self._update_one(g, a, m, h)
         return self.quat
@@ -305,13 +306,13 @@ class AttitudeFilter(ABC, Generic[P, S]):
         -------
         FilterResult
         """
-        g = _valid_rows(_many(gyr, "gyr"), MAX_GYR_RATE)
-        a = _valid_rows(_many(acc, "acc"), MAX_SPECIFIC_FORCE)
+        g = _many(gyr, "gyr")
+        a = _many(acc, "acc")
         if len(a) != len(g):
             raise InputShapeError(f"gyr and acc lengths differ: {len(g)} and {len(a)}")
         m = None
         if mag is not None:
-            m = _valid_rows(_many(mag, "mag"), MAX_MAG_FIELD)
+            m = _many(mag, "mag")
             if len(m) != len(g):
                 raise InputShapeError(f"gyr and mag lengths differ: {len(g)} and {len(m)}")
         d = self._dt_fixed if dt is None else _periods(dt, len(g), self.dt)
@@ -465,34 +466,11 @@ def _periods(dt: ArrayLike, n: int, nominal: float) -> Array:
     return np.ascontiguousarray(arr)
 
 
-def _one(x: ArrayLike, name: str, bound: float) -> Array:
-    """One validated sample (3,); all NaN when a component is NaN/Inf or beyond ``bound``."""
+def _one(x: ArrayLike, name: str) -> Array:
     arr = np.asarray(x, dtype=np.float64)
     if arr.shape != (3,):
         raise InputShapeError(f"{name} must have shape (3,) for one sample; got {arr.shape}")
-    if not (np.abs(arr) <= bound).all():
-        return np.full(3, np.nan)  # an invalid sample, whichever component made it one
     return arr
-
-
-def _valid_rows(arr: Array, bound: float) -> Array:
-    """``arr`` (N, 3) itself when no component exceeds ``bound`` in magnitude (NaN ignored),
-    else a copy with those rows NaN, so the kernels flag and skip them as invalid samples.
-
-    The check is two NaN-ignoring reductions (no temporary array, ~3 ns per sample); the
-    row mask and the copy are made only when a component is beyond the bound (or infinite:
-    an Inf row becomes a NaN row, which the kernels treat identically).
-    """
-    if arr.size == 0:
-        return arr
-    if np.fmax.reduce(arr, axis=None) <= bound and np.fmin.reduce(arr, axis=None) >= -bound:
-        return arr
-    over = np.abs(arr).max(axis=1) > bound  # a NaN row is invalid already, whatever else
-    if not over.any():
-        return arr
-    out = arr.copy()
-    out[over] = np.nan
-    return out
 
 
 def _many(x: ArrayLike, name: str) -> Array:

@@ -134,7 +134,6 @@ def _complementary_impl(  # noqa: ANN201
     init = s[7] != 0.0
     hinit = s[8] != 0.0
     lx, ly, lz, age = s[9], s[10], s[11], s[12]
-    pw, px, py, pz = held_quat(w, x, y, z)  # the last valid orientation
     if not unit_quat_ok(w, x, y, z):
         w = math.nan  # a corrupted state: the guard restarts on the first sample
     dt = dts[0]
@@ -183,11 +182,13 @@ def _complementary_impl(  # noqa: ANN201
                     hinit = True
                 else:
                     fl |= _INVALID_MAG
-        if unit_quat_ok(w, x, y, z):
-            pw, px, py, pz = w, x, y, z
-        else:  # never NaN: hold the last valid orientation, start over (module _ahrs_common)
+        if not (unit_quat_ok(w, x, y, z)):
+            # never NaN: hold the last orientation, start over (module _ahrs_common)
             fl |= _RESET
-            w, x, y, z = pw, px, py, pz
+            if i > 0:
+                w, x, y, z = out_q[i - 1, 0], out_q[i - 1, 1], out_q[i - 1, 2], out_q[i - 1, 3]
+            else:
+                w, x, y, z = held_quat(s[0], s[1], s[2], s[3])
             init, hinit = False, False
             lx, ly, lz, age = 0.0, 0.0, 0.0, math.inf
         out_q[i, 0], out_q[i, 1], out_q[i, 2], out_q[i, 3] = w, x, y, z

@@ -71,13 +71,13 @@ last valid sample minus the current bias while that sample is at most ``gyr_hold
 held, P still grows by Q); an accelerometer sample that is non-finite, below ``acc_min_norm``
 (zero, free fall) or with a component at or above ``acc_range`` (saturation) gets no
 correction and does not enter the low-pass (``invalid_acc``); a NaN/zero magnetometer row is a
-6-D step (``invalid_mag``). Finite samples beyond the physical bounds of
-:mod:`poise.fusion.base` (``MAX_GYR_RATE``, ``MAX_SPECIFIC_FORCE``, ``MAX_MAG_FIELD``) reach the
-kernel as NaN rows. Should the state nevertheless become non-finite (or ``q`` non-unit, e.g. a
-corrupted saved state), the sample reports the previous orientation with the flag ``reset``
-and the filter starts over (initial P, zero bias, detectors cleared, a finite magnetometer
-offset kept), initialising again from the next valid accelerometer sample; the smoother does
-not smooth across such a restart.
+6-D step (``invalid_mag``). A finite component beyond the physical bounds of
+:mod:`poise.fusion.base` (``MAX_GYR_RATE``, ``MAX_SPECIFIC_FORCE``, ``MAX_MAG_FIELD``) makes its
+sample invalid exactly as a NaN one. Should the state nevertheless become non-finite (or ``q``
+non-unit, e.g. a corrupted saved state), the sample reports the previous orientation with the
+flag ``reset`` and the filter starts over (initial P, zero bias, detectors cleared, a finite
+magnetometer offset kept), initialising again from the next valid accelerometer sample; the
+smoother does not smooth across such a restart.
 
 Time steps: with per-sample periods (``run(..., dt=...)``) every quantity above that depends
 on :math:`\Delta t` follows the sample's period (coefficients recomputed only when it
