@@ -20,6 +20,13 @@ from numba import njit
 
 from poise.fusion import _mag_calib_kernels as MC
 from poise.fusion._ahrs_common import bounded3, held_quat, tilt_quat, unit_quat_ok
+from poise.fusion._mekf_guard import (  # initial_covariance_impl: also used by mekf.py
+    ATT_VAR_MAX,
+    MAX_NOISE_PERIOD,
+    cap_variance,
+    initial_covariance_impl,
+    reset_impl,
+)
 from poise.fusion._mekf_init import average_add, average_start, average_tilt
 from poise.fusion._mekf_layout import *  # the layout, re-exported (pyproject: F403/F405)
 from poise.fusion._mekf_math import (  # noqa: F401 - re-exported helpers
@@ -41,34 +48,6 @@ from poise.rotation.kernels import qmul
 #: approximate-function use — not ``nnan``/``ninf``, so the NaN/Inf input checks stay exact.
 _FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
-#: Longest period in s over which the process noise accumulates (1e9 s ≈ 32 years): a longer
-#: one (a gap, or a corrupt timestamp) adds the noise of this one. The variances reach their
-#: caps long before (:data:`ATT_VAR_MAX`), and the gap term :math:`|\omega|^2 (\Delta t -
-#: h)^2 / 3` stays finite (≤ 1e26 for gyro samples within
-#: :data:`~poise.fusion.base.MAX_GYR_RATE`) where the raw period (≥ 1e155 s) overflows.
-MAX_NOISE_PERIOD = 1e9
-#: Largest attitude-error variance per axis in rad² (π², a standard deviation of 180°, unless
-#: the initial variances are larger): an error beyond it is no more uncertain, and P stays
-#: well scaled after a long gap. The bias variance is capped at ``max(bias_init, bias_clip)²``
-#: (the estimate is clipped to ``bias_clip``). A variance above its cap is brought to it by
-#: scaling its row and column of P, which keeps P positive definite.
-ATT_VAR_MAX = math.pi**2
-
-
-@njit(cache=True)
-def initial_covariance_impl(prm, use_mag, p):  # noqa: ANN001, ANN201
-    """Write the initial 6×6 error covariance into ``p``."""
-    for i in range(6):
-        for j in range(6):
-            p[i, j] = 0.0
-    t2 = prm[TILT_INIT] ** 2
-    p[0, 0] = t2
-    p[1, 1] = t2
-    p[2, 2] = prm[HEADING_INIT] ** 2 if use_mag else t2
-    b2 = prm[BIAS_INIT] ** 2
-    for i in range(3, 6):
-        p[i, i] = b2
-
 
 @njit(cache=True, inline="always")
 def _clip(v, c):  # noqa: ANN001, ANN201
@@ -78,32 +57,6 @@ def _clip(v, c):  # noqa: ANN001, ANN201
     if v < -c:
         return -c
     return v
-
-
-@njit(cache=True, inline="always")
-def _cap_variance(pf, i, cap):  # noqa: ANN001, ANN201
-    """Scale row and column ``i`` of P (flat view ``pf``, (36,)) so that ``P_ii ≤ cap``."""
-    v = pf[7 * i]
-    if v > cap:
-        s = math.sqrt(cap / v)
-        for j in range(6):
-            pf[6 * i + j] *= s
-            pf[6 * j + i] *= s
-
-
-@njit(cache=True)
-def reset_impl(prm, use_mag, p, aux, mc):  # noqa: ANN001, ANN201
-    """Start over after a non-finite state: initial P, a fresh ``aux`` (not initialised, no
-    valid gyro sample), and the magnetometer calibration ``mc`` too when its offset is not
-    finite (a finite one, given or fitted, is kept)."""
-    initial_covariance_impl(prm, use_mag, p)
-    for i in range(N_AUX):
-        aux[i] = 0.0
-    aux[A_GYR_AGE] = math.inf
-    if not math.isfinite(mc[MC.C_OFF] + mc[MC.C_OFF + 1] + mc[MC.C_OFF + 2]):
-        for i in range(mc.shape[0]):
-            mc[i] = 0.0
-        mc[MC.C_SRC_T] = math.inf
 
 
 @njit(cache=True, inline="always")
@@ -162,12 +115,13 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
     :math:`|\omega|^2 (dt - h)^2 / 3` per attitude axis for the rotation not integrated, and
     the Earth-frame accelerometer low-pass restarts on the gap sample. That low-pass runs with
     the coefficients of the nominal period ``dt_nom`` for every sample. The process noise
-    uses at most :data:`MAX_NOISE_PERIOD`, and the variances are capped (:data:`ATT_VAR_MAX`).
+    uses at most :data:`~poise.fusion._mekf_guard.MAX_NOISE_PERIOD`, and the variances are capped
+    (:data:`~poise.fusion._mekf_guard.ATT_VAR_MAX`).
     Guard: when, after a sample, ``q`` is not a finite unit quaternion or ``b``, the diagonal
     of ``P``, the low-pass states or the magnetometer offset are not finite, the sample
     reports the previous orientation with ``F_RESET`` and the filter restarts
-    (:func:`reset_impl`; it initialises again from the next valid accelerometer sample), and
-    ``st_h`` of that sample is -1 (no transition for the smoother).
+    (:func:`~poise.fusion._mekf_guard.reset_impl`; it initialises again from the next valid
+    accelerometer sample), and ``st_h`` of that sample is -1 (no transition for the smoother).
     A sample with a component beyond its bound of :mod:`poise.fusion.base` (``MAX_GYR_RATE``,
     ``MAX_SPECIFIC_FORCE``, ``MAX_MAG_FIELD``) is invalid exactly as a NaN one (the same test).
     An invalid gyro sample is predicted with the last valid one (minus the current bias)
@@ -295,7 +249,7 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                 pf[7 * i] += qa
                 pf[21 + 7 * i] += q_bias
             for i in range(6):
-                _cap_variance(pf, i, att_cap if i < 3 else bias_cap)
+                cap_variance(pf, i, att_cap if i < 3 else bias_cap)
         if hk == 0.0:  # not propagated: R(q) still to compute (else done above)
             r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(qt)
         if store:

@@ -93,7 +93,7 @@ the rate would have produced over the time not integrated, taken as an isotropic
 the covariance grows with the gap and the next corrections pull harder. The Earth-frame
 accelerometer low-pass restarts (in steady state) on the gap sample: its states live in the
 frame the gyro integrates, which was not followed over the gap. The process noise accumulates
-over at most 1e9 s (:data:`~poise.fusion._mekf_kernels.MAX_NOISE_PERIOD`), and the variances
+over at most 1e9 s (:data:`~poise.fusion._mekf_guard.MAX_NOISE_PERIOD`), and the variances
 are capped — attitude at π² rad² per axis (or the larger initial variance), bias at
 ``max(bias_init, bias_clip)²`` — by scaling their rows and columns of P (which keeps it
 positive definite): however long the gap (periods of 1e155 s and more included), P stays
