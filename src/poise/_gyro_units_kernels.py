@@ -13,30 +13,36 @@ __all__ = ["max_abs_finite"]
 Array = NDArray[np.float64]
 
 
+#: Rates above this (rad/s) are impossible samples that the filters reject as invalid
+#: (:data:`poise.fusion.base.MAX_GYR_RATE`, pinned equal by a test); the peak ignores them.
+IMPOSSIBLE_RATE = 1e4
+
+
 @njit(cache=True)
 def max_abs_finite(x: Array) -> float:
-    """Largest finite |x| over all elements (-1.0 if none), one pass without temporaries.
+    """Largest possible |x| over all elements (-1.0 if none), one pass without temporaries.
 
     Parameters
     ----------
     x : ndarray, any shape, C-contiguous float64
-        Values; NaN and ±Inf are skipped.
+        Values; NaN, ±Inf and impossible rates beyond :data:`IMPOSSIBLE_RATE` (samples the
+        filters reject as invalid) are skipped.
 
     Returns
     -------
     float
-        The largest finite absolute value, or -1.0 when no element is finite.
+        The largest absolute value up to :data:`IMPOSSIBLE_RATE`, or -1.0 when there is none.
     """
     m = -1.0
     for v in x.ravel():  # a select the compiler can vectorise; NaN compares False
         a = abs(v)
         m = a if a > m else m
-    if m < math.inf:
+    if m <= IMPOSSIBLE_RATE:
         return m
-    m = -1.0  # an Inf was met: the slow pass that skips it
+    m = -1.0  # an Inf or an impossible value was met: the slow pass that skips them
     for v in x.ravel():
         a = abs(v)
-        if a > m and a < math.inf:
+        if a > m and a <= IMPOSSIBLE_RATE:
             m = a
     return m
 

@@ -194,10 +194,7 @@ def apply_calibration(data: FuseInput, path: Path, *, quiet: bool = False) -> Fu
 
 def is_offline(cls: type) -> bool:
     """True for a filter whose outputs use the whole batch (``offline = True``; a smoother)."""
-    flag = getattr(cls, "offline", None)
-    if flag is None:  # filters that do not declare it: the registry name tells
-        return "smooth" in str(getattr(cls, "name", ""))
-    return bool(flag)
+    return bool(getattr(cls, "offline", False))
 
 
 def run_filter(
@@ -241,7 +238,7 @@ def run_filter(
     if offline or not show:
         if show:
             progress(f"fuse: {n} samples in one offline pass …")
-        res = f.run(data.gyr, data.acc, mag, dt=per)
+        res = f.run(data.gyr, data.acc, mag, dt=per, check_units=False)  # read_imu checked
         ext = {k: v for k, v in res.extra.items() if getattr(v, "shape", (0,))[0] == n}
         ext = ext if keep_extra else {}
         if keep_bias and res.bias is not None:
@@ -259,6 +256,7 @@ def run_filter(
             data.acc[start:stop],
             None if mag is None else mag[start:stop],
             dt=None if per is None else per[start:stop],
+            check_units=False,  # read_imu checked the units
         )
         quats.append(res.quat)
         for k, v in res.flags.items():

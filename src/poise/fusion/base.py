@@ -140,6 +140,44 @@ class FilterResult:
     frame: Frame = Frame.ENU
     extra: dict[str, Array] = field(default_factory=dict)
 
+    def to_pandas(self, t: ArrayLike | None = None) -> Any:
+        """The result as a DataFrame: one row per sample, the orientation output's columns.
+
+        Parameters
+        ----------
+        t : array_like, shape (N,), optional
+            Sample times in s, the index (named ``t``); default the sample number.
+
+        Returns
+        -------
+        pandas.DataFrame
+            ``qw qx qy qz roll_deg pitch_deg yaw_deg`` (intrinsic Z-Y-X, degrees, in
+            :attr:`frame`), ``flag_<name>`` (bool) per flag, ``bias_x_rad_s …`` when the
+            filter estimates a gyro bias; ``attrs["frame"]`` names the frame.
+        """
+        import pandas as pd
+
+        from poise.rotation import euler_from_quaternion
+
+        n = len(self.quat)
+        cols: dict[str, Any] = {c: self.quat[:, i] for i, c in enumerate(("qw", "qx", "qy", "qz"))}
+        rpy = np.full((n, 3), np.nan)
+        ok = np.all(np.isfinite(self.quat), axis=1)
+        if ok.any():
+            ypr, _gimbal = euler_from_quaternion(self.quat[ok], "ZYX", return_flags=True)
+            rpy[ok] = np.degrees(np.asarray(ypr)[:, ::-1])
+        for i, c in enumerate(("roll_deg", "pitch_deg", "yaw_deg")):
+            cols[c] = rpy[:, i]
+        for k, v in self.flags.items():
+            cols[f"flag_{k}"] = np.asarray(v, dtype=bool)
+        if self.bias is not None:
+            for i, c in enumerate(("bias_x_rad_s", "bias_y_rad_s", "bias_z_rad_s")):
+                cols[c] = self.bias[:, i]
+        index = pd.RangeIndex(n, name="sample") if t is None else pd.Index(np.asarray(t), name="t")
+        df = pd.DataFrame(cols, index=index)
+        df.attrs["frame"] = self.frame.name
+        return df
+
 
 class AttitudeFilter(ABC, Generic[P, S]):
     """Base class of the 3-D estimators.
@@ -277,18 +315,27 @@ class AttitudeFilter(ABC, Generic[P, S]):
 
     def run(
         self,
-        gyr: ArrayLike,
-        acc: ArrayLike,
+        gyr: Any,
+        acc: ArrayLike | None = None,
         mag: ArrayLike | None = None,
         *,
         dt: ArrayLike | None = None,
+        check_units: bool = True,
     ) -> FilterResult:
         """Process a batch of samples from the current state; the state advances.
 
+        ``run(recording)`` takes an :class:`~poise.io.recording.ImuRecording` (what
+        :func:`poise.io.read_imu` returns): its gyro, accelerometer, magnetometer (if any:
+        9-D; ``recording.with_arrays(mag=None)`` for 6-D) and per-sample periods (or its
+        fixed rate when it has no timestamps).
+
         Parameters
         ----------
-        gyr, acc : array_like, shape (N, 3)
-            Angular rate (rad/s) and specific force (m/s²), body frame. NaN/Inf samples are
+        gyr : array_like, shape (N, 3), or ImuRecording
+            Angular rate in rad/s, body frame; or a recording (then ``acc``, ``mag`` and
+            ``dt`` come from it unless given).
+        acc : array_like, shape (N, 3)
+            Specific force in m/s², body frame (required with arrays). NaN/Inf samples are
             allowed: they are flagged and that sample's correction (or propagation) skipped;
             so are finite impossible ones, beyond :data:`MAX_GYR_RATE` or
             :data:`MAX_SPECIFIC_FORCE` (module docstring).
@@ -301,11 +348,24 @@ class AttitudeFilter(ABC, Generic[P, S]):
             finite and > 0 (:class:`~poise.errors.NonFiniteInputError` or
             :class:`~poise.errors.PoiseError` naming the first bad index); a period above
             :attr:`max_gap` is a gap (module docstring).
+        check_units : bool, default True
+            Warn when the gyro does not look like rad/s (:func:`warn_if_degrees`; once per
+            instance). A recording from :func:`poise.io.read_imu` was checked already.
 
         Returns
         -------
         FilterResult
         """
+        if hasattr(gyr, "sensors") and hasattr(gyr, "periods"):  # an ImuRecording
+            rec = gyr
+            gyr = rec.get("gyr")
+            acc = rec.get("acc") if acc is None else acc
+            mag = rec.mag if mag is None else mag
+            if dt is None:
+                dt = rec.periods if rec.periods is not None else 1.0 / rec.rate_hz
+            check_units = check_units and not rec.source.get("units_checked", False)
+        if acc is None:
+            raise InputShapeError("acc is required: run(gyr, acc, mag=None, dt=None)")
         g = _many(gyr, "gyr")
         a = _many(acc, "acc")
         if len(a) != len(g):
@@ -316,7 +376,7 @@ class AttitudeFilter(ABC, Generic[P, S]):
             if len(m) != len(g):
                 raise InputShapeError(f"gyr and mag lengths differ: {len(g)} and {len(m)}")
         d = self._dt_fixed if dt is None else _periods(dt, len(g), self.dt)
-        if not getattr(self, "_units_warned", False):  # once per instance (chunked runs)
+        if check_units and not getattr(self, "_units_warned", False):  # once per instance
             self._units_warned = warn_if_degrees(g, a, d)
         res = self._run_batch(g, a, m, d)
         if self.frame is not Frame.ENU:

@@ -16,6 +16,7 @@ import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -216,7 +217,7 @@ def _read_fast(
                 if pos + m > nlines:
                     return None
                 for j, i in enumerate(want):
-                    col = batch.column(j).to_numpy(zero_copy_only=False)
+                    col = _float_values(batch.column(j))
                     for b, a in dest[i]:
                         b[pos : pos + m, a] = col
                 pos += m
@@ -230,6 +231,20 @@ def _read_fast(
     else:  # blank lines were skipped: find the line of every row
         lines = _data_line_numbers(path, hdr.offset, start, pos)
     return Table([b[:pos] for b in blocks], pos, lines, [], True)
+
+
+def _float_values(arr: Any) -> Array:
+    """A pyarrow float64 array as numpy, nulls as NaN (a view when it has none).
+
+    Read from the buffers directly: ``Array.to_numpy`` with nulls imports pandas (≈ 0.3 s).
+    """
+    validity, data = arr.buffers()[:2]
+    n, off = len(arr), arr.offset
+    out = np.frombuffer(data, dtype=np.float64, count=n, offset=8 * off)
+    if arr.null_count:
+        bits = np.unpackbits(np.frombuffer(validity, dtype=np.uint8), bitorder="little")
+        out = np.where(bits[off : off + n].astype(bool), out, np.nan)
+    return out
 
 
 def _data_line_numbers(path: Path, offset: int, start: int, n: int) -> NDArray[np.int64]:

@@ -133,7 +133,16 @@ def write_orientation(
     meta_json = json.dumps(json_safe(dict(meta or {})), separators=(",", ":"))
     import pyarrow as pa
 
-    table = pa.table(cols)
+    # from the buffers: pa.table / pa.array on numpy import pandas (≈ 0.3 s of start-up)
+    arrays = [
+        pa.Array.from_buffers(
+            pa.int8() if v.dtype == np.int8 else pa.float64(),
+            len(v),
+            [None, pa.py_buffer(np.ascontiguousarray(v))],
+        )
+        for v in cols.values()
+    ]
+    table = pa.Table.from_arrays(arrays, names=list(cols))
     if p.suffix.lower() == ".parquet":
         import pyarrow.parquet as pq
 

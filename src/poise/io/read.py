@@ -179,6 +179,7 @@ def read_imu(
         from poise.io.imu_csv import warn_units
 
         warn_units(rec, Path(str(rec.source.get("path", rec.source.get("format", "")))).name)
+        rec.source["units_checked"] = True  # AttitudeFilter.run(recording) does not repeat it
     return rec
 
 
