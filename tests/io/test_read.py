@@ -347,3 +347,12 @@ def test_no_warnings_on_a_clean_log(tmp_path: Path, rng: np.random.Generator) ->
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         read_imu(p)
+
+
+def test_allow_nonfinite_false_for_every_format(rng: np.random.Generator) -> None:
+    d = _motion(rng, 50)
+    d["gyr"][7, 1] = np.nan
+    with pytest.raises(PoiseError, match="gyr has a missing or non-finite value at sample 7"):
+        read_imu({"gyr": d["gyr"], "acc": d["acc"]}, rate_hz=100.0, allow_nonfinite=False)
+    rec = read_imu({"gyr": d["gyr"], "acc": d["acc"]}, rate_hz=100.0)
+    assert np.isnan(rec.gyr[7, 1])

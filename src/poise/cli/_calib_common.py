@@ -52,10 +52,11 @@ NOFIG = click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
 
 
 def read_log(path: Path) -> ImuLog:
-    from poise.io.imu_csv import read_imu_csv
+    """The log in SI units (any format of :func:`poise.io.read_imu`); every sample must be
+    finite (a calibration needs them all)."""
+    from poise.io.read import read_imu
 
-    """The log in SI units; every sample must be finite (a calibration needs them all)."""
-    return read_imu_csv(path, require=(), allow_nonfinite=False)
+    return read_imu(path, require=(), allow_nonfinite=False)
 
 
 def load_output(path: Path, log_path: Path) -> ImuCalibration:

@@ -28,6 +28,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from poise.errors import PoiseError
 from poise.io.recording import ImuRecording
 
@@ -175,6 +177,15 @@ def read_imu(
         )
     for s in require:
         rec.get(s)
+    if not allow_nonfinite and rec.source.get("format") != "imu-csv":  # the CSV reader names lines
+        for s, a in rec.sensors.items():
+            bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
+            if bad.size:
+                raise PoiseError(
+                    f"{rec.source.get('path', 'the recording')}: {s} has a missing or non-finite "
+                    f"value at sample {bad[0]} ({bad.size} such sample(s)); this procedure needs "
+                    "every sample"
+                )
     if check_units and rec.source.get("format") != "broad":
         from poise.io.imu_csv import warn_units
 
