@@ -12,7 +12,7 @@ residual check of the algebraic Riccati equation (4.46) on the result.
 
 **Thesis slips corrected.** (4.43) differentiates ``2xᵀPBu + uᵀRu`` as ``2uᵀR + xᵀPB``;
 the derivative is ``2uᵀR + 2xᵀPB``, which is what makes (4.44) ``u = −R⁻¹BᵀPx`` right.
-After (4.37) ``Q`` need not be positive definite: positive *semi*definite suffices, provided
+After (4.37) ``Q`` need not be positive definite: positive *semi-definite* suffices, provided
 no mode on the stability boundary is hidden from it (checked here).
 """
 

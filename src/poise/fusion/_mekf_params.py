@@ -49,7 +49,7 @@ class MekfParams:
         Equivalent white noise density of the low-passed gravity direction in rad/√Hz
         (default 0.015 ≈ 0.5° correlated over 3 s).
     acc_reject : float
-        |‖f_lp‖ − g| in m/s² above which the tilt update is skipped: a sustained acceleration
+        ``|‖f_lp‖ − g|`` in m/s² above which the tilt update is skipped: a sustained acceleration
         the low-pass did not average out (default 0.5; a vertical one, or ≈ 3 m/s² horizontally).
     acc_min_norm : float
         ‖a‖ in m/s² below which a sample is invalid (zero or free fall; default 1.0).

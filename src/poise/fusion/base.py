@@ -112,7 +112,7 @@ MAX_SPECIFIC_FORCE = 1e5
 #: interface accepts any consistent unit). 10¹² is 1,000 T in nT (the finest unit in use: the
 #: Earth's field is 25,000–65,000 nT; the strongest magnets reach a few T), so no real sample in
 #: nT, µT, mG, G, T or raw counts comes near it, while the MEKF's hard-iron fit, which sums
-#: |m|⁴ (≤ 1e49), stays far from overflow. Beyond it a finite sample is invalid, like NaN.
+#: ‖m‖⁴ (≤ 1e49), stays far from overflow. Beyond it a finite sample is invalid, like NaN.
 MAX_MAG_FIELD = 1e12
 
 
@@ -302,6 +302,13 @@ class AttitudeFilter(ABC, Generic[P, S]):
             Time in s since the previous sample (finite, > 0); default the constructor's
             period.
 
+        Returns
+        -------
+        ndarray, shape (4,)
+            The orientation after the sample.
+
+        Notes
+        -----
         A sensor's sample with a NaN/Inf component or one beyond its bound
         (:data:`MAX_GYR_RATE`, :data:`MAX_SPECIFIC_FORCE`, :data:`MAX_MAG_FIELD`) is invalid
         (module docstring).

@@ -80,7 +80,7 @@ Array = NDArray[np.float64]
 
 #: The thesis's complementary gain c (5.2: "97 % of the measurement comes from the gyroscope").
 THESIS_GAIN = 0.97
-#: |ω| in rad/s above which a gyroscope is suspected to be in °/s (35 rad/s ≈ 2000 °/s, the
+#: ``|ω|`` in rad/s above which a gyroscope is suspected to be in °/s (35 rad/s ≈ 2000 °/s, the
 #: largest common MEMS full scale): :data:`poise._gyro_units.GYRO_PEAK_LIMIT`.
 GYRO_DEGREES_THRESHOLD = GYRO_PEAK_LIMIT
 

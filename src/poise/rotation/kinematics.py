@@ -12,7 +12,7 @@ With ``q`` (and ``R``) mapping body vectors to the Earth frame, the kinematics a
 .. math:: \dot R = R\,[\omega\times] \quad (3.18), \qquad
           \dot q = \tfrac12\, q \otimes (0, \omega) \quad (3.20, \text{corrected}).
 
-The thesis's (3.20) omits the factor ½ (with it, a constant rate ω turns the body by |ω|t, as
+The thesis's (3.20) omits the factor ½ (with it, a constant rate ω turns the body by ``|ω| t``, as
 it must). Five methods, in increasing faithfulness (:class:`IntegrationMethod`):
 
 - naive Euler (3.11): the Euler angles advance by ``dt·ω`` — wrong unless one axis turns;

@@ -44,6 +44,7 @@ Consumer preset (InvenSense MPU-6050 / MPU-9250 datasheets, typical values)
 * Bias instability and random walk are not specified by InvenSense; the preset uses values
   typical of Allan-deviation studies of these parts (gyro bias instability ≈ 0.005 °/s ≈ 18 °/h,
   rate random walk ≈ 0.0005 °/s/√s).
+
 The fixed deterministic errors of the consumer preset (bias, scale, misalignment) are
 representative picks inside the datasheet tolerances, so tests can recover known numbers.
 """

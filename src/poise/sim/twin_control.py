@@ -77,7 +77,7 @@ ESTIMATE_NAMES = ("theta", "theta_dot", "wheel_speed", "theta_acc", "gyro_bias")
 
 
 def dual_accel_angle_std(mu: float) -> float:
-    """At-rest σ (rad) of the dual-accelerometer tilt: √0.1442 ° · √(1 + μ²)/|1 − μ|.
+    """At-rest σ (rad) of the dual-accelerometer tilt: √0.1442 ° · ``√(1 + μ²)/|1 − μ|``.
 
     The thesis's at-rest variance of one accelerometer angle (5.3) times the noise
     amplification of the dual-accelerometer combination (5.5), for equal, independent noise
