@@ -57,11 +57,8 @@ def make_log(path: Path, rows: int) -> None:
     for s, u, mean in (("gyr", "rad_s", 0.0), ("acc", "m_s2", 3.0), ("mag", "uT", 20.0)):
         for a in "xyz":
             v = rng.normal(mean, 1.0, rows).round(6)
-            if s == "mag":
-                arr = pa.array(v, mask=(np.arange(rows) % 4) != 0)
-            else:
-                arr = pa.array(v)
-            cols[f"{s}_{a}_{u}"] = arr
+            mask = (np.arange(rows) % 4) != 0 if s == "mag" else None  # a 50 Hz magnetometer
+            cols[f"{s}_{a}_{u}"] = pa.array(v, mask=mask)
     table = pa.table(cols)
     pacsv.write_csv(table, path, write_options=pacsv.WriteOptions(quoting_style="none"))
 
