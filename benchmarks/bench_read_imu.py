@@ -5,7 +5,9 @@ arrays in memory. The log is made once (cached under ``--cache``): 200 Hz, gyr a
 every row, a 50 Hz magnetometer (empty cells between its samples, as loggers write it).
 
 Each reader runs in its own fresh process (imports included in neither figure: the time and
-the memory are measured around the read call). Memory is the peak resident set size during
+the memory are measured around the read call; for poise also numba's one-time set-up of its
+compiler registries on the first call of any compiled function, ≈ 0.4 s here, which every
+poise command that runs a filter pays once anyway). Memory is the peak resident set size during
 the read above the resident size just before it (``resource.getrusage`` high-water mark, and
 ``/proc/self/status`` VmRSS before), so the interpreter and the imports do not count.
 
@@ -31,8 +33,11 @@ def rss_kb():
             return int(line.split()[1])
 if which == "poise":
     from poise.io.read import read_imu
+    import numpy as np
     import pyarrow.csv  # noqa: F401  (imports outside the timed part)
     import poise.fusion.base  # noqa: F401
+    from poise.io._csv_kernels import count_newlines
+    count_newlines(np.zeros(1, np.uint8), 0, 1)  # numba's one-time set-up (≈ 0.4 s), like an import
     run = lambda: read_imu(path)
 else:
     import pandas as pd

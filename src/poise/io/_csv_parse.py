@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import io
 import math
+import os
 import re
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -247,6 +249,107 @@ def _float_values(arr: Any) -> Array:
     return out
 
 
+#: Bytes read per chunk by the kernel path (the memory above the arrays while reading).
+CHUNK_BYTES = 1 << 24
+
+
+def _read_kernel(
+    path: Path,
+    hdr: HeaderInfo,
+    ncol: int,
+    groups: list[list[int]],
+    progress: Callable[[int], None] | None,
+) -> Table | None:
+    """The numba path (:mod:`poise.io._csv_kernels`); None when the file needs another one."""
+    from poise.io import _csv_kernels as K
+
+    fields = [i for g in groups for i in g]
+    if len(groups) > 8 or len(set(fields)) != len(fields) or len(hdr.delimiter) != 1:
+        return None
+    nlines = _count_lines(path, hdr.offset)
+    blocks = [np.empty((nlines, len(g)), dtype=np.float64) for g in groups]
+    col_block = np.full(ncol, -1, dtype=np.int64)
+    col_axis = np.zeros(ncol, dtype=np.int64)
+    for b, g in enumerate(groups):
+        for a, i in enumerate(g):
+            col_block[i], col_axis[i] = b, a
+    if not blocks:
+        return None
+    pad = [np.empty((0, 1))] * (8 - len(blocks))  # unused destinations
+    args = [*blocks, *pad]
+    delim = ord(hdr.delimiter)
+    dec = ord(",") if hdr.delimiter != "," else ord(".")
+    buf = np.empty(CHUNK_BYTES, dtype=np.uint8)
+    carry = 0
+    row = 0
+    threads = max(1, min(_THREADS, os.cpu_count() or 1))
+    with open(path, "rb") as f, ThreadPoolExecutor(threads) as pool:
+        f.seek(hdr.offset)
+        while True:
+            if carry == len(buf):  # one line longer than the buffer
+                buf = np.concatenate([buf, np.empty(len(buf), dtype=np.uint8)])
+            got = f.readinto(memoryview(buf)[carry:])
+            total = carry + (got or 0)
+            eof = not got
+            end = total if eof else K.last_newline(buf, total) + 1
+            if end <= 0 and not eof:
+                carry = total
+                continue
+            fmt = (delim, dec, ncol, hdr.trailing, col_block, col_axis)
+            rows = _parse_parallel(K, pool, threads, buf, end, row, fmt, args)
+            if rows < 0:
+                return None
+            row += rows
+            if progress is not None:
+                progress(row)
+            if eof:
+                break
+            carry = total - end
+            buf[:carry] = buf[end:total].copy()
+    lines: Sequence[int] = range(hdr.next_line, hdr.next_line + row)
+    return Table([b[:row] for b in blocks], row, lines, [], True)
+
+
+#: Threads of the kernel path (the kernel releases the GIL; each parses part of a chunk).
+_THREADS = 2
+
+
+def _parse_parallel(
+    K: Any,
+    pool: ThreadPoolExecutor,
+    n: int,
+    buf: NDArray[np.uint8],
+    end: int,
+    row: int,
+    fmt: tuple[Any, ...],
+    args: list[Array],
+) -> int:
+    """Parse ``buf[:end]`` in ``n`` pieces split at newlines, one per thread of ``pool``.
+
+    Returns the rows parsed, or -1 when the kernel gave up (the caller takes another path).
+    """
+    cuts = [0]
+    for k in range(1, n):
+        c = K.last_newline(buf, max(cuts[-1], (end * k) // n)) + 1
+        cuts.append(max(c, cuts[-1]))
+    cuts.append(end)
+    starts = [row]
+    for a, b in zip(cuts[:-2], cuts[1:-1], strict=True):
+        starts.append(starts[-1] + K.count_newlines(buf, a, b))
+    futs = [
+        pool.submit(K.parse_rows, buf[a:b], b - a, *fmt, r0, *args)
+        for a, b, r0 in zip(cuts[:-1], cuts[1:], starts, strict=True)
+        if b > a
+    ]
+    total = 0
+    for fut, r0, nxt in zip(futs, starts, [*starts[1:], None], strict=False):
+        rows, status, _pos = fut.result()
+        if status != K.OK or (nxt is not None and r0 + rows != nxt):
+            return -1
+        total += rows
+    return total
+
+
 def _data_line_numbers(path: Path, offset: int, start: int, n: int) -> NDArray[np.int64]:
     """Line numbers of the non-blank lines after ``offset`` (the first being line ``start``)."""
     out = np.empty(n, dtype=np.int64)
@@ -368,7 +471,9 @@ def read_columns(
     Table
         Empty cells and ``nan`` are NaN; ``inf`` is kept (the filters flag it).
     """
-    table = _read_fast(path, hdr, ncol, groups, progress)
+    table = _read_kernel(path, hdr, ncol, groups, progress)
+    if table is None:  # blank or comment lines between the rows, or an unusual cell
+        table = _read_fast(path, hdr, ncol, groups, progress)
     if table is None and hdr.delimiter != ",":  # a decimal comma throughout
         table = _read_fast(path, hdr, ncol, groups, progress, decimal_point=",")
     if table is None:
