@@ -446,4 +446,3 @@ class ThetaBiasKF:
     def reset(self) -> None:
         """Back to the state right after construction."""
         self._state = self._initial_state()
-
