@@ -252,3 +252,15 @@ def test_writer_checks_its_input(tmp_path: Path, rng: np.random.Generator) -> No
     with pytest.raises(ValueError, match="at least one sensor"):
         write_imu_csv(tmp_path / "w.csv", np.arange(10))
     assert not (tmp_path / "w.csv").exists()
+
+
+def test_writer_keeps_the_mode_and_leaves_no_temporary_file(tmp_path: Path) -> None:
+    import os
+    import stat
+
+    p = tmp_path / "log.csv"
+    p.write_text("old\n")
+    os.chmod(p, 0o640)
+    write_imu_csv(p, [0.0, 0.01], gyr=np.zeros((2, 3)), acc=np.zeros((2, 3)))
+    assert stat.S_IMODE(p.stat().st_mode) == 0o640
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["log.csv"]

@@ -16,11 +16,8 @@ NaN (the filters flag those samples; a missing magnetometer sample is an empty c
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
 import re
-import tempfile
 import warnings
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -32,6 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from poise._gyro_units import warn_gyro_units
 from poise.conventions import GRAVITY
 from poise.errors import InputShapeError, PoiseError
+from poise.io._atomic import atomic_write
 from poise.io._csv_parse import HeaderInfo, find_header, read_columns
 from poise.io._timing import JITTER_WARN, TimestampGapWarning, resolve_timing
 from poise.io.recording import SENSORS, ImuRecording
@@ -437,21 +435,7 @@ def write_imu_csv(
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     head = "".join(f"# {c}\n" for c in comment.splitlines()) if comment else ""
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-    try:
-        with os.fdopen(fd, "w", newline="") as f:
-            f.write(head)
-            np.savetxt(
-                f,
-                np.hstack(cols),
-                delimiter=",",
-                header=",".join(header),
-                comments="",
-                fmt=fmt,
-            )
-        os.replace(tmp, p)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+    with atomic_write(p, "w", newline="") as f:  # mode kept, nothing left on a signal
+        f.write(head)
+        np.savetxt(f, np.hstack(cols), delimiter=",", header=",".join(header), comments="", fmt=fmt)
     return p

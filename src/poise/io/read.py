@@ -6,7 +6,7 @@ Which reader a source needs is decided here, once, for every command and for the
 ======================================  ==================================================
 source                                  reader
 ======================================  ==================================================
-:class:`ImuRecording`                   returned as it is (``rate_hz`` applied)
+:class:`ImuRecording`                   returned as it is
 pandas ``DataFrame``                    :func:`poise.io.frames.from_dataframe`
 mapping of arrays (``gyr``, ``acc``…)   :func:`poise.io.frames.from_arrays`
 ``.mat`` / ``.hdf5`` / ``.h5``          BROAD trial (:mod:`poise.io.broad`)
