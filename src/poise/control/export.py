@@ -85,7 +85,9 @@ def to_json(data: Mapping[str, Any], path: str | Path | None = None) -> str:
     """
     text = json.dumps(to_jsonable(data), indent=2, allow_nan=False) + "\n"
     if path is not None:
-        Path(path).write_text(text, encoding="utf-8")
+        from poise.io._atomic import atomic_write_text
+
+        atomic_write_text(path, text)  # complete or not at all; the file's mode kept
     return text
 
 
@@ -221,5 +223,7 @@ def write_c_header(path: str | Path, arrays: Mapping[str, ArrayLike], **kwargs: 
             f"accepted: {', '.join(sorted(_C_HEADER_KEYS))}"
         )
     text = c_header(arrays, **kwargs)
-    Path(path).write_text(text, encoding="utf-8")
+    from poise.io._atomic import atomic_write_text
+
+    atomic_write_text(path, text)  # complete or not at all; the file's mode kept
     return text
