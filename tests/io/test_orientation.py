@@ -38,8 +38,12 @@ def test_round_trip_with_meta_flags_and_bias(
         meta=meta,
     )
     tab = read_orientation(p)
-    np.testing.assert_array_equal(tab.quat, q)  # full precision, also in the CSV
-    np.testing.assert_array_equal(tab.t, t)
+    if suffix == ".parquet":  # exact
+        np.testing.assert_array_equal(tab.quat, q)
+        np.testing.assert_array_equal(tab.t, t)
+    else:  # 9 decimals
+        np.testing.assert_allclose(tab.quat, q, rtol=0, atol=5.1e-10)
+        np.testing.assert_allclose(tab.t, t, rtol=0, atol=5.1e-10)
     assert list(tab.extra) == [
         "flag_gap",
         "flag_rest",
@@ -49,7 +53,7 @@ def test_round_trip_with_meta_flags_and_bias(
         "cov_xx",
     ]
     assert tab.extra["flag_gap"][7] == 1 and tab.extra["flag_gap"].sum() == 1
-    np.testing.assert_array_equal(tab.extra["bias_y_rad_s"], bias[:, 1])
+    np.testing.assert_allclose(tab.extra["bias_y_rad_s"], bias[:, 1], rtol=5.1e-7, atol=0)
     assert read_orientation_meta(p) == meta
 
 
@@ -69,3 +73,33 @@ def test_bad_shapes(tmp_path: Path, rng: np.random.Generator) -> None:
         write_orientation(tmp_path / "o.csv", np.arange(3), q, flags={"gap": [1, 0]})
     with pytest.raises(FileNotFoundError, match="directory"):
         write_orientation(tmp_path / "no" / "o.csv", np.arange(3), q)
+
+
+def test_format_kernel_matches_printf(rng: np.random.Generator) -> None:
+    from poise.io import _format_kernels as F
+
+    vals = np.concatenate(
+        [
+            rng.normal(0, 1, 500),
+            rng.normal(0, 1e5, 100),
+            10.0 ** rng.uniform(-200, 200, 200) * rng.choice([-1, 1], 200),
+            [0.0, -0.0, 1.0, -1.0, 0.5, 1e-12, 123456789.123, np.nan, np.inf, -np.inf],
+        ]
+    )
+    cols = np.column_stack([vals, vals, vals, vals != 0])
+    style = np.array([F.FIXED, F.FIXED, F.SCI, F.FLAG])
+    dec = np.array([9, 0, 0, 0])
+    buf = np.empty(len(vals) * 4 * 32, dtype=np.uint8)
+    text = bytes(buf[: F.format_rows(cols, style, dec, buf)]).decode()
+    rows = [r.split(",") for r in text.splitlines()]
+    assert len(rows) == len(vals)
+    for v, (a, b, c, d) in zip(vals, rows, strict=True):
+        if not np.isfinite(v):
+            assert a == b == c == ("nan" if np.isnan(v) else ("inf" if v > 0 else "-inf"))
+            continue
+        if abs(v) * 1e9 < 9e18:
+            assert float(a) == pytest.approx(v, rel=0, abs=5.1e-10)
+            assert len(a.split(".")[1]) == 9
+        assert float(c) == pytest.approx(float(f"{v:.6e}"), rel=1e-15)  # same 7 digits
+        assert len(c.split("e")[0].split(".")[1]) == 6
+        assert d == ("1" if v != 0 else "0")

@@ -11,8 +11,11 @@ pitch_deg, yaw_deg`` (the layout of :mod:`poise.io.orientation_csv`) — followe
 What produced the file goes in front of the data: in a CSV as ``#`` comment lines, the first
 ``# poise orientation`` and one ``# meta: {...}`` line of JSON (poise version, filter,
 parameters, frame, input, sample count, rate); in Parquet as the schema's ``poise`` metadata.
-The format follows the suffix (``.parquet`` or anything else for CSV). Both are written
-atomically (:mod:`poise.io._atomic`) and read back by :func:`read_orientation`.
+The format follows the suffix (``.parquet`` or anything else for CSV). The CSV's numbers are
+formatted by a compiled kernel (:mod:`poise.io._format_kernels`; 5M rows in seconds, not
+minutes): ``t`` and the quaternion with 9 decimals (as the CSV always had), the angles with 6,
+flags as 0/1, the other columns as ``%.6e``; Parquet keeps every value exactly. Both are
+written atomically (:mod:`poise.io._atomic`) and read back by :func:`read_orientation`.
 """
 
 from __future__ import annotations
@@ -131,7 +134,56 @@ def write_orientation(
         raise FileNotFoundError(f"output directory does not exist: {p.parent}")
     cols = _columns(t, quat, flags, bias, extra)
     meta_json = json.dumps(json_safe(dict(meta or {})), separators=(",", ":"))
+    if p.suffix.lower() == ".parquet":
+        _write_parquet(p, cols, meta_json)
+        return p
+    with atomic_write(p, "wb") as f:
+        f.write(f"{_MAGIC}\n# meta: {meta_json}\n{','.join(cols)}\n".encode())
+        _write_csv_rows(f, cols)
+    return p
+
+
+#: Decimals of the fixed-point columns of the CSV (the rest: flags 0/1, ``%.6e``).
+_DECIMALS = {"t": 9, "qw": 9, "qx": 9, "qy": 9, "qz": 9}
+_ROWS_PER_BLOCK = 1 << 16
+
+
+def _write_csv_rows(f: Any, cols: dict[str, NDArray[Any]]) -> None:
+    """The data rows, formatted by :func:`poise.io._format_kernels.format_rows` in blocks.
+
+    ``t`` and the quaternion with 9 decimals, the angles with 6, flags as 0/1, every other
+    column (bias, covariance, offsets) as ``%.6e``.
+    """
+    from poise.io import _format_kernels as F
+
+    names = list(cols)
+    style = np.array(
+        [
+            F.FLAG
+            if n.startswith("flag_")
+            else F.FIXED
+            if n in _DECIMALS or n.endswith("_deg")
+            else F.SCI
+            for n in names
+        ],
+        dtype=np.int64,
+    )
+    decimals = np.array([_DECIMALS.get(n, 6) for n in names], dtype=np.int64)
+    n = len(cols["t"])
+    buf = np.empty(_ROWS_PER_BLOCK * len(names) * 32, dtype=np.uint8)
+    for a in range(0, n, _ROWS_PER_BLOCK):
+        b = min(a + _ROWS_PER_BLOCK, n)
+        block = np.empty((b - a, len(names)))
+        for j, v in enumerate(cols.values()):
+            block[:, j] = v[a:b]
+        m = F.format_rows(block, style, decimals, buf)
+        f.write(memoryview(buf)[:m])
+
+
+def _write_parquet(p: Path, cols: dict[str, NDArray[Any]], meta_json: str) -> None:
+    """The columns as Parquet, the provenance in the schema metadata ``poise``."""
     import pyarrow as pa
+    import pyarrow.parquet as pq
 
     # from the buffers: pa.table / pa.array on numpy import pandas (≈ 0.3 s of start-up)
     arrays = [
@@ -143,25 +195,9 @@ def write_orientation(
         for v in cols.values()
     ]
     table = pa.Table.from_arrays(arrays, names=list(cols))
-    if p.suffix.lower() == ".parquet":
-        import pyarrow.parquet as pq
-
-        table = table.replace_schema_metadata({"poise": meta_json})
-        with atomic_write(p, "wb") as f:
-            pq.write_table(table, f)
-        return p
-    import pyarrow.csv as pacsv
-
+    table = table.replace_schema_metadata({"poise": meta_json})
     with atomic_write(p, "wb") as f:
-        f.write(f"{_MAGIC}\n# meta: {meta_json}\n{','.join(cols)}\n".encode())
-        pacsv.write_csv(
-            table,
-            f,
-            write_options=pacsv.WriteOptions(
-                include_header=False, quoting_style="none", batch_size=1 << 16
-            ),
-        )
-    return p
+        pq.write_table(table, f)
 
 
 def read_orientation_meta(path: str | Path) -> dict[str, Any]:
