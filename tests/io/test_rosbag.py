@@ -121,9 +121,9 @@ def test_direct_decoding_matches_the_deserialiser(
     for kind in ("ros1", "ros2-mcap"):
         path = _bag(tmp_path / kind, kind, _topics(data, quat=data["quat"]))
         fast = read_rosbag(path)
-        monkeypatch.setattr(rosbag_mod._TopicBuffer, "BATCH", 7)
+        monkeypatch.setattr(rosbag_mod.TopicBuffer, "BATCH", 7)
         small = read_rosbag(path)
-        monkeypatch.setattr(rosbag_mod._TopicBuffer, "_decode", lambda *a: None)
+        monkeypatch.setattr(rosbag_mod.TopicBuffer, "_decode", lambda *a: None)
         slow = read_rosbag(path)
         monkeypatch.undo()
         for rec in (small, slow):
