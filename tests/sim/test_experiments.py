@@ -32,3 +32,16 @@ def test_reproducible_and_noise_matters() -> None:
     assert a.gyro_noisy[-1].total_rmse_deg == b.gyro_noisy[-1].total_rmse_deg
     assert a.gyro_noisy[-1].total_rmse_deg > a.gyro_ideal[-1].total_rmse_deg
     assert np.isfinite([r.total_rmse_deg for r in a.gyro_noisy]).all()
+
+
+def test_twin_demo_reports_progress() -> None:
+    from poise.sim.experiments import run_twin_demo
+
+    seen: list[tuple[int, int, str]] = []
+    run_twin_demo(
+        n_seeds=1, duration=1.5, capture=False, progress=lambda d, t, s: seen.append((d, t, s))
+    )
+    total = 2 * 2 + 3  # (pid, lqr) × (recovery, tap) + three estimators, one seed, no capture
+    assert [d for d, _, _ in seen] == list(range(1, total + 1))
+    assert {t for _, t, _ in seen} == {total}
+    assert seen[0][2].startswith("pid/") and seen[-1][2] == "adaptive seed 0"

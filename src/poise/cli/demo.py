@@ -273,11 +273,23 @@ def demo(
     stages = 2 if measurement else 1
     t0 = time.perf_counter()
     note(f"demo [1/{stages}]: simulating the twin: {n} seeds from {seed}, {dur:g} s runs …")
+    from poise.cli._progress import Progress
+
+    bar: Progress | None = None
+
+    def show(done: int, total: int, label: str) -> None:
+        nonlocal bar
+        if bar is None:
+            bar = Progress(total, "demo twin", unit=" steps")
+        bar.update(done, item=label)
+
     res = run_twin_demo(
         seed=seed, n_seeds=n, duration=dur, imu_rate_hz=rate_hz, tilt_deg=tilt_deg,
         tap_impulse=tap_mnms * 1e-3, estimator=estimator,
-        capture_resolution_deg=0.5 if quick else 0.1,
+        capture_resolution_deg=0.5 if quick else 0.1, progress=show,
     )  # fmt: skip
+    if bar is not None:
+        bar.close()
     echo_result(
         "\n\n".join(
             [

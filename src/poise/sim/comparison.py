@@ -27,7 +27,7 @@ error does to the balance.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
@@ -279,6 +279,7 @@ def compare_controllers(
     controllers: Sequence[str] = ("pid", "lqr"),
     capture: bool = True,
     capture_resolution_deg: float = 0.1,
+    step: Callable[[str], None] | None = None,
 ) -> tuple[list[Summary], dict[str, list[ClosedLoopTrajectory]]]:
     """PID against LQR on the twin: a :class:`Summary` per (controller, scenario).
 
@@ -294,6 +295,9 @@ def compare_controllers(
         Also find each controller's capture region (seed ``seeds[0]``); it is stored on the
         controller's first summary.
     capture_resolution_deg : float, default 0.1
+    step : callable, optional
+        Called with a label after each run and each capture search (for progress):
+        ``len(controllers) · (len(scenarios) · len(seeds) + capture)`` calls in all.
 
     Returns
     -------
@@ -308,13 +312,19 @@ def compare_controllers(
     for c in controllers:
         first = True
         for sc in scenarios:
-            runs = [twin.run(sc, int(s), controller=c) for s in seeds]
+            runs = []
+            for s in seeds:
+                runs.append(twin.run(sc, int(s), controller=c))
+                if step is not None:
+                    step(f"{c}/{sc.name} seed {int(s)}")
             trajs[f"{c}/{sc.name}"] = runs
             summ = summarize(c, sc, [run_metrics(r, sc) for r in runs])
             if capture and first:
                 ang, _ = capture_angle(twin, c, seed=int(seeds[0]),
                                        resolution_deg=capture_resolution_deg)  # fmt: skip
                 summ = replace(summ, capture_deg=math.degrees(ang))
+                if step is not None:
+                    step(f"{c} capture region")
             first = False
             out.append(summ)
     return out, trajs
@@ -327,6 +337,7 @@ def compare_estimators(
     *,
     estimators: Sequence[str] = ("kalman", "complementary", "adaptive"),
     controller: str = "lqr",
+    step: Callable[[str], None] | None = None,
 ) -> tuple[list[Summary], dict[str, list[ClosedLoopTrajectory]]]:
     """Each estimator in the loop with ``controller``: estimation error and balance.
 
@@ -342,6 +353,8 @@ def compare_estimators(
         Each one of :data:`~poise.sim.twin_control.ESTIMATORS`.
     controller : str, default "lqr"
         One of :data:`~poise.sim.twin_control.CONTROLLERS`.
+    step : callable, optional
+        Called with a label after each run (for progress).
 
     Returns
     -------
@@ -359,7 +372,11 @@ def compare_estimators(
         raise ParameterError("compare_estimators needs at least one seed")
     out, trajs = [], {}
     for e in estimators:
-        runs = [twin.run(scenario, int(s), controller=controller, estimator=e) for s in seeds]
+        runs = []
+        for s in seeds:
+            runs.append(twin.run(scenario, int(s), controller=controller, estimator=e))
+            if step is not None:
+                step(f"{e} seed {int(s)}")
         trajs[e] = runs
         out.append(summarize(e, scenario, [run_metrics(r, scenario) for r in runs]))
     return out, trajs

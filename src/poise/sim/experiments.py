@@ -22,6 +22,7 @@ noise): it isolates the measurement and integration formulas; the twin uses the 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -248,6 +249,7 @@ def run_twin_demo(
     estimator: str = "kalman",
     capture: bool = True,
     capture_resolution_deg: float = 0.1,
+    progress: Callable[[int, int, str], None] | None = None,
 ) -> TwinDemoResult:
     """PID vs LQR and the estimators in the loop, on the twin of the thesis prototype.
 
@@ -269,16 +271,32 @@ def run_twin_demo(
     capture : bool, default True
         Compute each controller's capture region.
     capture_resolution_deg : float, default 0.1
+    progress : callable, optional
+        ``progress(done, total, label)`` after each twin run and capture search.
     """
     if n_seeds < 1:
         raise ValueError(f"n_seeds must be >= 1; got {n_seeds}")
     twin = DigitalTwin(TwinConfig(imu_rate_hz=imu_rate_hz, estimator=estimator))
     seeds = [seed + i for i in range(n_seeds)]
     scenarios = [recovery(tilt_deg, duration), tap(tap_impulse, 0.5, duration)]
+    n_ctrl, n_est = 2, 3  # compare_controllers' and compare_estimators' defaults
+    total = n_ctrl * (len(scenarios) * n_seeds + int(capture)) + n_est * n_seeds
+    done = [0]
+
+    def step(label: str) -> None:
+        done[0] += 1
+        if progress is not None:
+            progress(done[0], total, label)
+
     ctrl, ctrl_runs = compare_controllers(
-        twin, scenarios, seeds, capture=capture, capture_resolution_deg=capture_resolution_deg
+        twin,
+        scenarios,
+        seeds,
+        capture=capture,
+        capture_resolution_deg=capture_resolution_deg,
+        step=step,
     )
-    est, est_runs = compare_estimators(twin, scenarios[0], seeds)
+    est, est_runs = compare_estimators(twin, scenarios[0], seeds, step=step)
     runs = {k: v[0] for k, v in ctrl_runs.items()}
     runs.update({f"estimator:{k}": v[0] for k, v in est_runs.items()})
     desc = twin.describe()
