@@ -1,8 +1,11 @@
 """``poise fuse INPUT --filter NAME -o OUT.csv``: orientation from an IMU log.
 
-INPUT is a CSV IMU log (``docs/imu-csv.md``) or a BROAD trial (``.mat``/``.hdf5``). The output
-has one row per input sample: ``t, qw, qx, qy, qz, roll_deg, pitch_deg, yaw_deg``, the body →
-Earth orientation in ``--frame`` (ENU by default). With per-sample timestamps the filters
+INPUT is anything :func:`poise.io.read_imu` reads (``docs/formats.md``): a CSV IMU log, a
+BROAD trial, a ROS bag, a Parquet table, or any delimited file through ``--columns``. The
+output (:func:`poise.io.orientation.write_orientation`) has one row per input sample:
+``t, qw, qx, qy, qz, roll_deg, pitch_deg, yaw_deg``, the body → Earth orientation in
+``--frame`` (ENU by default), then the flags and the gyro bias, after a ``# meta:`` line
+saying what made it. With per-sample timestamps the filters
 integrate every sample over its own period ``t[k] - t[k-1]`` (the first over the median), so
 jitter costs no accuracy; a period above ``max_gap`` (5 median periods) is a gap: it is
 reported on stderr, the sample's rate is integrated over ``max_gap`` only and the sample is
@@ -301,7 +304,10 @@ _TIME = Number(ge=0, what="a finite time in s")
 )
 @click.option("--no-mag", is_flag=True, help="6-D: ignore the magnetometer.")
 @click.option(
-    "-o", "--output", type=click.Path(dir_okay=False, path_type=Path), help="Orientation CSV."
+    "-o",
+    "--output",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Orientation file: CSV, or Parquet for a .parquet name.",
 )
 @click.option(
     "--rate", type=_RATE, default=None, metavar="HZ", help="Sample rate in Hz [default: from t]."
@@ -383,9 +389,13 @@ def fuse(
     json_path: Path | None,
     list_params: bool,
 ) -> None:
-    """Estimate the orientation of every sample of INPUT (CSV IMU log or BROAD trial).
+    """Estimate the orientation of every sample of INPUT.
 
-    INPUT is not needed with --list-params.
+    INPUT is a CSV IMU log (docs/imu-csv.md), a BROAD trial (.mat, .hdf5), a ROS bag (.bag,
+    .mcap, .db3 or a ROS 2 bag directory), a .parquet table, or any delimited file read
+    through --columns (docs/formats.md). The output (CSV, or Parquet by its suffix) holds the
+    orientation, the flags and the gyro bias of every sample, and says what made it. INPUT is
+    not needed with --list-params.
     """
     from poise import __version__
     from poise.fusion.base import FLAG_NAMES
