@@ -25,6 +25,15 @@ class TopicBuffer:
     byte 4). A message that does not fit (e.g. big-endian CDR) goes through the ``rosbags``
     deserialiser, and so does the whole topic when the direct decoding of its first message
     disagrees with the deserialiser.
+
+    Parameters
+    ----------
+    kind : str
+        ``"imu"`` (``sensor_msgs/Imu``) or ``"mag"`` (``MagneticField``).
+    ros1 : bool
+        ROS 1 serialisation (else CDR, ROS 2).
+    deserialize : callable
+        ``deserialize(raw)`` → the message object (the ``rosbags`` typestore's).
     """
 
     BATCH = 4096
@@ -45,7 +54,15 @@ class TopicBuffer:
         self.size = 8 * (37 if kind == "imu" else 12)
 
     def add(self, raw: bytes | memoryview, recv_ns: int) -> None:
-        """Queue one serialised message received at ``recv_ns`` (decoded in :meth:`flush`)."""
+        """Queue one serialised message (decoded in :meth:`flush`).
+
+        Parameters
+        ----------
+        raw : bytes or memoryview
+            The serialised message.
+        recv_ns : int
+            The bag's receive time in ns.
+        """
         self.pending.append(raw)
         self.pending_recv.append(recv_ns)
         if len(self.pending) >= self.BATCH:
