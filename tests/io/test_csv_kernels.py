@@ -116,3 +116,15 @@ def test_comment_between_rows_keeps_line_numbers(tmp_path: Path, rng) -> None:  
     np.testing.assert_array_equal(rec.gyr, data[:, :3])
     # rows 0–48 on lines 2–50, the comment on line 51, row 49 on line 52
     assert rec.source["line_numbers"][48] == 50 and rec.source["line_numbers"][49] == 52
+
+
+def test_blocks_grow_when_the_row_estimate_is_short(
+    tmp_path: Path, rng: np.random.Generator, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Long lines first, short ones after: more rows than the first MB suggests."""
+    monkeypatch.setattr(_csv_parse, "CHUNK_BYTES", 4096)
+    monkeypatch.setattr(_csv_parse, "_row_estimate", lambda path, offset: 20)
+    data = _log(tmp_path / "g.csv", 3000, rng)
+    rec = read_imu(tmp_path / "g.csv")
+    np.testing.assert_array_equal(rec.gyr, data[:, :3])
+    assert len(rec) == 3000

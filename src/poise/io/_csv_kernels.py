@@ -43,7 +43,50 @@ def _lower(c: int) -> int:
 
 @njit(cache=True, inline="always")
 def _number(buf: NDArray[np.uint8], i: int, end: int, delim: int, dec: int) -> tuple[float, int]:
-    """Parse one field starting at ``i``; returns (value, index after it) or (0, -1) if bad."""
+    """Parse one field starting at ``i``; returns (value, index after it) or (0, -1) if bad.
+
+    The common form (``-12.345``: an optional minus, at most 18 digits, a point, nothing else
+    before the separator) takes a short path; anything else goes to :func:`_number_full`.
+    """
+    s0 = i
+    neg = False
+    if i < end and buf[i] == _MINUS:
+        neg = True
+        i += 1
+    mant = 0
+    s = i
+    while i < end and 48 <= buf[i] <= 57:
+        mant = mant * 10 + (buf[i] - 48)
+        i += 1
+    nd = i - s
+    exp10 = 0
+    if i < end and buf[i] == _DOT:
+        i += 1
+        f = i
+        while i < end and 48 <= buf[i] <= 57:
+            mant = mant * 10 + (buf[i] - 48)
+            i += 1
+        exp10 = f - i
+        nd += i - f
+    if (
+        nd == 0
+        or nd > 18
+        or exp10 < -22
+        or (i < end and buf[i] != delim and buf[i] != _NL and buf[i] != _CR)
+    ):
+        return _number_full(buf, s0, end, delim, dec)
+    v = float(mant)
+    if exp10 < 0:
+        v = v / _P10[-exp10]
+    return (-v if neg else v), i
+
+
+@njit(cache=True)
+def _number_full(
+    buf: NDArray[np.uint8], i: int, end: int, delim: int, dec: int
+) -> tuple[float, int]:
+    """Any field: spaces, a sign, digits, a decimal point or comma, an exponent, an empty
+    cell, ``nan``/``inf``; returns (value, index after it) or (0, -1) if bad."""
     while i < end and (buf[i] == _SP or buf[i] == _TAB) and buf[i] != delim:
         i += 1
     if i >= end or buf[i] == delim or buf[i] == _NL or buf[i] == _CR:

@@ -266,8 +266,8 @@ def _read_kernel(
     fields = [i for g in groups for i in g]
     if len(groups) > 8 or len(set(fields)) != len(fields) or len(hdr.delimiter) != 1:
         return None
-    nlines = _count_lines(path, hdr.offset)
-    blocks = [np.empty((nlines, len(g)), dtype=np.float64) for g in groups]
+    cap = _row_estimate(path, hdr.offset)
+    blocks = [np.empty((cap, len(g)), dtype=np.float64) for g in groups]
     col_block = np.full(ncol, -1, dtype=np.int64)
     col_axis = np.zeros(ncol, dtype=np.int64)
     for b, g in enumerate(groups):
@@ -297,6 +297,11 @@ def _read_kernel(
                 continue
             fmt = (delim, dec, ncol, hdr.trailing, col_block, col_axis)
             rows = _parse_parallel(K, pool, threads, buf, end, row, fmt, args)
+            while rows == _FULL:  # more rows than estimated: grow, parse the chunk again
+                cap = int(cap * 1.5) + K.count_newlines(buf, 0, end) + 2
+                blocks = [_grown(b, row, cap) for b in blocks]
+                args = [*blocks, *pad]
+                rows = _parse_parallel(K, pool, threads, buf, end, row, fmt, args)
             if rows < 0:
                 return None
             row += rows
@@ -326,28 +331,54 @@ def _parse_parallel(
 ) -> int:
     """Parse ``buf[:end]`` in ``n`` pieces split at newlines, one per thread of ``pool``.
 
-    Returns the rows parsed, or -1 when the kernel gave up (the caller takes another path).
+    Each piece's task first counts the newlines before its piece (in parallel with the other
+    pieces' parsing) to know its first row. Returns the rows parsed, :data:`_FULL` when the
+    blocks are too short, or -1 when the kernel gave up (the caller takes another path).
     """
     cuts = [0]
     for k in range(1, n):
         c = K.last_newline(buf, max(cuts[-1], (end * k) // n)) + 1
         cuts.append(max(c, cuts[-1]))
     cuts.append(end)
-    starts = [row]
-    for a, b in zip(cuts[:-2], cuts[1:-1], strict=True):
-        starts.append(starts[-1] + K.count_newlines(buf, a, b))
-    futs = [
-        pool.submit(K.parse_rows, buf[a:b], b - a, *fmt, r0, *args)
-        for a, b, r0 in zip(cuts[:-1], cuts[1:], starts, strict=True)
-        if b > a
-    ]
-    total = 0
-    for fut, r0, nxt in zip(futs, starts, [*starts[1:], None], strict=False):
-        rows, status, _pos = fut.result()
-        if status != K.OK or (nxt is not None and r0 + rows != nxt):
+
+    def task(a: int, b: int) -> tuple[int, int, int]:
+        r0 = row + (K.count_newlines(buf, 0, a) if a else 0)
+        rows, status, _pos = K.parse_rows(buf[a:b], b - a, *fmt, r0, *args)
+        return r0, rows, status
+
+    futs = [pool.submit(task, a, b) for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b > a]
+    total, nxt, full = 0, row, False
+    for fut in futs:
+        r0, rows, status = fut.result()
+        full = full or status == K.FULL
+        if (status != K.OK and status != K.FULL) or r0 != nxt:
             return -1
+        nxt = r0 + rows
         total += rows
-    return total
+    return _FULL if full else total
+
+
+_FULL = -2
+
+
+def _row_estimate(path: Path, offset: int) -> int:
+    """Rows to allocate for the data after ``offset``: its size over the mean line length of
+    its first 1 MB, plus 5 % (the blocks grow if it is short; untouched pages cost nothing)."""
+    size = path.stat().st_size - offset
+    with open(path, "rb") as f:
+        f.seek(offset)
+        head = f.read(1 << 20)
+    if not head:
+        return 16
+    lines = head.count(b"\n") or 1
+    return int(size / (len(head) / lines) * 1.05) + 16
+
+
+def _grown(block: Array, rows: int, cap: int) -> Array:
+    """``block`` with room for ``cap`` rows, its first ``rows`` kept."""
+    out = np.empty((cap, block.shape[1]), dtype=np.float64)
+    out[:rows] = block[:rows]
+    return out
 
 
 def _data_line_numbers(path: Path, offset: int, start: int, n: int) -> NDArray[np.int64]:

@@ -40,6 +40,7 @@ class Timing:
     jitter: float
     timestamps: bool
     note: str = ""
+    median_dt: float | None = None  # median of the periods of t (None: not computed)
 
 
 def _where(k: int, line_of: Callable[[int], str] | None) -> str:
@@ -152,7 +153,8 @@ def resolve_timing(
             TimestampGapWarning,
             stacklevel=3,
         )
-    jitter = float(1.4826 * np.median(np.abs(d - med)) / med)  # robust σ / median
+    sub = d[:: max(1, len(d) // 1_000_000)]  # a statistic for a warning: 1M periods suffice
+    jitter = float(1.4826 * np.median(np.abs(sub - med)) / med)  # robust σ / median
     if jitter > JITTER_WARN:
         warnings.warn(
             f"{name}: the sample period jitters by {100 * jitter:.3g} % (robust std / median "
@@ -161,7 +163,7 @@ def resolve_timing(
             stacklevel=3,
         )
     nominal = float(rate_hz) if rate_hz is not None else 1.0 / med
-    return Timing(t, nominal, gaps, jitter, True)
+    return Timing(t, nominal, gaps, jitter, True, median_dt=med)
 
 
 def _significant_digits(x: float) -> int | None:

@@ -283,6 +283,7 @@ def read_delimited(
         "skipped_lines": table.skipped,
         "gaps": timing.gaps,
         "jitter": timing.jitter,
+        "median_dt": timing.median_dt,
         "timestamps": timing.timestamps,
         "line_numbers": lines,
     }

@@ -102,6 +102,7 @@ def from_arrays(
         "format": "arrays",
         "gaps": timing.gaps,
         "jitter": timing.jitter,
+        "median_dt": timing.median_dt,
         "timestamps": timing.timestamps,
     }
     return ImuRecording(
@@ -173,6 +174,7 @@ def _table_recording(
         "format": fmt,
         "gaps": timing.gaps,
         "jitter": timing.jitter,
+        "median_dt": timing.median_dt,
         "timestamps": timing.timestamps,
         "columns": [str(c) for c in names],
     }

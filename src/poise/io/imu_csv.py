@@ -309,6 +309,7 @@ def read_imu_csv(
         "skipped_lines": skipped,
         "gaps": timing.gaps,
         "jitter": timing.jitter,
+        "median_dt": timing.median_dt,
         "timestamps": timing.timestamps,
         "line_numbers": lines,
     }

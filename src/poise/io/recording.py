@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -133,23 +134,31 @@ class ImuRecording:
         """True when ``t`` comes from the source (not made up from the rate)."""
         return bool(self.source.get("timestamps", True))
 
-    @property
+    @cached_property
     def dt(self) -> Array:
-        """Per-sample period in s, shape (N,): ``dt[k] = t[k] - t[k-1]``, ``dt[0]`` = median."""
+        """Per-sample period in s, shape (N,): ``dt[k] = t[k] - t[k-1]``, ``dt[0]`` = median.
+
+        Computed once (the recording is immutable); treat it as read-only.
+        """
         if len(self.t) < 2:
             return np.full(len(self.t), 1.0 / self.rate_hz)
-        d = np.diff(self.t)
-        return np.concatenate(([float(np.median(d))], d))
+        out = np.empty(len(self.t))
+        np.subtract(self.t[1:], self.t[:-1], out=out[1:])
+        out[0] = self.median_dt
+        return out
 
     @property
     def periods(self) -> Array | None:
         """Per-sample periods for a filter's ``run(dt=...)``, or None without timestamps."""
         return self.dt if self.has_timestamps else None
 
-    @property
+    @cached_property
     def median_dt(self) -> float:
-        """Median sample period in s."""
-        return float(np.median(np.diff(self.t))) if len(self.t) > 1 else 1.0 / self.rate_hz
+        """Median sample period in s (computed once)."""
+        if len(self.t) < 2:
+            return 1.0 / self.rate_hz
+        med = self.source.get("median_dt")  # the reader's timing rules computed it
+        return float(med) if med is not None else float(np.median(np.diff(self.t)))
 
     @property
     def duration(self) -> float:
@@ -190,7 +199,7 @@ class ImuRecording:
             t=self.t[sl],
             ref_quat=None if self.ref_quat is None else self.ref_quat[sl],
             extra={k: v[sl] for k, v in self.extra.items()},
-            source={**self.source, "gaps": gaps},
+            source={**{k: v for k, v in self.source.items() if k != "median_dt"}, "gaps": gaps},
             **arrays,
         )
 

@@ -339,6 +339,7 @@ def _to_recording(
         "timestamps": timing.timestamps,
         "gaps": timing.gaps,
         "jitter": timing.jitter,
+        "median_dt": timing.median_dt,
         "messages": messages,
         "topics": raw["topics"],
         "out_of_order": out_of_order,
