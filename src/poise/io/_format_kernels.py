@@ -23,6 +23,7 @@ __all__ = ["format_rows", "FIXED", "FLAG", "SCI"]
 FIXED, FLAG, SCI = 0, 1, 2
 
 _P10 = np.array([10**k for k in range(19)], dtype=np.int64)
+_F10 = np.array([10.0**k for k in range(19)])
 
 
 @njit(cache=True, inline="always")
@@ -84,10 +85,10 @@ def _put_fixed(out: NDArray[np.uint8], p: int, v: float, d: int) -> int:
     """``v`` as ``%.{d}f``; values too large for the fixed form go scientific."""
     if v != v or v == math.inf or v == -math.inf:
         return _put_word(out, p, v)
-    a = abs(v)
-    if a * 10.0**d >= 9.0e18:
+    a = abs(v) * _F10[d]
+    if a >= 9.0e18:
         return _put_sci(out, p, v)
-    r = int(round(a * 10.0**d))
+    r = int(round(a))
     if v < 0 and r != 0:
         out[p] = 45
         p += 1

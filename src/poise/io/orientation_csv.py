@@ -67,14 +67,21 @@ def _euler_rpy_deg(quat: Array) -> Array:
     """[roll, pitch, yaw] in degrees; NaN rows (no estimate) stay NaN."""
     from poise.rotation import euler_from_quaternion
 
-    out = np.full((len(quat), 3), np.nan)
-    ok = np.all(np.isfinite(quat), axis=1)
-    norms = np.linalg.norm(quat[ok], axis=1)
-    ok_idx = np.flatnonzero(ok)[norms > 0]
-    if ok_idx.size:
-        q = quat[ok_idx] / np.linalg.norm(quat[ok_idx], axis=1, keepdims=True)
+    q = np.ascontiguousarray(quat, dtype=np.float64)
+    n2 = np.einsum("ij,ij->i", q, q)  # NaN for a row holding NaN/Inf
+    with np.errstate(invalid="ignore"):
+        good = n2 > 0.0
+        unit = bool(good.all()) and float(np.abs(n2 - 1.0).max()) <= 1e-12
+    if unit:  # a filter's output: every row a unit quaternion, no copies
         ypr, _gimbal = euler_from_quaternion(q, "ZYX", return_flags=True)
-        out[ok_idx] = np.degrees(ypr[:, ::-1])
+        out = ypr[:, ::-1]
+        return np.degrees(out, out=np.empty_like(out))
+    out = np.full((len(q), 3), np.nan)
+    idx = np.flatnonzero(good)
+    if idx.size:
+        qq = q[idx] / np.sqrt(n2[idx])[:, None]
+        ypr, _gimbal = euler_from_quaternion(qq, "ZYX", return_flags=True)
+        out[idx] = np.degrees(ypr[:, ::-1])
     return out
 
 
