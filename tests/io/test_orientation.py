@@ -103,3 +103,20 @@ def test_format_kernel_matches_printf(rng: np.random.Generator) -> None:
         assert float(c) == pytest.approx(float(f"{v:.6e}"), rel=1e-15)  # same 7 digits
         assert len(c.split("e")[0].split(".")[1]) == 6
         assert d == ("1" if v != 0 else "0")
+
+
+def test_csv_rows_in_many_blocks_stay_in_order(
+    tmp_path: Path, rng: np.random.Generator, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from poise.io import orientation
+
+    monkeypatch.setattr(orientation, "_ROWS_PER_BLOCK", 7)  # 15 blocks, two at a time
+    n = 101
+    q = _quats(rng, n)
+    p = write_orientation(
+        tmp_path / "o.csv", np.arange(n) * 0.01, q, flags={"gap": np.arange(n) % 3 == 0}
+    )
+    tab = read_orientation(p)
+    np.testing.assert_allclose(tab.t, np.arange(n) * 0.01, atol=5.1e-10)
+    np.testing.assert_allclose(tab.quat, q, atol=5.1e-10)
+    np.testing.assert_array_equal(tab.extra["flag_gap"], np.arange(n) % 3 == 0)

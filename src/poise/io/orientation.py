@@ -170,14 +170,27 @@ def _write_csv_rows(f: Any, cols: dict[str, NDArray[Any]]) -> None:
     )
     decimals = np.array([_DECIMALS.get(n, 6) for n in names], dtype=np.int64)
     n = len(cols["t"])
-    buf = np.empty(_ROWS_PER_BLOCK * len(names) * 32, dtype=np.uint8)
-    for a in range(0, n, _ROWS_PER_BLOCK):
+    bufs = [np.empty(_ROWS_PER_BLOCK * len(names) * 32, dtype=np.uint8) for _ in range(2)]
+
+    def fmt(a: int, buf: NDArray[np.uint8]) -> int:
         b = min(a + _ROWS_PER_BLOCK, n)
         block = np.empty((b - a, len(names)))
         for j, v in enumerate(cols.values()):
             block[:, j] = v[a:b]
-        m = F.format_rows(block, style, decimals, buf)
-        f.write(memoryview(buf)[:m])
+        return int(F.format_rows(block, style, decimals, buf))  # releases the GIL
+
+    starts = list(range(0, n, _ROWS_PER_BLOCK))
+    if len(starts) < 2:
+        for a in starts:
+            f.write(memoryview(bufs[0])[: fmt(a, bufs[0])])
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(2) as pool:  # two blocks at a time, written in order
+        for k in range(0, len(starts), 2):
+            futs = [pool.submit(fmt, a, bufs[i]) for i, a in enumerate(starts[k : k + 2])]
+            for i, fut in enumerate(futs):
+                f.write(memoryview(bufs[i])[: fut.result()])
 
 
 def _write_parquet(p: Path, cols: dict[str, NDArray[Any]], meta_json: str) -> None:
