@@ -358,3 +358,28 @@ def test_noise_json_and_quiet(rest_log: Path, tmp_path: Path) -> None:
     for name in ("noise-gyr-histogram.png", "noise-gyr-allan.png"):
         data = (tmp_path / "figs" / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+
+
+def test_gyro_from_another_tools_file_through_columns(tmp_path: Path) -> None:
+    """Issue 9: calibrate takes every input read_imu takes, e.g. a mapped semicolon file."""
+    m = _rest_turns_rest([([0, 1, 0], np.pi / 2)], None)
+    r = simulate_imu(m, thesis_prototype_imu(1), seed=5)
+    lines = ["time_ms;wx;wy;wz;ax;ay;az"]
+    for k in range(len(r.t)):
+        vals = [r.t[k] * 1e3, *np.degrees(r.gyr[k]), *(r.acc[k] / 9.80665)]
+        lines.append(";".join(f"{v:.9g}" for v in vals))
+    src = tmp_path / "other.txt"
+    src.write_text("\n".join(lines) + "\n")
+    ref = _log(tmp_path / "gyro.csv", r)
+    out_a, out_b = tmp_path / "a.json", tmp_path / "b.json"
+    code, out = run("calibrate", "gyro", str(ref), "-o", str(out_a), "--angle-deg", "90",
+                    "--no-figures")  # fmt: skip
+    assert code == 0, out
+    cmap = "t=time_ms[ms],gyr=wx+wy+wz[deg/s],acc=4:7[g]"
+    code, out = run("calibrate", "gyro", str(src), "-o", str(out_b), "--angle-deg", "90",
+                    "--no-figures", "--columns", cmap, "--delimiter", ";")  # fmt: skip
+    assert code == 0, out
+    a = json.loads(out_a.read_text())["sensors"]["gyr"]
+    b = json.loads(out_b.read_text())["sensors"]["gyr"]
+    np.testing.assert_allclose(b["bias"], a["bias"], rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(b["matrix"], a["matrix"], rtol=1e-6)

@@ -32,7 +32,36 @@ __all__ = [
 
 F = TypeVar("F", bound=Callable[..., Any])
 R2D = 180.0 / np.pi
-IN = click.argument("input_path", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+
+
+def _store_read_option(ctx: click.Context, param: click.Parameter, value: Any) -> Any:
+    """Keep a reading option (``--columns``, ``--delimiter``) for :func:`read_log`."""
+    ctx.meta.setdefault("poise_read", {})[param.name] = value
+    return value
+
+
+def IN(fn: F) -> F:  # noqa: N802 - used as a decorator beside OUT, FIG
+    """INPUT (any format of :func:`poise.io.read_imu`) with ``--columns`` and ``--delimiter``."""
+    fn = click.option(
+        "--delimiter",
+        default=None,
+        metavar="CHAR",
+        expose_value=False,
+        callback=_store_read_option,
+        help="Field separator of a text INPUT [default: guessed from the header].",
+    )(fn)
+    fn = click.option(
+        "--columns",
+        default=None,
+        metavar="MAP",
+        expose_value=False,
+        callback=_store_read_option,
+        help="Read any delimited file through a column map, e.g. "
+        "'t=0[ms],gyr=4:7[deg/s],acc=1:4[g]' (docs/formats.md).",
+    )(fn)
+    return click.argument("input_path", type=click.Path(exists=True, path_type=Path))(fn)
+
+
 OUT = click.option(
     "-o",
     "--output",
@@ -54,9 +83,18 @@ NOFIG = click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
 def read_log(path: Path) -> ImuLog:
     """The log in SI units (any format of :func:`poise.io.read_imu`); every sample must be
     finite (a calibration needs them all)."""
+    from poise.cli._common import delimiter_char
     from poise.io.read import read_imu
 
-    return read_imu(path, require=(), allow_nonfinite=False)
+    ctx = click.get_current_context(silent=True)
+    opts = ctx.meta.get("poise_read", {}) if ctx is not None else {}
+    return read_imu(
+        path,
+        require=(),
+        allow_nonfinite=False,
+        columns=opts.get("columns"),
+        delimiter=delimiter_char(opts.get("delimiter")),
+    )
 
 
 def load_output(path: Path, log_path: Path) -> ImuCalibration:

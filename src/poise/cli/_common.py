@@ -30,6 +30,7 @@ from poise.errors import PoiseError
 
 __all__ = [
     "CliError",
+    "delimiter_char",
     "PoiseCommand",
     "PoiseGroup",
     "Number",
@@ -404,3 +405,13 @@ def emit_json(json_path: Path | None, obj: Any, *, text: str | None = None) -> N
         return
     atomic_write_text(json_path, body)
     wrote(json_path)
+
+
+def delimiter_char(text: str | None) -> str | None:
+    """``--delimiter`` as one character (``\\t``, ``tab`` for TAB; ``space``), or None."""
+    if text is None:
+        return None
+    d = {"\\t": "\t", "tab": "\t", "TAB": "\t", "space": " "}.get(text, text)
+    if len(d) != 1:
+        raise click.BadParameter(f"must be one character; got {text!r}", param_hint="--delimiter")
+    return d

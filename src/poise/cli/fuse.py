@@ -34,6 +34,7 @@ from poise.cli._common import (
     Number,
     check_paths,
     check_writable,
+    delimiter_char,
     emit_json,
     is_quiet,
     json_option,
@@ -434,7 +435,7 @@ def fuse(
             skip_bad_rows=skip_bad_rows,
             max_gap=max_gap,
             columns=columns,
-            delimiter=_delimiter(delimiter),
+            delimiter=delimiter_char(delimiter),
             imu_topic=imu_topic,
             mag_topic=mag_topic,
         )
@@ -514,16 +515,6 @@ def fuse(
         "columns": _output_columns(output),
     }  # fmt: skip
     emit_json(json_path, summary)
-
-
-def _delimiter(text: str | None) -> str | None:
-    """``--delimiter`` as a character (``\\t`` and ``tab`` for TAB)."""
-    if text is None:
-        return None
-    d = {"\\t": "\t", "tab": "\t", "TAB": "\t", "space": " "}.get(text, text)
-    if len(d) != 1:
-        raise click.BadParameter(f"must be one character; got {text!r}", param_hint="--delimiter")
-    return d
 
 
 def _output_columns(path: Path) -> list[str]:
