@@ -255,9 +255,11 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
         if store:
             st_h[k] = hk
             st_q_prior[k, 0], st_q_prior[k, 1], st_q_prior[k, 2], st_q_prior[k, 3] = qt
+            c = 0  # the upper triangle, row by row (P is symmetric): 21 numbers
             for i in range(6):
-                for j in range(6):
-                    st_p_prior[k, i, j] = p[i, j]
+                for j in range(i, 6):
+                    st_p_prior[k, c] = p[i, j]
+                    c += 1
 
         # ---- accelerometer validity and rest detection ------------------------------------
         an = math.sqrt(ax * ax + ay * ay + az * az)
@@ -495,9 +497,11 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
             out_poff[k, 1] = pf[2]
             out_poff[k, 2] = pf[8]
         if store:
+            c = 0
             for i in range(6):
-                for j in range(6):
-                    st_p_post[k, i, j] = p[i, j]
+                for j in range(i, 6):
+                    st_p_post[k, c] = p[i, j]
+                    c += 1
     q[0], q[1], q[2], q[3] = qt
     b[0], b[1], b[2] = bt
     aux[A_S1], aux[A_S1 + 1], aux[A_S1 + 2] = s1

@@ -48,6 +48,17 @@ def _cholesky_solve(a, bm, lmat, out):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True)
+def _unpack(tri, out):  # noqa: ANN001, ANN202
+    """A symmetric 6×6 matrix from its upper triangle (21 numbers, row by row)."""
+    c = 0
+    for i in range(6):
+        for j in range(i, 6):
+            out[i, j] = tri[c]
+            out[j, i] = tri[c]
+            c += 1
+
+
+@njit(cache=True)
 def rts_backward_impl(  # noqa: ANN201
     h_steps,  # noqa: ANN001
     q_post,  # noqa: ANN001
@@ -83,29 +94,32 @@ def rts_backward_impl(  # noqa: ANN201
     ps_new = np.empty((6, 6))
     tmp = np.empty((6, 6))
     dlt = np.empty(6)
+    pk = np.empty((6, 6))  # P_{k|k}
+    pp = np.empty((6, 6))  # P_{k+1|k}
     for i in range(4):
         q_s[n - 1, i] = q_post[n - 1, i]
     for i in range(3):
         b_s[n - 1, i] = b_post[n - 1, i]
+    _unpack(p_post[n - 1], ps)
     for i in range(6):
-        for j in range(6):
-            ps[i, j] = p_post[n - 1, i, j]
         pdiag_s[n - 1, i] = ps[i, i]
     poff_s[n - 1, 0], poff_s[n - 1, 1], poff_s[n - 1, 2] = ps[0, 1], ps[0, 2], ps[1, 2]
     for k in range(n - 2, -1, -1):
         h = h_steps[k + 1]
         qp = q_prior[k + 1]
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(qp)
+        _unpack(p_post[k], pk)
+        _unpack(p_prior[k + 1], pp)
         # F P_post with F = [[I, −A], [0, I]], A = R(q⁻_{k+1}) h;  (F P_post)ᵀ = P_post Fᵀ
         for i in range(6):
             for j in range(6):
-                fp[i, j] = p_post[k, i, j]
+                fp[i, j] = pk[i, j]
         for j in range(6):
-            p3, p4, p5 = p_post[k, 3, j], p_post[k, 4, j], p_post[k, 5, j]
+            p3, p4, p5 = pk[3, j], pk[4, j], pk[5, j]
             fp[0, j] -= h * (r00 * p3 + r01 * p4 + r02 * p5)
             fp[1, j] -= h * (r10 * p3 + r11 * p4 + r12 * p5)
             fp[2, j] -= h * (r20 * p3 + r21 * p4 + r22 * p5)
-        ok = h >= 0.0 and _cholesky_solve(p_prior[k + 1], fp, lmat, ct)  # Cᵀ = P⁻¹ F P_post
+        ok = h >= 0.0 and _cholesky_solve(pp, fp, lmat, ct)  # Cᵀ = P⁻¹ F P_post
         sw, sx, sy, sz = q_s[k + 1, 0], q_s[k + 1, 1], q_s[k + 1, 2], q_s[k + 1, 3]
         ew, ex, ey, ez = qmul(sw, sx, sy, sz, qp[0], -qp[1], -qp[2], -qp[3])
         dlt[0], dlt[1], dlt[2] = qlog_rotvec(ew, ex, ey, ez)
@@ -138,7 +152,7 @@ def rts_backward_impl(  # noqa: ANN201
                 s = 0.0
                 if ok:
                     for m in range(6):
-                        s += ct[m, i] * (ps[m, j] - p_prior[k + 1, m, j])
+                        s += ct[m, i] * (ps[m, j] - pp[m, j])
                 tmp[i, j] = s
         for i in range(6):
             for j in range(i, 6):
@@ -146,7 +160,7 @@ def rts_backward_impl(  # noqa: ANN201
                 if ok:
                     for m in range(6):
                         s += tmp[i, m] * ct[m, j]
-                v = p_post[k, i, j] + s
+                v = pk[i, j] + s
                 ps_new[i, j] = v
                 ps_new[j, i] = v
         for i in range(6):

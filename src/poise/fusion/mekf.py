@@ -298,7 +298,8 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
         moff = np.empty((n if use_mag and (pdiag or store) else 0, 3))
         poff = np.empty((n if pdiag else 0, 3))
         ns = n if store else 0
-        st = (np.empty(ns), np.empty((ns, 4)), np.empty((ns, 6, 6)), np.empty((ns, 6, 6)))
+        # prior and posterior covariances as their upper triangles (21 of 36 numbers)
+        st = (np.empty(ns), np.empty((ns, 4)), np.empty((ns, 21)), np.empty((ns, 21)))
         s = self._state
         K.mekf_batch_impl(
             gyr, acc, m, use_mag, dt, self.dt, self.max_gap, self.gyr_hold_max,
@@ -331,7 +332,8 @@ class MekfSmoother(Mekf):
     the whole batch. The filter state afterwards is the forward filter's (the last sample's
     smoothed and filtered estimates agree), so a later batch continues from it; smoothing does
     not reach back across batches. :meth:`update` (one sample, no future) returns the forward
-    estimate. Memory: about 600 bytes per sample. :attr:`offline` is True.
+    estimate. Memory: about 400 bytes per sample (the covariances kept as upper triangles).
+    :attr:`offline` is True.
     """
 
     offline = True
