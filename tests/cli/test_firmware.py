@@ -211,3 +211,29 @@ def test_monitor_quiet_with_csv_prints_nothing(server, tmp_path: Path) -> None:
     assert r.stdout == "" and r.stderr == "" and len(list(csv.DictReader(out.open()))) == 2
     r = _run("monitor", server.path, "--count", 1, "--rate", "nan", "--reset-delay", 0)
     assert r.exit_code == 2 and "Invalid value for '--rate'" in r.output
+
+
+def test_monitor_skips_a_malformed_reply(server, tmp_path: Path) -> None:
+    """Issue 11: a CRC-valid STATE with an unknown mode byte printed a traceback."""
+    import struct
+
+    from poise.hardware.protocol import STATE_FMT, encode_frame
+
+    sent = []
+
+    def mangle(data: bytes) -> bytes:
+        sent.append(data)
+        if len(sent) == 2:  # the second reply: same length, mode byte 9, valid CRC
+            v = list(struct.unpack(STATE_FMT, data[3:-2]))
+            v[7] = 9
+            return encode_frame(MsgType.STATE, struct.pack(STATE_FMT, *v))
+        return data
+
+    server.mangle = mangle
+    out = tmp_path / "states.csv"
+    r = _run("monitor", server.path, "--count", 4, "--rate", 200, "--csv", out,
+             "--reset-delay", 0)  # fmt: skip
+    assert r.exit_code == 0, r.output
+    assert "skipped a reply: malformed STATE reply" in r.stderr and "mode byte 9" in r.stderr
+    assert "3 states read" in r.stderr and "1 corrupt or malformed reply skipped" in r.stderr
+    assert len(list(csv.DictReader(out.open()))) == 3

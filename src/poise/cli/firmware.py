@@ -278,7 +278,7 @@ _CSV_COLUMNS = (
 @click.argument("port")
 @click.option(
     "--count", type=click.IntRange(min=0), default=0, show_default=True,
-    help="States to read (0: until Ctrl-C).",
+    help="States to ask for (0: until Ctrl-C); a corrupt reply is skipped and counted.",
 )  # fmt: skip
 @click.option(
     "--rate", type=Number(ge=0.1, le=1000.0, what="a finite rate in Hz"), default=20.0,
@@ -317,11 +317,22 @@ def monitor_cmd(
             click.echo(f"{'t [s]':>8} {'seq':>6} {'theta':>9} {'rate':>9} {'bias':>8} "
                        f"{'theta_acc':>9} {'u [V]':>7} armed mode          flags")  # fmt: skip
             click.echo(f"{'':>8} {'':>6} {'[deg]':>9} {'[deg/s]':>9} {'[deg/s]':>8} {'[deg]':>9}")
+        from poise.hardware.device import DeviceError, DeviceTimeout
+
         t0 = time.monotonic()
-        n = 0
+        n = asked = bad = 0
         try:
-            while count == 0 or n < count:
-                st = dev.get_state()
+            while count == 0 or asked < count:
+                asked += 1
+                try:
+                    st = dev.get_state()
+                except DeviceTimeout:
+                    raise
+                except DeviceError as exc:  # a corrupt or malformed reply: say so, go on
+                    bad += 1
+                    progress(f"skipped a reply: {exc}")
+                    time.sleep(max(0.0, t0 + asked * period - time.monotonic()))
+                    continue
                 t = time.monotonic() - t0
                 n += 1
                 if writer is not None:
@@ -337,10 +348,16 @@ def monitor_cmd(
                         f"{math.degrees(st.theta_acc):9.3f} {st.u:7.2f} {int(st.armed):5d} "
                         f"{st.mode.name.lower():<13} {flags or '-'}"
                     )
-                next_t = t0 + n * period
+                next_t = t0 + asked * period
                 delay = next_t - time.monotonic()
-                if delay > 0 and (count == 0 or n < count):
+                if delay > 0 and (count == 0 or asked < count):
                     time.sleep(delay)
         except KeyboardInterrupt:
             progress("interrupted")
-        progress(f"{n} states read from {port}" + (f", written to {csv_path}" if writer else ""))
+        word = "reply" if bad == 1 else "replies"
+        skipped = f"; {bad} corrupt or malformed {word} skipped" if bad else ""
+        progress(
+            f"{n} states read from {port}"
+            + (f", written to {csv_path}" if writer else "")
+            + skipped
+        )

@@ -174,7 +174,10 @@ class Device(ABC):
         if isinstance(ev, FrameError):
             raise DeviceError(f"corrupt reply from the device: {ev}")
         if ev.type == MsgType.ERROR:
-            rep = DeviceErrorReport.from_payload(ev.payload)
+            try:
+                rep = DeviceErrorReport.from_payload(ev.payload)
+            except FrameError as exc:
+                raise DeviceError(f"malformed ERROR reply from the device: {exc}") from None
             raise DeviceError(f"device refused frame type 0x{rep.detail:02X}: {rep.code.name}", rep)
         if ev.type != expect:
             raise DeviceError(f"expected a {expect.name} frame, got type 0x{ev.type:02X}")
@@ -221,7 +224,17 @@ class Device(ABC):
 
     @staticmethod
     def _state(frame: Frame) -> DeviceState:
-        return DeviceState.from_payload(frame.payload)
+        try:
+            return DeviceState.from_payload(frame.payload)
+        except FrameError as exc:  # CRC-valid but malformed: the link's documented error
+            raise DeviceError(f"malformed STATE reply from the device: {exc}") from None
+
+    @staticmethod
+    def _params(frame: Frame) -> DeviceParams:
+        try:
+            return DeviceParams.from_payload(frame.payload)
+        except FrameError as exc:
+            raise DeviceError(f"malformed PARAMS reply from the device: {exc}") from None
 
     def get_state(self) -> DeviceState:
         """The current state (no cycle is run)."""
@@ -275,12 +288,12 @@ class Device(ABC):
             ARMED, or BAD_VALUE for out-of-range values.
         """
         f = self.request(encode_frame(MsgType.SET_PARAMS, params.payload()), MsgType.PARAMS)
-        return DeviceParams.from_payload(f.payload)
+        return self._params(f)
 
     def get_params(self) -> DeviceParams:
         """The run-time parameters."""
         f = self.request(encode_frame(MsgType.GET_PARAMS), MsgType.PARAMS)
-        return DeviceParams.from_payload(f.payload)
+        return self._params(f)
 
     def reset(self) -> DeviceState:
         """Disarm, reset the estimator, the flags and the sample counter."""

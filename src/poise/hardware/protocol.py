@@ -16,6 +16,7 @@ import math
 import struct
 from dataclasses import astuple, dataclass
 from enum import IntEnum, IntFlag
+from typing import Any
 
 from poise.errors import PoiseError
 
@@ -272,6 +273,16 @@ class FrameDecoder:
         return len(self._buf)
 
 
+def _unpack(fmt: str, payload: bytes, what: str) -> tuple[Any, ...]:
+    """``struct.unpack`` with a :class:`FrameError` ("bad payload") for the wrong length."""
+    size = struct.calcsize(fmt)
+    if len(payload) != size:
+        raise FrameError(
+            "bad payload", f"a {what} payload has {size} bytes; this one has {len(payload)}"
+        )
+    return struct.unpack(fmt, payload)
+
+
 def _check_finite(values: tuple[float, ...], what: str) -> None:
     bad = [v for v in values if not math.isfinite(v)]
     if bad:
@@ -313,7 +324,7 @@ class SensorSample:
         payload : bytes
             The frame's payload.
         """
-        return cls(*struct.unpack(SENSOR_FMT, payload))
+        return cls(*_unpack(SENSOR_FMT, payload, "SENSOR"))
 
 
 @dataclass(frozen=True)
@@ -359,7 +370,7 @@ class DeviceParams:
         payload : bytes
             The frame's payload.
         """
-        return cls(*struct.unpack(PARAMS_FMT, payload))
+        return cls(*_unpack(PARAMS_FMT, payload, "PARAMS"))
 
     def as_float32(self) -> DeviceParams:
         """These values rounded to float32, as the device stores them."""
@@ -414,7 +425,13 @@ class DeviceState:
         payload : bytes
             The frame's payload.
         """
-        v = struct.unpack(STATE_FMT, payload)
+        v = _unpack(STATE_FMT, payload, "STATE")
+        if v[7] not in Mode._value2member_map_:
+            raise FrameError(
+                "bad value",
+                f"STATE mode byte {v[7]} is not an estimator mode "
+                f"({', '.join(f'{m.value} {m.name.lower()}' for m in Mode)})",
+            )
         return cls(
             v[0], v[1], v[2], v[3], v[4], v[5], bool(v[6]), Mode(v[7]), StateFlag(v[8]), *v[9:]
         )
@@ -449,7 +466,9 @@ class DeviceErrorReport:
         payload : bytes
             The frame's payload.
         """
-        code, detail = struct.unpack(ERROR_FMT, payload)
+        code, detail = _unpack(ERROR_FMT, payload, "ERROR")
+        if code not in ErrorCode._value2member_map_:
+            raise FrameError("bad value", f"ERROR code {code} is not one the protocol defines")
         return cls(ErrorCode(code), detail)
 
     def payload(self) -> bytes:
