@@ -225,3 +225,36 @@ def test_simavr_firmware_behind_a_pty(firmware_build, twin_run) -> None:
     assert via_serial == ref  # bit for bit, cycle counts included
     assert all(s.cycles_filter > 0 for s in via_serial)
     assert math.isclose(params.comp_gain, 0.97, rel_tol=1e-7)
+
+
+def test_garbage_collected_without_close_disarms(server) -> None:
+    """Issue 11: a SerialDevice dropped without close() left the board armed."""
+    import gc
+    import warnings
+
+    dev = _open(server)
+    dev.sensor(SensorSample(0.0, 0.0, G, 0.0, G, 0.0))
+    assert dev.arm().armed and server.model.armed
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        del dev
+        gc.collect()
+    assert not server.model.armed
+    assert any(issubclass(w.category, ResourceWarning) and "without close()" in str(w.message)
+               for w in seen)  # fmt: skip
+
+
+def test_close_says_when_disarm_is_not_confirmed(server) -> None:
+    from poise.hardware import DisarmUnconfirmedWarning
+
+    dev = _open(server)
+    dev.sensor(SensorSample(0.0, 0.0, G, 0.0, G, 0.0))
+    assert dev.arm().armed
+    server.paused.set()  # the peer stops answering
+    with pytest.warns(DisarmUnconfirmedWarning, match="could not confirm.*may still be on"):
+        dev.close()
+    assert not dev.is_open and dev.disarm_confirmed is False
+    server.paused.clear()
+    with _open(server) as again:
+        again.close()
+        assert again.disarm_confirmed is True

@@ -29,7 +29,7 @@ from poise.hardware.build import (
     toolchain_problem,
 )
 from poise.hardware.device import Device, DeviceError, DeviceTimeout, SimulatedDevice, VirtualDevice
-from poise.hardware.link import SerialDevice, list_serial_ports
+from poise.hardware.link import DisarmUnconfirmedWarning, SerialDevice, list_serial_ports
 from poise.hardware.protocol import (
     DeviceErrorReport,
     DeviceParams,
@@ -51,7 +51,8 @@ from poise.hardware.virtual import FirmwareModel, default_params
 
 __all__ = [
     "Device", "DeviceError", "DeviceTimeout", "FirmwareBuild", "FirmwareSize", "SimulatedDevice",
-    "SerialDevice", "PtyFirmwareServer", "list_serial_ports", "ToolchainMissingError",
+    "SerialDevice", "DisarmUnconfirmedWarning", "PtyFirmwareServer", "list_serial_ports",
+    "ToolchainMissingError",
     "VirtualDevice", "build_firmware", "firmware_dir", "firmware_size",
     "read_lqr_header", "toolchain_problem", "DeviceErrorReport", "DeviceParams", "DeviceState",
     "ErrorCode", "Frame", "FrameDecoder", "FrameError", "Mode", "MsgType", "SensorSample",

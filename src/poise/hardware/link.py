@@ -33,6 +33,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import time
+import warnings
 from collections.abc import Iterable
 
 from numpy.typing import ArrayLike
@@ -98,6 +99,11 @@ def _open_error(port: str, exc: Exception) -> DeviceError:
     return DeviceError(f"cannot open serial port {port!r}: {text}")
 
 
+class DisarmUnconfirmedWarning(UserWarning):
+    """Closing a :class:`SerialDevice`, no disarmed state could be read back from the board:
+    its motor output may still be on."""
+
+
 class SerialDevice(Device):
     """The firmware on a board behind a serial port (pyserial), e.g. an Arduino UNO over USB.
 
@@ -119,7 +125,9 @@ class SerialDevice(Device):
     sync_attempts : int, default 5
         GET_STATE probes before giving up (each waits up to ``min(timeout, 0.5)`` s).
     disarm_on_close : bool, default True
-        Send DISARM (best effort) when closing, so no motor output outlives the link.
+        Send DISARM when closing (also when garbage-collected unclosed), so no motor output
+        outlives the link; :attr:`disarm_confirmed` says whether a disarmed state came back
+        (a :class:`DisarmUnconfirmedWarning` when it did not).
 
     Raises
     ------
@@ -157,6 +165,9 @@ class SerialDevice(Device):
         self.port = str(port)
         self.baudrate = int(baudrate)
         self.disarm_on_close = bool(disarm_on_close)
+        #: After :meth:`close`: True when the board confirmed it is disarmed, False when no
+        #: disarmed state came back, None when DISARM was not sent.
+        self.disarm_confirmed: bool | None = None
         self._awaiting = "a reply"
         self._stale = False
         try:
@@ -355,15 +366,56 @@ class SerialDevice(Device):
                 ser.close()
 
     def close(self) -> None:
-        """Send DISARM (best effort, if ``disarm_on_close``) and close the port (idempotent)."""
+        """Disarm (if ``disarm_on_close``) and close the port (idempotent).
+
+        DISARM is sent up to three times until a STATE reply says the board is disarmed (a
+        reply saying otherwise, an error or no answer: the input is flushed and it is sent
+        again). :attr:`disarm_confirmed` records the outcome.
+
+        Warns
+        -----
+        DisarmUnconfirmedWarning
+            No disarmed state came back (the peer does not answer, or keeps saying armed).
+        """
         if self._ser is not None and self.disarm_on_close:
-            saved, self.timeout = self.timeout, min(self.timeout, 0.25)
-            with contextlib.suppress(DeviceError):
-                self.disarm()
-            self.timeout = saved
+            self.disarm_confirmed, why = self._disarm_confirmed()
+            if not self.disarm_confirmed:
+                warnings.warn(
+                    f"closing {self.port}: could not confirm that the board is disarmed "
+                    f"({why}); its motor output may still be on",
+                    DisarmUnconfirmedWarning,
+                    stacklevel=2,
+                )
         self._close_port()
         super().close()
 
-    def __del__(self) -> None:  # pragma: no cover - best effort
+    def _disarm_confirmed(self, attempts: int = 3) -> tuple[bool, str]:
+        """Send DISARM until a disarmed STATE comes back; (confirmed, why not)."""
+        why = "no attempt"
+        saved, self.timeout = self.timeout, min(self.timeout, 0.25)
+        try:
+            for _ in range(attempts):
+                try:
+                    st = self.disarm()
+                except DeviceError as exc:
+                    why = str(exc)
+                else:
+                    if not st.armed:
+                        return True, ""
+                    why = "the reply still says armed"
+                with contextlib.suppress(DeviceError):
+                    self._flush_input()  # a late reply must not answer the next DISARM
+        finally:
+            self.timeout = saved
+        return False, why
+
+    def __del__(self) -> None:  # pragma: no cover - exercised through gc in the tests
+        if getattr(self, "_ser", None) is None:
+            return
         with contextlib.suppress(Exception):
-            self._close_port()
+            warnings.warn(
+                f"{self!r} was garbage-collected without close(): closing it now (DISARM sent)",
+                ResourceWarning,
+                stacklevel=2,
+            )
+            self.close()
