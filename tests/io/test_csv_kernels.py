@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from poise.io import _csv_parse
+from poise.io import _csv_fast
 from poise.io._csv_kernels import BAD_FIELD, OK, SKIPPED_LINE, parse_rows
 from poise.io.read import read_imu
 
@@ -102,7 +102,7 @@ def _log(path: Path, n: int, rng: np.random.Generator, extra: str = "") -> np.nd
 def test_many_small_chunks_and_threads(
     tmp_path: Path, rng: np.random.Generator, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr(_csv_parse, "CHUNK_BYTES", 1000)  # ≈ 14 rows per chunk
+    monkeypatch.setattr(_csv_fast, "CHUNK_BYTES", 1000)  # ≈ 14 rows per chunk
     data = _log(tmp_path / "a.csv", 2001, rng)
     rec = read_imu(tmp_path / "a.csv")
     np.testing.assert_array_equal(rec.gyr, data[:, :3])
@@ -122,8 +122,8 @@ def test_blocks_grow_when_the_row_estimate_is_short(
     tmp_path: Path, rng: np.random.Generator, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """Long lines first, short ones after: more rows than the first MB suggests."""
-    monkeypatch.setattr(_csv_parse, "CHUNK_BYTES", 4096)
-    monkeypatch.setattr(_csv_parse, "_row_estimate", lambda path, offset: 20)
+    monkeypatch.setattr(_csv_fast, "CHUNK_BYTES", 4096)
+    monkeypatch.setattr(_csv_fast, "_row_estimate", lambda path, offset: 20)
     data = _log(tmp_path / "g.csv", 3000, rng)
     rec = read_imu(tmp_path / "g.csv")
     np.testing.assert_array_equal(rec.gyr, data[:, :3])

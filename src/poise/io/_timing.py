@@ -39,7 +39,6 @@ class Timing:
     gaps: list[int]
     jitter: float
     timestamps: bool
-    note: str = ""
     median_dt: float | None = None  # median of the periods of t (None: not computed)
 
 
@@ -121,9 +120,7 @@ def resolve_timing(
                 TimestampGapWarning,
                 stacklevel=3,
             )
-            return Timing(
-                t[0] + np.arange(n) / float(rate_hz), float(rate_hz), [], 0.0, False, "rate"
-            )
+            return Timing(t[0] + np.arange(n) / float(rate_hz), float(rate_hz), [], 0.0, False)
         near = [_significant_digits(float(x)) for x in t[max(0, k - 64) : k + 1]]
         digits = max((d for d in near if d is not None), default=None)
         hint = (

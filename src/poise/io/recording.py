@@ -8,7 +8,6 @@ in SI units (s, rad/s, m/s², µT), and every command and filter takes it.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import TYPE_CHECKING, Any
@@ -16,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from poise.errors import InputShapeError, PoiseError
+from poise.errors import InputShapeError
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -324,12 +323,3 @@ def as_array3(x: ArrayLike | None, name: str, n: int | None) -> Array | None:
         want = f"({n}, 3)" if n is not None else "(N, 3)"
         raise InputShapeError(f"{name} must have shape {want}; got {a.shape}")
     return a
-
-
-def describe_mapping_error(obj: Mapping[str, Any]) -> PoiseError:
-    """The error for a mapping that holds no usable sensor arrays (names what it has)."""
-    keys = ", ".join(map(str, list(obj)[:12])) or "nothing"
-    return PoiseError(
-        f"no gyr/acc arrays found; the mapping has: {keys} (keys t, gyr, acc, mag, gyr2, "
-        "acc2, mag2, each (N, 3) in SI unless units= says otherwise)"
-    )
