@@ -46,7 +46,26 @@ def read_arrow(
     groups: list[list[int]],
     decimal_point: str = ".",
 ) -> Table | None:
-    """The pyarrow path into blocks allocated once; None when the file needs the careful one."""
+    """The pyarrow path into blocks allocated once; None when the file needs the careful one.
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+    hdr : HeaderInfo
+        Where its data start (:func:`poise.io._csv_parse.find_header`).
+    ncol : int
+        Fields per row (the header's, a trailing delimiter included).
+    groups : list of list of int
+        Field indices, grouped into the blocks to return (as
+        :func:`poise.io._csv_parse.read_columns`).
+    decimal_point : str, default "."
+        The decimal separator of every cell.
+
+    Returns
+    -------
+    Table or None
+    """
     try:
         import pyarrow as pa
         import pyarrow.csv as pacsv
@@ -120,7 +139,24 @@ def read_kernel(
     ncol: int,
     groups: list[list[int]],
 ) -> Table | None:
-    """The numba path (:mod:`poise.io._csv_kernels`); None when the file needs another one."""
+    """The numba path (:mod:`poise.io._csv_kernels`); None when the file needs another one.
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+    hdr : HeaderInfo
+        Where its data start (:func:`poise.io._csv_parse.find_header`).
+    ncol : int
+        Fields per row (the header's, a trailing delimiter included).
+    groups : list of list of int
+        Field indices, grouped into the blocks to return (as
+        :func:`poise.io._csv_parse.read_columns`).
+
+    Returns
+    -------
+    Table or None
+    """
     from poise.io import _csv_kernels as K
 
     fields = [i for g in groups for i in g]
