@@ -20,8 +20,9 @@ import contextlib
 import os
 import select
 import subprocess
+import time
 from abc import ABC, abstractmethod
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import numpy as np
@@ -47,9 +48,14 @@ __all__ = [
     "DeviceError",
     "DeviceTimeout",
     "Device",
+    "LinkTap",
     "SimulatedDevice",
     "VirtualDevice",
 ]
+
+
+#: ``fn(direction, t, data)``: a tap on a device's traffic (:meth:`Device.add_tap`).
+LinkTap = Callable[[str, float, bytes], None]
 
 
 class DeviceError(PoiseError):
@@ -90,7 +96,9 @@ def _as_samples(samples: ArrayLike | Iterable[SensorSample]) -> list[SensorSampl
 class Device(ABC):
     """Frame-level access to a poise firmware; one reply frame per request.
 
-    Subclasses provide the byte transport (:meth:`_send`, :meth:`_recv`).
+    Subclasses provide the byte transport (:meth:`_write`, :meth:`_read`); every byte goes
+    through :meth:`_send` / :meth:`_recv`, which hand it to the taps (:meth:`add_tap`: a
+    recorder sees all traffic, line noise and corrupt frames included, with host times).
 
     Parameters
     ----------
@@ -105,13 +113,52 @@ class Device(ABC):
         self.timeout = float(timeout)
         self._decoder = FrameDecoder()
         self._pending: list[Frame | FrameError] = []
+        self._taps: list[LinkTap] = []
 
     # ------------------------------------------------------------------ transport
     @abstractmethod
-    def _send(self, data: bytes) -> None: ...
+    def _write(self, data: bytes) -> None:
+        """Put ``data`` on the transport."""
 
     @abstractmethod
-    def _recv(self, timeout: float) -> bytes: ...
+    def _read(self, timeout: float) -> bytes:
+        """Bytes received within ``timeout`` s (b"" or :class:`DeviceTimeout` if none)."""
+
+    def _send(self, data: bytes) -> None:
+        self._write(data)
+        if self._taps:
+            self._tap("tx", data)
+
+    def _recv(self, timeout: float) -> bytes:
+        data = self._read(timeout)
+        if data and self._taps:
+            self._tap("rx", data)
+        return data
+
+    def _tap(self, direction: str, data: bytes) -> None:
+        t = time.monotonic()
+        for fn in tuple(self._taps):
+            fn(direction, t, bytes(data))
+
+    def add_tap(self, fn: LinkTap) -> None:
+        """Call ``fn(direction, t, data)`` for every byte string sent or received.
+
+        Parameters
+        ----------
+        fn : callable
+            ``direction`` is ``"tx"`` (host → device) or ``"rx"``; ``t`` is
+            :func:`time.monotonic` in s when the bytes were written or read; ``data`` the raw
+            bytes (several frames, part of one, or line noise). Called in the thread that
+            talks to the device; it must not block.
+        """
+        if not callable(fn):
+            raise TypeError(f"a tap must be callable; got {type(fn).__name__}")
+        self._taps.append(fn)
+
+    def remove_tap(self, fn: LinkTap) -> None:
+        """Stop calling ``fn`` (no error if it was not added)."""
+        with contextlib.suppress(ValueError):
+            self._taps.remove(fn)
 
     def close(self) -> None:
         """Release the transport (idempotent)."""
@@ -344,7 +391,7 @@ class SimulatedDevice(Device):
             raise DeviceError("the simulated device is closed")
         return self._proc
 
-    def _send(self, data: bytes) -> None:
+    def _write(self, data: bytes) -> None:
         p = self._proc_or_fail()
         assert p.stdin is not None
         try:
@@ -352,7 +399,7 @@ class SimulatedDevice(Device):
         except BrokenPipeError as exc:
             raise DeviceError(f"the simulator exited: {self._stderr()}") from exc
 
-    def _recv(self, timeout: float) -> bytes:
+    def _read(self, timeout: float) -> bytes:
         p = self._proc_or_fail()
         assert p.stdout is not None
         fd = p.stdout.fileno()
@@ -423,10 +470,10 @@ class VirtualDevice(Device):
         self.model = FirmwareModel(K, float(u_max), params)
         self._out = b""
 
-    def _send(self, data: bytes) -> None:
+    def _write(self, data: bytes) -> None:
         self._out += self.model.feed(data)
 
-    def _recv(self, timeout: float) -> bytes:
+    def _read(self, timeout: float) -> bytes:
         data, self._out = self._out, b""
         if not data:
             raise DeviceTimeout("the virtual device has no reply pending")

@@ -209,7 +209,7 @@ class SerialDevice(Device):
         self._decoder = FrameDecoder()
         self._pending.clear()
 
-    def _send(self, data: bytes) -> None:
+    def _write(self, data: bytes) -> None:
         import serial
 
         ser = self._port_or_fail()
@@ -222,7 +222,7 @@ class SerialDevice(Device):
         except (serial.SerialException, OSError) as exc:
             raise DeviceError(f"writing to {self.port} failed: {exc}") from exc
 
-    def _recv(self, timeout: float) -> bytes:
+    def _read(self, timeout: float) -> bytes:
         import serial
 
         ser = self._port_or_fail()
