@@ -13,6 +13,8 @@ mapping of arrays (``gyr``, ``acc``…)   :func:`poise.io.frames.from_arrays`
 ``.bag``, ``.mcap``, ``.db3``, a ROS 2  ROS 1/2 bag (:mod:`poise.io.rosbag`, ``sensor_msgs/Imu``
 bag directory                           and ``MagneticField``)
 ``.parquet``                            :func:`poise.io.frames.read_parquet`
+``.poiserun`` (or a file starting       run file of ``poise record`` (:mod:`poise.io.run_file`):
+``POISERUN``)                           its IMU records, else its SENSOR frames
 any file, with ``columns=``             generic delimited file (:mod:`poise.io.delimited`)
 any other file                          CSV IMU log (:mod:`poise.io.imu_csv`)
 ======================================  ==================================================
@@ -36,7 +38,7 @@ from poise.io.recording import ImuRecording
 __all__ = ["read_imu", "FORMATS", "detect_format"]
 
 #: Format names :func:`read_imu` accepts in ``format=``.
-FORMATS = ("imu-csv", "delimited", "broad", "rosbag", "parquet")
+FORMATS = ("imu-csv", "delimited", "broad", "rosbag", "parquet", "poise-run")
 _BROAD = (".mat", ".hdf5", ".h5")
 _ROSBAG = (".bag", ".mcap", ".db3")
 
@@ -68,7 +70,7 @@ def detect_format(path: Path, columns: object | None = None) -> str:
         raise PoiseError(
             f"{path} is a directory; give one file: a CSV IMU log, a BROAD trial (.mat, "
             ".hdf5), a ROS bag (.bag, or a ROS 2 bag directory with metadata.yaml), a "
-            ".parquet table, or a delimited file with --columns"
+            ".parquet table, a .poiserun recording, or a delimited file with --columns"
         )
     if suffix in _BROAD:
         return "broad"
@@ -76,6 +78,10 @@ def detect_format(path: Path, columns: object | None = None) -> str:
         return "rosbag"
     if suffix == ".parquet":
         return "parquet"
+    from poise.io.run_file import SUFFIX, is_run_file
+
+    if suffix == SUFFIX or is_run_file(path):
+        return "poise-run"
     return "delimited" if columns is not None else "imu-csv"
 
 
@@ -229,6 +235,10 @@ def _read_path(
         from poise.io.rosbag import read_rosbag
 
         return read_rosbag(path, imu_topic=imu_topic, mag_topic=mag_topic, rate_hz=rate_hz)
+    if fmt == "poise-run":
+        from poise.io.run_file import read_run
+
+        return read_run(path).to_recording(rate_hz=rate_hz)
     if fmt == "parquet":
         from poise.io.frames import read_parquet
 

@@ -27,14 +27,14 @@ from __future__ import annotations
 import math
 import struct
 from collections import Counter
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from poise.io.run_file import (
+from poise.io._run_format import (
     IMU_SENSORS,
     RawRecord,
     RecordKind,
@@ -308,80 +308,18 @@ class Run:
         RunFileError
             The run has no sensor samples.
         """
+        from poise.io._run_recording import imu_recording, sensor_recording
+
         if prefer not in ("imu", "sensor"):
             raise ValueError(f"prefer must be 'imu' or 'sensor'; got {prefer!r}")
         if prefer == "imu" and len(self.imu):
-            return self._imu_recording(rate_hz)
+            return imu_recording(self, rate_hz)
         if len(self.sensor):
-            return self._sensor_recording(rate_hz)
+            return sensor_recording(self, rate_hz)
         raise RunFileError(
             f"{self.path}: the run has no sensor samples (no SENSOR frames sent, no IMU "
             "records); a --poll recording holds device states only"
         )
-
-    def _source(self, samples: str, rec: ImuRecording) -> dict[str, Any]:
-        return {
-            **rec.source,
-            "format": "poise-run",
-            "path": str(self.path),
-            "samples": samples,
-            "device": self.meta.get("device"),
-            "dropped_bytes": self.summary.dropped_bytes,
-        }
-
-    def _imu_recording(self, rate_hz: float | None) -> ImuRecording:
-        from poise.io.frames import from_arrays
-
-        im = self.imu
-        ts = im.t_sample
-        timed = rate_hz is None and bool(np.all(np.isfinite(ts))) and np.all(np.diff(ts) > 0)
-        dt = self.sensor.dt[0] if len(self.sensor) else self._default_dt()
-        rec = from_arrays(
-            gyr=im.sensors.get("gyr"), acc=im.sensors.get("acc"), mag=im.sensors.get("mag"),
-            gyr2=im.sensors.get("gyr2"), acc2=im.sensors.get("acc2"), mag2=im.sensors.get("mag2"),
-            t=(ts - ts[0]) if timed else None,
-            rate_hz=rate_hz if rate_hz is not None else (None if timed else 1.0 / dt),
-            name=str(self.path),
-        )  # fmt: skip
-        src = self._source("imu-records", rec)
-        src["imu_calibrated"] = self.meta.get("imu_calibrated")
-        return replace(
-            rec, source=src, extra={"host_t_s": im.t.copy(), "wheel_speed_rad_s": im.wheel_speed}
-        )
-
-    def _sensor_recording(self, rate_hz: float | None) -> ImuRecording:
-        from poise.io.frames import from_arrays
-
-        v, n = self.sensor.values, len(self.sensor)
-        z = np.zeros(n)
-        dt = self.sensor.dt
-        uniform = rate_hz is not None or bool(np.all(dt == dt[0]))
-        t = None if uniform else np.concatenate([[0.0], np.cumsum(dt[1:])])
-        rec = from_arrays(
-            gyr=np.column_stack([z, v[:, 0], z]),
-            acc=np.column_stack([v[:, 1], z, v[:, 2]]),
-            acc2=np.column_stack([v[:, 3], z, v[:, 4]]),
-            t=t,
-            rate_hz=rate_hz if rate_hz is not None else (1.0 / dt[0] if uniform else None),
-            name=str(self.path),
-        )
-        src = self._source("sensor-frames", rec)
-        src["missing_axes"] = (
-            "gyr x, z and acc/acc2 y are 0: a SENSOR frame carries only the pivot-axis rate and "
-            "the accelerometers' x/z (planar rig)"
-        )
-        src["time_base"] = "sample index x the device dt (host send times in extra['host_t_s'])"
-        return replace(
-            rec,
-            source=src,
-            extra={"host_t_s": self.sensor.t.copy(), "wheel_speed_rad_s": v[:, 5].copy()},
-        )
-
-    def _default_dt(self) -> float:
-        p = self.meta.get("params")
-        if isinstance(p, dict) and isinstance(p.get("dt"), int | float) and p["dt"] > 0:
-            return float(p["dt"])
-        return DEFAULT_DT
 
 
 def _type_name(t: int) -> str:
