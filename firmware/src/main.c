@@ -107,10 +107,13 @@ ISR(WDT_vect)
     }
 }
 
+/* Tag of the frame being answered: every reply echoes it (0 for a frame that failed to parse). */
+static uint8_t reply_tag;
+
 static void send_error(uint8_t code, uint8_t detail)
 {
     uint8_t b[2] = {code, detail};
-    proto_send(MSG_ERROR, b, 2);
+    proto_send(MSG_ERROR, reply_tag, b, 2);
 }
 
 static void send_state(void)
@@ -128,7 +131,7 @@ static void send_state(void)
     memcpy(b + 25, &cyc_angle, 2);
     memcpy(b + 27, &cyc_filter, 2);
     memcpy(b + 29, &cyc_control, 2);
-    proto_send(MSG_STATE, b, STATE_LEN);
+    proto_send(MSG_STATE, reply_tag, b, STATE_LEN);
 }
 
 static void send_params(void)
@@ -137,7 +140,7 @@ static void send_params(void)
     const float *v = &prm.dt;
     for (uint8_t i = 0; i < 7; i++)
         put_f32(b + 4 * i, v[i]);
-    proto_send(MSG_PARAMS, b, PARAMS_LEN);
+    proto_send(MSG_PARAMS, reply_tag, b, PARAMS_LEN);
 }
 
 /* The three measured steps; noinline so each is one call between the two timer reads. */
@@ -326,6 +329,7 @@ int main(void)
         uart_wait_rx();
         while (uart_rx_ready()) {
             proto_status_t st = proto_feed(&parser, uart_getc());
+            reply_tag = st == PROTO_FRAME ? parser.tag : 0;
             if (st == PROTO_FRAME)
                 handle_frame(parser.type, parser.len, parser.payload);
             else if (st == PROTO_ERR_CRC)

@@ -4,7 +4,7 @@
 
 #include "uart.h"
 
-enum { S_START = 0, S_TYPE, S_LEN, S_PAYLOAD, S_CRC0, S_CRC1 };
+enum { S_START = 0, S_TYPE, S_LEN, S_TAG, S_PAYLOAD, S_CRC0, S_CRC1 };
 
 uint16_t proto_crc16(uint16_t crc, uint8_t byte) { return _crc_xmodem_update(crc, byte); }
 
@@ -36,7 +36,12 @@ proto_status_t proto_feed(proto_parser_t *p, uint8_t b)
             return PROTO_ERR_LENGTH;
         }
         p->pos = 0;
-        p->state = b ? S_PAYLOAD : S_CRC0;
+        p->state = S_TAG;
+        return PROTO_NONE;
+    case S_TAG:
+        p->tag = b;
+        p->crc = proto_crc16(p->crc, b);
+        p->state = p->len ? S_PAYLOAD : S_CRC0;
         return PROTO_NONE;
     case S_PAYLOAD:
         p->payload[p->pos++] = b;
@@ -56,7 +61,7 @@ proto_status_t proto_feed(proto_parser_t *p, uint8_t b)
     }
 }
 
-void proto_send(uint8_t type, const uint8_t *payload, uint8_t len)
+void proto_send(uint8_t type, uint8_t tag, const uint8_t *payload, uint8_t len)
 {
     uint16_t crc = 0xFFFF;
     uart_putc(PROTO_START);
@@ -64,6 +69,8 @@ void proto_send(uint8_t type, const uint8_t *payload, uint8_t len)
     crc = proto_crc16(crc, type);
     uart_putc(len);
     crc = proto_crc16(crc, len);
+    uart_putc(tag);
+    crc = proto_crc16(crc, tag);
     for (uint8_t i = 0; i < len; i++) {
         uart_putc(payload[i]);
         crc = proto_crc16(crc, payload[i]);

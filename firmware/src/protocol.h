@@ -1,7 +1,8 @@
 /*
- * Binary frames (PROTOCOL.md): 0xA5, type, length, payload[length], CRC-16 (little endian).
- * CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection, no final xor) over type,
- * length and payload.
+ * Binary frames (PROTOCOL.md, version 2): 0xA5, type, length, tag, payload[length], CRC-16
+ * (little endian). CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection, no final xor)
+ * over type, length, tag and payload. Every reply carries the tag of the frame it answers
+ * (0 when that frame failed to parse: its tag cannot be trusted).
  */
 #ifndef POISE_PROTOCOL_H
 #define POISE_PROTOCOL_H
@@ -43,6 +44,7 @@ typedef struct {
     uint8_t state; /* parser state */
     uint8_t type;
     uint8_t len;
+    uint8_t tag;
     uint8_t pos;
     uint16_t crc;
     uint16_t rx_crc;
@@ -57,6 +59,6 @@ void proto_reset(proto_parser_t *p);
  * After a frame or an error the parser hunts for the next start byte.
  */
 proto_status_t proto_feed(proto_parser_t *p, uint8_t byte);
-void proto_send(uint8_t type, const uint8_t *payload, uint8_t len);
+void proto_send(uint8_t type, uint8_t tag, const uint8_t *payload, uint8_t len);
 
 #endif

@@ -224,9 +224,9 @@ def test_monitor_skips_a_malformed_reply(server, tmp_path: Path) -> None:
     def mangle(data: bytes) -> bytes:
         sent.append(data)
         if len(sent) == 2:  # the second reply: same length, mode byte 9, valid CRC
-            v = list(struct.unpack(STATE_FMT, data[3:-2]))
+            v = list(struct.unpack(STATE_FMT, data[4:-2]))
             v[7] = 9
-            return encode_frame(MsgType.STATE, struct.pack(STATE_FMT, *v))
+            return encode_frame(MsgType.STATE, struct.pack(STATE_FMT, *v), data[3])
         return data
 
     server.mangle = mangle

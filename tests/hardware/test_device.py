@@ -185,9 +185,9 @@ def _corrupt_frames() -> list[tuple[bytes, ErrorCode, int]]:
     flipped[9] ^= 0x08  # a payload bit
     bad_crc = bytearray(good)
     bad_crc[-1] ^= 0xFF
-    short = encode_frame(MsgType.SENSOR, good[3:23])  # good CRC, 20 bytes: wrong length
+    short = encode_frame(MsgType.SENSOR, good[4:24])  # good CRC, 20 bytes: wrong length
     oversize = bytes([0xA5, MsgType.SENSOR, 99])
-    truncated = good[:15] + bytes(14)  # the rest lost; zeros complete the announced length
+    truncated = good[:15] + bytes(15)  # the rest lost; zeros complete the announced length
     return [
         (bytes(flipped), ErrorCode.BAD_CRC, MsgType.SENSOR),
         (bytes(bad_crc), ErrorCode.BAD_CRC, MsgType.SENSOR),

@@ -134,11 +134,14 @@ def test_corrupt_reply_and_line_noise(server) -> None:
 
     with _open(server) as dev:
         good = dev.get_state()
+        assert dev.armed is False
         server.mangle = flip
-        with pytest.raises(DeviceError, match="corrupt reply.*bad CRC"):
+        # the corrupt reply may have been this request's: not confirmed, so the state is unknown
+        with pytest.raises(DeviceTimeout, match="1 corrupt frame.*state is unknown"):
             dev.get_state()
+        assert dev.armed is None and dev.stats.corrupt == 1 and dev.stats.timeouts == 1
         server.mangle = None
-        assert dev.get_state() == good
+        assert dev.get_state() == good and dev.armed is False
         # noise between frames (no start byte) is skipped by the decoder
         server.inject(b"\x00\x13\x37\xff" * 4)
         time.sleep(0.05)

@@ -10,7 +10,7 @@ import struct
 
 import pytest
 
-from poise.hardware.device import Device, DeviceError
+from poise.hardware.device import Device, DeviceError, VirtualDevice
 from poise.hardware.protocol import (
     STATE_FMT,
     DeviceErrorReport,
@@ -54,6 +54,6 @@ def test_the_device_layer_raises_device_error() -> None:
     with pytest.raises(DeviceError, match="malformed STATE reply"):
         Device._state(Frame(MsgType.STATE, _state_payload(9)))
     with pytest.raises(DeviceError, match="malformed ERROR reply"):
-        Device._check(Frame(MsgType.ERROR, bytes((250, 6))), MsgType.STATE)
+        VirtualDevice()._check(Frame(MsgType.ERROR, bytes((250, 6))), MsgType.STATE)
     with pytest.raises(DeviceError, match="malformed PARAMS reply"):
         Device._params(Frame(MsgType.PARAMS, b"\x00" * 3))

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from poise.hardware.protocol import (
+    FRAME_OVERHEAD,
     MAX_PAYLOAD,
     START,
     DeviceErrorReport,
@@ -47,14 +48,21 @@ def test_crc_check_value_and_bitwise_reference(rng: np.random.Generator) -> None
 
 def test_frame_layout() -> None:
     f = encode_frame(MsgType.ARM)
-    assert f[:3] == bytes([START, 0x02, 0])
-    assert struct.unpack("<H", f[3:])[0] == _crc_bitwise(b"\x02\x00")
+    assert f[:4] == bytes([START, 0x02, 0, 0])
+    assert struct.unpack("<H", f[4:])[0] == _crc_bitwise(b"\x02\x00\x00")
+    g = encode_frame(MsgType.SET_MODE, b"\x01", tag=0x9C)  # version 2: the tag after the length
+    assert g[:5] == bytes([START, 0x04, 1, 0x9C, 1]) and len(g) == 1 + FRAME_OVERHEAD
+    assert struct.unpack("<H", g[5:])[0] == _crc_bitwise(b"\x04\x01\x9c\x01")
+    assert decode_frame(g)[0] == Frame(MsgType.SET_MODE, b"\x01", 0x9C)
+    with pytest.raises(FrameError, match="bad tag"):
+        encode_frame(MsgType.ARM, tag=256)
 
 
 def test_round_trip_all_payloads(rng: np.random.Generator) -> None:
     s = SensorSample(*rng.normal(size=6).astype(np.float32).tolist())
     frame, used = decode_frame(s.encode() + b"trailing")
-    assert used == 5 + 24 and frame.type == MsgType.SENSOR
+    assert used == FRAME_OVERHEAD + 24 and frame.type == MsgType.SENSOR and frame.tag == 0
+    assert decode_frame(s.encode(tag=200))[0].tag == 200
     assert SensorSample.from_payload(frame.payload) == s
     p = DeviceParams(0.01, 1e-7, 2e-7, 4e-5, 0.97, 4.17, 0.5).as_float32()
     assert DeviceParams.from_payload(p.payload()) == p
@@ -75,7 +83,7 @@ def test_decode_rejects_bad_start_byte() -> None:
     assert ei.value.kind == "bad start byte"
 
 
-@pytest.mark.parametrize("cut", [0, 1, 2, 5, 28])
+@pytest.mark.parametrize("cut", [0, 1, 2, 3, 5, 29])
 def test_decode_rejects_truncated(cut: int) -> None:
     f = SensorSample(0, 0, 9.8, 0, 9.8, 0).encode()
     with pytest.raises(FrameError, match="truncated"):
@@ -95,7 +103,7 @@ def test_decode_rejects_every_single_bit_flip() -> None:
 
 def test_decode_rejects_oversize_length() -> None:
     with pytest.raises(FrameError, match="bad length"):
-        decode_frame(bytes([START, 1, MAX_PAYLOAD + 1]) + bytes(MAX_PAYLOAD + 3))
+        decode_frame(bytes([START, 1, MAX_PAYLOAD + 1]) + bytes(MAX_PAYLOAD + 4))
     with pytest.raises(FrameError, match="bad length"):
         encode_frame(1, bytes(MAX_PAYLOAD + 1))
 

@@ -2,6 +2,8 @@
 
 - :mod:`~poise.hardware.protocol`: frames (start byte, type, length, payload, CRC-16) and
   their payloads, :class:`FrameError`, a stream decoder.
+- :mod:`~poise.hardware.base`: :class:`Device`, requests and replies matched by tag, the
+  link counters (:mod:`~poise.hardware.linkstats`).
 - :mod:`~poise.hardware.device`: :class:`SimulatedDevice` (the AVR firmware on simavr, via
   the ``firmware/sim`` harness) and :class:`VirtualDevice` (a pure-Python model of it).
 - :mod:`~poise.hardware.virtual`: that model, :class:`FirmwareModel`.
@@ -18,6 +20,7 @@
 Command line: ``poise firmware build | bench | sil | monitor``.
 """
 
+from poise.hardware.base import Device, DeviceError, DeviceTimeout
 from poise.hardware.build import (
     FirmwareBuild,
     FirmwareSize,
@@ -28,9 +31,11 @@ from poise.hardware.build import (
     read_lqr_header,
     toolchain_problem,
 )
-from poise.hardware.device import Device, DeviceError, DeviceTimeout, SimulatedDevice, VirtualDevice
+from poise.hardware.device import SimulatedDevice, VirtualDevice
 from poise.hardware.link import DisarmUnconfirmedWarning, SerialDevice, list_serial_ports
+from poise.hardware.linkstats import LatencyHistogram, LinkStats
 from poise.hardware.protocol import (
+    PROTOCOL_VERSION,
     DeviceErrorReport,
     DeviceParams,
     DeviceState,
@@ -50,7 +55,8 @@ from poise.hardware.pty_server import PtyFirmwareServer
 from poise.hardware.virtual import FirmwareModel, default_params
 
 __all__ = [
-    "Device", "DeviceError", "DeviceTimeout", "FirmwareBuild", "FirmwareSize", "SimulatedDevice",
+    "Device", "LinkStats", "LatencyHistogram", "PROTOCOL_VERSION",
+    "DeviceError", "DeviceTimeout", "FirmwareBuild", "FirmwareSize", "SimulatedDevice",
     "SerialDevice", "DisarmUnconfirmedWarning", "PtyFirmwareServer", "list_serial_ports",
     "ToolchainMissingError",
     "VirtualDevice", "build_firmware", "firmware_dir", "firmware_size",

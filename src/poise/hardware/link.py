@@ -34,19 +34,16 @@ import contextlib
 import errno
 import time
 import warnings
-from collections.abc import Iterable
 
-from numpy.typing import ArrayLike
-
-from poise.hardware.device import Device, DeviceError, DeviceTimeout
+from poise.hardware.base import Device, DeviceError, DeviceTimeout
 from poise.hardware.protocol import (
+    FRAME_OVERHEAD,
     MAX_PAYLOAD,
     DeviceState,
     Frame,
     FrameDecoder,
     FrameError,
     MsgType,
-    SensorSample,
     encode_frame,
 )
 
@@ -73,13 +70,6 @@ def list_serial_ports() -> list[str]:
     except ImportError:  # pragma: no cover - pyserial is a dependency
         return []
     return sorted(p.device for p in list_ports.comports())
-
-
-def _type_name(t: int) -> str:
-    try:
-        return MsgType(t).name
-    except ValueError:
-        return f"0x{t:02X}"
 
 
 def _open_error(port: str, exc: Exception) -> DeviceError:
@@ -168,7 +158,6 @@ class SerialDevice(Device):
         #: After :meth:`close`: True when the board confirmed it is disarmed, False when no
         #: disarmed state came back, None when DISARM was not sent.
         self.disarm_confirmed: bool | None = None
-        self._awaiting = "a reply"
         self._stale = False
         try:
             self._ser: serial.SerialBase | None = serial.serial_for_url(
@@ -206,7 +195,7 @@ class SerialDevice(Device):
         ser = self._port_or_fail()
         with contextlib.suppress(Exception):
             ser.reset_input_buffer()
-        self._decoder = FrameDecoder()
+        self._decoder = FrameDecoder(rescan=True)
         self._pending.clear()
 
     def _write(self, data: bytes) -> None:
@@ -267,65 +256,25 @@ class SerialDevice(Device):
             self._pending.extend(self._decoder.feed(data))
         return self._pending.pop(0)
 
-    def request(self, frame: bytes, expect: MsgType) -> Frame:
-        """Send ``frame`` and return its reply of type ``expect`` (see :meth:`Device.request`).
-
-        Parameters
-        ----------
-        frame : bytes
-            An encoded frame.
-        expect : MsgType
-            The reply type that means success.
-
-        Returns
-        -------
-        Frame
-
-        Raises
-        ------
-        DeviceTimeout
-            No reply within ``timeout`` s (the message names the port and the reply awaited).
-        DeviceError
-            An ERROR frame, another type, or a corrupt reply.
-        """
-        sent = _type_name(frame[1]) if len(frame) > 1 else "?"
-        self._awaiting = f"{expect.name} reply to {sent}"
-        return super().request(frame, expect)
-
-    def run(self, samples: ArrayLike | Iterable[SensorSample]) -> list[DeviceState]:
-        """Send samples in lock step (one frame in flight); one state per sample.
-
-        Parameters
-        ----------
-        samples : array_like, shape (N, 6), or iterable of SensorSample
-            Columns as in :meth:`~poise.hardware.Device.sensor`.
-
-        Returns
-        -------
-        list of DeviceState
-        """
-        self._awaiting = "STATE reply to SENSOR"
-        return super().run(samples)
-
     def _sync(self, attempts: int) -> None:
-        probe = encode_frame(MsgType.GET_STATE)
         wait = min(self.timeout, 0.5)
         saved, self.timeout = self.timeout, wait
         try:
             for _ in range(attempts):
-                self._awaiting = "STATE reply to GET_STATE (start-up probe)"
-                self._send(probe)
+                tag = self._next_tag()
+                self._awaiting = f"STATE reply to GET_STATE (start-up probe, tag {tag})"
+                self._send(encode_frame(MsgType.GET_STATE, b"", tag))
                 try:
                     while True:  # errors of a half-received frame, or noise: keep reading
                         ev = self.read_event()
-                        if isinstance(ev, Frame) and ev.type == MsgType.STATE:
+                        if isinstance(ev, Frame) and ev.type == MsgType.STATE and ev.tag == tag:
                             self._drain()
                             return
                 except DeviceTimeout:
                     self._stale = False
                     # a frame begun before we opened (a board without auto-reset) swallows
                     # the probes: zeros complete it (it fails its CRC) and are then ignored
-                    self._send(bytes(MAX_PAYLOAD + 5))
+                    self._send(bytes(MAX_PAYLOAD + FRAME_OVERHEAD))
                     continue
         finally:
             self.timeout = saved
@@ -339,7 +288,7 @@ class SerialDevice(Device):
         """Discard replies to earlier probes that arrive late (until ``quiet`` s of silence)."""
         while self._recv(quiet):
             pass
-        self._decoder = FrameDecoder()
+        self._decoder = FrameDecoder(rescan=True)
         self._pending.clear()
 
     def resync(self) -> DeviceState:

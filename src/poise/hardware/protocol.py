@@ -1,9 +1,15 @@
 """The binary frame protocol between a host and the poise firmware (``firmware/PROTOCOL.md``).
 
-A frame is ``0xA5, type, length, payload[length], crc_lo, crc_hi``: the CRC is
-CRC-16/CCITT-FALSE (polynomial 0x1021, initial value 0xFFFF, no reflection, no final xor;
-check value 0x29B1 for ``b"123456789"``) over ``type, length, payload``, sent little endian.
-Numbers in payloads are little endian: IEEE-754 float32 in SI units, uint16 counters.
+A frame (protocol version 2) is ``0xA5, type, length, tag, payload[length], crc_lo, crc_hi``:
+the CRC is CRC-16/CCITT-FALSE (polynomial 0x1021, initial value 0xFFFF, no reflection, no
+final xor; check value 0x29B1 for ``b"123456789"``) over ``type, length, tag, payload``, sent
+little endian. Numbers in payloads are little endian: IEEE-754 float32 in SI units, uint16
+counters.
+
+The tag pairs replies with requests: the host puts a tag 1 … 255 in each request, the device
+echoes it in the one reply; tag 0 marks a frame that answers no request (the device's ERROR
+for a frame it could not parse, whose tag it cannot trust). A reply whose tag belongs to no
+request in flight is stale (it answers one that timed out, or noise) and is dropped.
 
 This module encodes and decodes frames and their payloads; :class:`FrameDecoder` parses a
 byte stream as the firmware does (after a bad frame it hunts for the next start byte).
@@ -21,7 +27,10 @@ from typing import Any
 from poise.errors import PoiseError
 
 __all__ = [
+    "PROTOCOL_VERSION",
     "START",
+    "HEADER_SIZE",
+    "FRAME_OVERHEAD",
     "MAX_PAYLOAD",
     "MsgType",
     "ErrorCode",
@@ -39,10 +48,16 @@ __all__ = [
     "FrameDecoder",
 ]
 
+#: Version of the frame format: 2 added the tag byte to the header.
+PROTOCOL_VERSION = 2
 #: Start byte of every frame.
 START = 0xA5
 #: Largest payload in bytes (the firmware's buffer).
 MAX_PAYLOAD = 64
+#: Bytes before the payload: start, type, length, tag.
+HEADER_SIZE = 4
+#: Bytes of a frame besides its payload (header and CRC).
+FRAME_OVERHEAD = HEADER_SIZE + 2
 
 
 class MsgType(IntEnum):
@@ -132,18 +147,22 @@ def crc16(data: bytes, crc: int = 0xFFFF) -> int:
 
 @dataclass(frozen=True)
 class Frame:
-    """One decoded frame: ``type`` (int, a :class:`MsgType` value when known) and payload."""
+    """One decoded frame: ``type`` (int, a :class:`MsgType` value when known), payload, tag.
+
+    ``tag`` is the request tag the frame carries (1 … 255), 0 for none.
+    """
 
     type: int
     payload: bytes = b""
+    tag: int = 0
 
     def encode(self) -> bytes:
         """The frame's bytes on the wire."""
-        return encode_frame(self.type, self.payload)
+        return encode_frame(self.type, self.payload, self.tag)
 
 
-def encode_frame(msg_type: int, payload: bytes = b"") -> bytes:
-    """Bytes of a frame of ``msg_type`` with ``payload``.
+def encode_frame(msg_type: int, payload: bytes = b"", tag: int = 0) -> bytes:
+    """Bytes of a frame of ``msg_type`` with ``payload`` and request ``tag``.
 
     Parameters
     ----------
@@ -151,25 +170,30 @@ def encode_frame(msg_type: int, payload: bytes = b"") -> bytes:
         Frame type, 0 … 255.
     payload : bytes
         At most :data:`MAX_PAYLOAD` bytes.
+    tag : int, default 0
+        Request tag, 0 … 255 (0: the frame answers or expects no particular reply).
 
     Returns
     -------
     bytes
-        ``START, type, len, payload, crc_lo, crc_hi``.
+        ``START, type, len, tag, payload, crc_lo, crc_hi``.
 
     Raises
     ------
     FrameError
-        ``"bad length"`` for a payload over :data:`MAX_PAYLOAD` bytes.
+        ``"bad length"`` for a payload over :data:`MAX_PAYLOAD` bytes; ``"bad type"`` /
+        ``"bad tag"`` for a type or tag that is not one byte.
     """
     if not 0 <= int(msg_type) <= 0xFF:
         raise FrameError("bad type", f"frame type must be one byte; got {msg_type}")
+    if not 0 <= int(tag) <= 0xFF:
+        raise FrameError("bad tag", f"a frame tag must be one byte; got {tag}")
     payload = bytes(payload)
     if len(payload) > MAX_PAYLOAD:
         raise FrameError(
             "bad length", f"payload of {len(payload)} bytes exceeds the {MAX_PAYLOAD}-byte maximum"
         )
-    body = bytes((int(msg_type), len(payload))) + payload
+    body = bytes((int(msg_type), len(payload), int(tag))) + payload
     return bytes((START,)) + body + struct.pack("<H", crc16(body))
 
 
@@ -185,7 +209,7 @@ def decode_frame(data: bytes) -> tuple[Frame, int]:
     -------
     frame : Frame
     consumed : int
-        Bytes the frame used (``len(payload) + 5``); the rest of ``data`` is not looked at.
+        Bytes the frame used (``len(payload) + 6``); the rest of ``data`` is not looked at.
 
     Raises
     ------
@@ -200,34 +224,45 @@ def decode_frame(data: bytes) -> tuple[Frame, int]:
     if data[0] != START:
         raise FrameError("bad start byte", f"expected 0x{START:02X}, got 0x{data[0]:02X}")
     if len(data) < 3:
-        raise FrameError("truncated", f"{len(data)} bytes, a frame header needs 3")
+        raise FrameError("truncated", f"{len(data)} bytes, the length is the third")
     length = data[2]
     if length > MAX_PAYLOAD:
         raise FrameError("bad length", f"length {length} exceeds the {MAX_PAYLOAD}-byte maximum")
-    need = length + 5
+    need = length + FRAME_OVERHEAD
     if len(data) < need:
         raise FrameError("truncated", f"{len(data)} bytes, the frame announces {need}")
-    got = struct.unpack_from("<H", data, 3 + length)[0]
-    want = crc16(data[1 : 3 + length])
+    end = HEADER_SIZE + length
+    got = struct.unpack_from("<H", data, end)[0]
+    want = crc16(data[1:end])
     if got != want:
         raise FrameError(
             "bad CRC",
             f"frame type 0x{data[1]:02X}: CRC 0x{got:04X} received, 0x{want:04X} computed",
         )
-    return Frame(data[1], data[3 : 3 + length]), need
+    return Frame(data[1], data[HEADER_SIZE:end], data[3]), need
 
 
 class FrameDecoder:
-    """Stream parser with the firmware's state machine.
+    """Stream parser: the firmware's state machine, or a host's that rescans after an error.
 
     :meth:`feed` returns the complete frames and the :class:`FrameError` of every dropped one,
-    in order. After a good frame, a bad CRC or a bad length it hunts for the next start byte;
-    bytes outside a frame are skipped silently (counted in ``skipped``).
+    in order. After a good frame it hunts for the next start byte; bytes outside a frame are
+    skipped silently (counted in ``skipped``).
+
+    Parameters
+    ----------
+    rescan : bool, default False
+        What follows a bad CRC or a bad length. False: as the firmware (which keeps no
+        buffer), the bad frame's announced bytes are dropped (a bad length ends it at the
+        length byte). True (a host, which has the bytes): only its start byte is dropped and
+        the rest is searched again, so a burst of noise that looked like a frame header does
+        not swallow the real frame behind it.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, rescan: bool = False) -> None:
         self._buf = bytearray()
         self.skipped = 0
+        self.rescan = bool(rescan)
 
     def feed(self, data: bytes) -> list[Frame | FrameError]:
         """Parse ``data`` (appended to what is pending).
@@ -253,14 +288,16 @@ class FrameDecoder:
                 del buf[:n]
                 continue
             try:
-                frame, used = decode_frame(bytes(buf[: MAX_PAYLOAD + 5]))
+                frame, used = decode_frame(bytes(buf[: MAX_PAYLOAD + FRAME_OVERHEAD]))
             except FrameError as exc:
                 if exc.kind == "truncated":
                     break
                 out.append(exc)
-                # as the firmware: a bad length ends the frame at the length byte, a bad CRC
-                # after the announced payload and CRC
-                used = 3 if exc.kind == "bad length" else buf[2] + 5
+                if self.rescan:
+                    used = 1
+                else:  # as the firmware: a bad length ends the frame at the length byte, a
+                    # bad CRC after the announced payload and CRC
+                    used = 3 if exc.kind == "bad length" else buf[2] + FRAME_OVERHEAD
                 del buf[:used]
                 continue
             out.append(frame)
@@ -271,6 +308,26 @@ class FrameDecoder:
     def pending(self) -> int:
         """Bytes of an incomplete frame waiting for the rest."""
         return len(self._buf)
+
+    def abandon(self) -> list[Frame | FrameError]:
+        """Give up on the incomplete frame pending (no more bytes are coming for it).
+
+        Its start byte is dropped as a ``"truncated"`` :class:`FrameError` and the bytes after
+        it are parsed again: a frame that a false start (noise holding a start byte and a
+        long length) had swallowed is found.
+
+        Returns
+        -------
+        list of Frame or FrameError
+            The truncated frame's error, then the events the rest gives (a frame still
+            incomplete stays pending).
+        """
+        if not self._buf:
+            return []
+        n = len(self._buf)
+        del self._buf[:1]
+        err = FrameError("truncated", f"an incomplete frame of {n} bytes abandoned")
+        return [err, *self.feed(b"")]
 
 
 def _unpack(fmt: str, payload: bytes, what: str) -> tuple[Any, ...]:
@@ -311,9 +368,13 @@ class SensorSample:
     acc2_z: float
     wheel_speed: float
 
-    def encode(self) -> bytes:
-        """The SENSOR frame's bytes (float32 each)."""
-        return encode_frame(MsgType.SENSOR, struct.pack(SENSOR_FMT, *astuple(self)))
+    def payload(self) -> bytes:
+        """The 24-byte SENSOR payload (float32 each)."""
+        return struct.pack(SENSOR_FMT, *astuple(self))
+
+    def encode(self, tag: int = 0) -> bytes:
+        """The SENSOR frame's bytes, with request ``tag`` (0 … 255)."""
+        return encode_frame(MsgType.SENSOR, self.payload(), tag)
 
     @classmethod
     def from_payload(cls, payload: bytes) -> SensorSample:

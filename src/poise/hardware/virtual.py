@@ -100,6 +100,7 @@ class FirmwareModel:
         self.armed = False
         self.flags = StateFlag(0)
         self.seq = 0
+        self._reply_tag = 0
         self._parser_reset()
         self._reset_estimator()
 
@@ -201,15 +202,16 @@ class FirmwareModel:
         return self._state_frame()
 
     # ------------------------------------------------------------------ frames
+    # every reply carries the tag of the frame it answers (0 for a frame that failed to parse)
     def _state_frame(self) -> bytes:
-        return encode_frame(MsgType.STATE, self.state().payload())
+        return encode_frame(MsgType.STATE, self.state().payload(), self._reply_tag)
 
     def _params_frame(self) -> bytes:
-        return encode_frame(MsgType.PARAMS, self.params.payload())
+        return encode_frame(MsgType.PARAMS, self.params.payload(), self._reply_tag)
 
-    @staticmethod
-    def _error(code: ErrorCode, detail: int) -> bytes:
-        return encode_frame(MsgType.ERROR, DeviceErrorReport(code, int(detail)).payload())
+    def _error(self, code: ErrorCode, detail: int) -> bytes:
+        payload = DeviceErrorReport(code, int(detail)).payload()
+        return encode_frame(MsgType.ERROR, payload, self._reply_tag)
 
     def _handle(self, t: int, payload: bytes) -> bytes:
         if t not in _EXPECTED_LEN:
@@ -251,9 +253,10 @@ class FirmwareModel:
         return self._state_frame()
 
     def _parser_reset(self) -> None:
-        self._pstate = 0  # 0 start, 1 type, 2 len, 3 payload, 4 crc0, 5 crc1
+        self._pstate = 0  # 0 start, 1 type, 2 len, 3 tag, 4 payload, 5 crc0, 6 crc1
         self._ptype = 0
         self._plen = 0
+        self._ptag = 0
         self._payload = bytearray()
         self._crc_rx = 0
 
@@ -281,23 +284,29 @@ class FirmwareModel:
             elif st == 2:
                 self._plen = b
                 if b > MAX_PAYLOAD:
+                    self._reply_tag = 0
                     out += self._error(ErrorCode.BAD_LENGTH, self._ptype)
                     self._parser_reset()
                     continue
                 self._payload = bytearray()
-                self._pstate = 3 if b else 4
+                self._pstate = 3
             elif st == 3:
+                self._ptag = b
+                self._pstate = 4 if self._plen else 5
+            elif st == 4:
                 self._payload.append(b)
                 if len(self._payload) == self._plen:
-                    self._pstate = 4
-            elif st == 4:
-                self._crc_rx, self._pstate = b, 5
+                    self._pstate = 5
+            elif st == 5:
+                self._crc_rx, self._pstate = b, 6
             else:
                 rx = self._crc_rx | (b << 8)
-                t, payload = self._ptype, bytes(self._payload)
+                t, tag, payload = self._ptype, self._ptag, bytes(self._payload)
                 self._parser_reset()
-                if rx != crc16(bytes((t, len(payload))) + payload):
+                if rx != crc16(bytes((t, len(payload), tag)) + payload):
+                    self._reply_tag = 0  # a corrupt frame's tag cannot be trusted
                     out += self._error(ErrorCode.BAD_CRC, t)
                 else:
+                    self._reply_tag = tag
                     out += self._handle(t, payload)
         return bytes(out)
