@@ -1,9 +1,10 @@
 r"""A run file decoded: :func:`read_run` gives the timeline of a recorded device link.
 
 The raw bytes of each direction are fed, in order, through one
-:class:`poise.hardware.protocol.FrameDecoder` per direction (the firmware's own state machine:
-after a bad frame it hunts for the next start byte), so frames, corrupt frames and line noise
-appear as they did on the link. A frame's time is the host time of the record whose bytes
+:class:`poise.hardware.protocol.FrameDecoder` per direction — host → device as the firmware
+parses them (after a bad frame it drops the announced bytes), device → host as the host does
+(``rescan=True``: it searches the bytes of a bad frame again) — so frames, corrupt frames and
+line noise appear as they did on the link. A frame's time is the host time of the record whose bytes
 completed it.
 
 :meth:`Run.to_recording` turns the sensor samples into an :class:`~poise.io.ImuRecording`
@@ -367,7 +368,8 @@ def read_run(path: str | Path) -> Run:
     data = p.read_bytes()
     header = read_header(data, p)
     tail = _Tail()
-    decoders = {"tx": FrameDecoder(), "rx": FrameDecoder()}
+    # TX as the firmware parses it, RX as the host does (it rescans after a bad frame)
+    decoders = {"tx": FrameDecoder(), "rx": _host_decoder(FrameDecoder)}
     link_bytes = {"tx": 0, "rx": 0}
     chunks: list[RawRecord] = []
     events: list[LinkEvent] = []
@@ -462,6 +464,13 @@ def read_run(path: str | Path) -> Run:
         params=params,
         summary=summary,
     )
+
+
+def _host_decoder(cls: Any) -> Any:
+    try:
+        return cls(rescan=True)
+    except TypeError:  # a protocol module without the host's rescanning parser
+        return cls()
 
 
 def _note(rec: RawRecord, path: Path) -> Note:
