@@ -19,6 +19,8 @@ _COMMANDS = {
     "bench": ("poise.cli.bench", "bench"),
     "tune": ("poise.cli.tune", "tune"),
     "firmware": ("poise.cli.firmware", "firmware"),
+    "record": ("poise.cli.record", "record"),
+    "replay": ("poise.cli.record", "replay"),
 }
 
 
