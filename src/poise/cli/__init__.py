@@ -21,6 +21,7 @@ _COMMANDS = {
     "firmware": ("poise.cli.firmware", "firmware"),
     "record": ("poise.cli.record", "record"),
     "replay": ("poise.cli.record", "replay"),
+    "dashboard": ("poise.cli.dashboard", "dashboard"),
 }
 
 
