@@ -190,7 +190,7 @@ def replay_run(
     device: Device,
     *,
     speed: float = 1.0,
-    allow_arm: bool = True,
+    allow_arm: bool | None = None,
     mode: str | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> ReplayResult:
@@ -204,8 +204,10 @@ def replay_run(
         An open device; a fresh one (or just reset) for a faithful replay.
     speed : float, default 1.0
         Time scale: 1 the recorded timing, 2 twice as fast, 0 (or inf) as fast as possible.
-    allow_arm : bool, default True
-        Send the recording's ARM frames (False: skip them; the replies then differ).
+    allow_arm : bool, optional
+        Send the recording's ARM frames (False: skip them; the replies then differ). Default:
+        True for the Python model and the simavr firmware, False for any other device (a real
+        board is never armed unless asked).
     mode : {"raw", "frames"}, optional
         How to send (module docstring); default ``"frames"`` for a device that keeps one
         frame in flight (``device.chunk == 1``, a serial board), else ``"raw"``.
@@ -236,6 +238,10 @@ def replay_run(
             f"{run.path}: recorded with frame protocol version {run.header.protocol_version}; "
             f"this poise speaks version {ours}, so its frames cannot be replayed"
         )
+    if allow_arm is None:
+        from poise.hardware.device import SimulatedDevice, VirtualDevice
+
+        allow_arm = isinstance(device, VirtualDevice | SimulatedDevice)
     plan = _pairs(run)
     res = ReplayResult(chunks=len(plan))
     if not plan:
