@@ -146,10 +146,10 @@ def record(
     from poise.hardware.recording import link_snapshot, record_sil, sil_samples
     from poise.io.run_file import Recorder
 
-    _check_outputs(output, force, json_path, None)
-    real = device_name not in _SIM_DEVICES
     if poll_rate is not None and arm:
         raise click.BadParameter("--poll never arms the device; drop --arm", param_hint="--arm")
+    _check_outputs(output, force, json_path, None)
+    real = device_name not in _SIM_DEVICES
     arm = (not real) if arm is None else arm
     if real and arm:
         click.echo(f"WARNING: --arm: the board on {device_name} will be armed and drive its "
