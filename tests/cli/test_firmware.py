@@ -235,5 +235,49 @@ def test_monitor_skips_a_malformed_reply(server, tmp_path: Path) -> None:
              "--reset-delay", 0)  # fmt: skip
     assert r.exit_code == 0, r.output
     assert "skipped a reply: malformed STATE reply" in r.stderr and "mode byte 9" in r.stderr
-    assert "3 states read" in r.stderr and "1 corrupt or malformed reply skipped" in r.stderr
+    assert "3 states read" in r.stderr and "1 malformed reply skipped" in r.stderr
     assert len(list(csv.DictReader(out.open()))) == 3
+
+
+def test_monitor_counts_lost_replies_and_reports_the_link(server, tmp_path: Path) -> None:
+    """A lost or corrupt reply is a state unknown: skipped and counted, not a crash; the link's
+    counters and latency histograms come out on stderr and in --json."""
+    import json
+
+    from poise.hardware.faults import FaultyLink, LinkFaults
+
+    link = FaultyLink(LinkFaults(drop_rx=0.2, flip_rx=0.1), seed=3)
+    server.mangle = link.to_host
+    js = tmp_path / "link.json"
+    r = _run("monitor", server.path, "--count", 40, "--rate", 500, "--timeout", 0.05,
+             "--reset-delay", 0, "--json", js)  # fmt: skip
+    assert r.exit_code == 0, r.output
+    d = json.loads(js.read_text())
+    lost = link.applied.get("drop_rx", 0) + link.applied.get("flip_rx", 0)
+    assert d["lost"] >= 1 and d["states"] + d["lost"] == 40 == d["asked"]
+    assert d["link"]["timeouts"] == d["lost"] and d["link"]["matched"] >= d["states"]
+    assert lost >= d["lost"] and d["round_trip"]["count"] >= d["states"]
+    assert d["poll_lateness"]["count"] == 40 and d["poll_period_s"] == pytest.approx(0.002)
+    assert "lost (state unknown)" in r.stderr and "link: sent" in r.stderr
+    assert "round trip: p50" in r.stderr and "loop lateness: p50" in r.stderr
+
+
+def test_monitor_gives_up_when_the_board_stops_answering(server) -> None:
+    seen = []
+
+    def stop_after_two(data: bytes) -> bytes:  # the start-up probe, one poll, then silence
+        seen.append(data)
+        return data if len(seen) <= 2 else b""
+
+    server.garble = stop_after_two
+    from poise.hardware import DisarmUnconfirmedWarning
+
+    with (
+        pytest.warns(DisarmUnconfirmedWarning, match="could not confirm"),
+        pytest.raises(Exception, match=r"3 replies in a row lost"),
+    ):
+        CliRunner().invoke(
+            main, ["--debug", "firmware", "monitor", server.path, "--count", 10, "--timeout",
+                   "0.05", "--reset-delay", "0", "--max-lost", "3"],
+            catch_exceptions=False,
+        )  # fmt: skip

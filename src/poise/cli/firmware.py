@@ -278,7 +278,7 @@ _CSV_COLUMNS = (
 @click.argument("port")
 @click.option(
     "--count", type=click.IntRange(min=0), default=0, show_default=True,
-    help="States to ask for (0: until Ctrl-C); a corrupt reply is skipped and counted.",
+    help="States to ask for (0: until Ctrl-C); a corrupt or lost reply is skipped and counted.",
 )  # fmt: skip
 @click.option(
     "--rate", type=Number(ge=0.1, le=1000.0, what="a finite rate in Hz"), default=20.0,
@@ -289,23 +289,34 @@ _CSV_COLUMNS = (
     "--csv", "csv_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
     help="Also write the states to this CSV file (SI units).",
 )  # fmt: skip
+@click.option(
+    "--max-lost", type=click.IntRange(min=1), default=5, show_default=True,
+    help="Give up after this many replies in a row are lost (the board stopped answering).",
+)  # fmt: skip
+@json_option("the link counters and the latency histograms")
 @quiet_flag("No notes on stderr; with --csv, no rows on stdout either (they are in the file).")
 @_serial_options
 def monitor_cmd(
-    port: str, count: int, rate: float, csv_path: Path | None, baud: int, reset_delay: float,
-    timeout: float,
+    port: str, count: int, rate: float, csv_path: Path | None, max_lost: int,
+    json_path: Path | None, baud: int, reset_delay: float, timeout: float,
 ) -> None:  # fmt: skip
     """Read the state of the board on PORT (GET_STATE polling): its angles, live.
 
     Never arms the board (and sends DISARM when it closes the port). Rows: host time, sample
     counter, tilt, rate and bias estimates, accelerometer tilt (degrees), motor command,
     armed, estimator, flags. The --csv file is written as the rows come (a stopped monitor
-    keeps the rows read so far).
+    keeps the rows read so far). At the end: the link's counters (corrupt, stale,
+    out-of-order, lost replies) and histograms of the round trip and of the poll loop's
+    lateness.
     """
+    from poise.hardware.linkstats import LatencyHistogram, format_link_report
+
     period = 1.0 / rate
     quiet = is_quiet() and csv_path is not None  # the rows are the results: kept without --csv
+    _check_json(json_path)
     if csv_path is not None:
         check_writable(csv_path)
+    late = LatencyHistogram()
     with contextlib.ExitStack() as stack:
         dev = stack.enter_context(_open_serial(port, baud, timeout, reset_delay))
         writer = None
@@ -313,22 +324,29 @@ def monitor_cmd(
             fh = stack.enter_context(csv_path.open("w", newline="", encoding="utf-8"))
             writer = csv.writer(fh)
             writer.writerow(_CSV_COLUMNS)
-        if not quiet:
+        if not quiet and not json_to_stdout(json_path):
             click.echo(f"{'t [s]':>8} {'seq':>6} {'theta':>9} {'rate':>9} {'bias':>8} "
                        f"{'theta_acc':>9} {'u [V]':>7} armed mode          flags")  # fmt: skip
             click.echo(f"{'':>8} {'':>6} {'[deg]':>9} {'[deg/s]':>9} {'[deg/s]':>8} {'[deg]':>9}")
         from poise.hardware.device import DeviceError, DeviceTimeout
 
         t0 = time.monotonic()
-        n = asked = bad = 0
+        n = asked = bad = lost = in_a_row = 0
         try:
             while count == 0 or asked < count:
+                late.add(max(0.0, time.monotonic() - (t0 + asked * period)))
                 asked += 1
                 try:
                     st = dev.get_state()
-                except DeviceTimeout:
-                    raise
-                except DeviceError as exc:  # a corrupt or malformed reply: say so, go on
+                    in_a_row = 0
+                except DeviceTimeout as exc:  # lost or corrupt: the state is unknown, go on
+                    lost += 1
+                    in_a_row += 1
+                    if in_a_row >= max_lost:
+                        raise DeviceTimeout(f"{in_a_row} replies in a row lost: {exc}") from None
+                    progress(f"no reply: {exc}")
+                    continue
+                except DeviceError as exc:  # a malformed reply: say so, go on
                     bad += 1
                     progress(f"skipped a reply: {exc}")
                     time.sleep(max(0.0, t0 + asked * period - time.monotonic()))
@@ -340,7 +358,7 @@ def monitor_cmd(
                                      st.theta_acc, st.u, int(st.armed), st.mode.name.lower(),
                                      int(st.flags), st.cycles_angle, st.cycles_filter,
                                      st.cycles_control])  # fmt: skip
-                if not quiet:
+                if not quiet and not json_to_stdout(json_path):
                     flags = "|".join(f.name.lower() for f in type(st.flags) if f in st.flags)
                     click.echo(
                         f"{t:8.3f} {st.seq:6d} {math.degrees(st.theta):9.3f} "
@@ -355,9 +373,17 @@ def monitor_cmd(
         except KeyboardInterrupt:
             progress("interrupted")
         word = "reply" if bad == 1 else "replies"
-        skipped = f"; {bad} corrupt or malformed {word} skipped" if bad else ""
+        skipped = f"; {bad} malformed {word} skipped" if bad else ""
+        skipped += f"; {lost} lost (state unknown)" if lost else ""
         progress(
             f"{n} states read from {port}"
             + (f", written to {csv_path}" if writer else "")
             + skipped
         )
+        progress(format_link_report(dev.stats.as_dict(), dev.latency, late, period))
+        emit_json(
+            json_path,
+            {"port": port, "states": n, "asked": asked, "malformed": bad, "lost": lost,
+             "link": dev.stats.as_dict(), "round_trip": dev.latency.as_dict(),
+             "poll_lateness": late.as_dict(), "poll_period_s": period},
+        )  # fmt: skip

@@ -262,7 +262,11 @@ class Device(ABC):
                 else:
                     self.stats.stale += 1
                 if time.monotonic() > deadline and not self._pending:
-                    raise DeviceTimeout(_DEADLINE)  # a stream of others: give up in time
+                    # a stream of other frames: give up in time, after what is already here
+                    data = self._recv(0.0)
+                    if not data:
+                        raise DeviceTimeout(_DEADLINE)
+                    self._pending.extend(self._decoder.feed(data))
         finally:
             self.stats.noise_bytes += self._decoder.skipped - skipped
 

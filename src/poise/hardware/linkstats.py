@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
-__all__ = ["LinkStats", "LatencyHistogram"]
+__all__ = ["LinkStats", "LatencyHistogram", "format_link_report"]
 
 
 @dataclass
@@ -159,3 +159,48 @@ class LatencyHistogram:
             "p99_s": self.percentile(99),
             "bins": [[float(self.edges[i]), int(self.counts[i])] for i in nz],
         }
+
+
+def format_link_report(
+    stats: dict[str, int],
+    round_trip: LatencyHistogram,
+    lateness: LatencyHistogram | None = None,
+    period: float | None = None,
+) -> str:
+    """The link's counters and the two latency histograms, as text lines.
+
+    Parameters
+    ----------
+    stats : dict
+        :meth:`poise.hardware.LinkStats.as_dict`.
+    round_trip : LatencyHistogram
+        Request round trips (s).
+    lateness : LatencyHistogram, optional
+        A host loop's lateness against its schedule (s).
+    period : float, optional
+        The loop's period in s.
+
+    Returns
+    -------
+    str
+        ``link: ...`` counters, then per histogram a percentile line and its bins as bars.
+    """
+    counters = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in stats.items())
+    lines = [f"link: {counters}"]
+    per = f"period {period * 1e3:.3g} ms, " if period else ""
+    for name, h in (("round trip", round_trip), ("loop lateness", lateness)):
+        if h is not None and h.count:
+            lines.append(
+                f"{name}: p50 {h.percentile(50) * 1e3:.3g} ms, p90 {h.percentile(90) * 1e3:.3g}"
+                f" ms, p99 {h.percentile(99) * 1e3:.3g} ms, max {h.max * 1e3:.3g} ms "
+                f"({per}{h.count} samples)"
+            )
+            lines += _text_histogram(h)
+    return "\n".join(lines)
+
+
+def _text_histogram(h: LatencyHistogram, width: int = 40) -> list[str]:
+    d = h.as_dict()["bins"]
+    peak = max(c for _, c in d)
+    return [f"  {lo * 1e3:9.3g} ms {'#' * max(1, round(width * c / peak)):<{width}} {c}"
+            for lo, c in d]  # fmt: skip

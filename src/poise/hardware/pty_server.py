@@ -49,7 +49,11 @@ class PtyFirmwareServer:
     paused : threading.Event
         While set, received bytes are discarded unanswered (a board that stopped answering).
     mangle : callable, optional
-        ``bytes -> bytes`` applied to every reply before it is written (corruption on the line).
+        ``bytes -> bytes`` applied to every reply before it is written (corruption on the line;
+        e.g. :meth:`poise.hardware.faults.FaultyLink.to_host`).
+    garble : callable, optional
+        ``bytes -> bytes`` applied to what the host sent before the firmware reads it (e.g.
+        :meth:`poise.hardware.faults.FaultyLink.to_device`).
     received : int
         Bytes received from the host.
     dropped : int
@@ -69,6 +73,7 @@ class PtyFirmwareServer:
         self.path = os.ttyname(self._slave)
         self.paused = threading.Event()
         self.mangle: Callable[[bytes], bytes] | None = None
+        self.garble: Callable[[bytes], bytes] | None = None
         self.received = 0
         self.dropped = 0
         self._stop = threading.Event()
@@ -153,6 +158,8 @@ class PtyFirmwareServer:
             if self.paused.is_set():
                 self.dropped += len(data)
                 continue
+            if self.garble is not None:
+                data = self.garble(data)
             if self.model is not None:
                 self._reply(self.model.feed(data))
             else:
