@@ -205,7 +205,13 @@ class RawRecord:
 
 
 def is_run_file(path: str | Path) -> bool:
-    """True when ``path`` is a file that starts with :data:`MAGIC`."""
+    """True when ``path`` is a file that starts with :data:`MAGIC`.
+
+    Parameters
+    ----------
+    path : str or Path
+        Any path (a missing or unreadable one gives False).
+    """
     try:
         with open(path, "rb") as f:
             return f.read(len(MAGIC)) == MAGIC

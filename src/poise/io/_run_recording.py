@@ -29,7 +29,15 @@ def _source(run: Run, samples: str, rec: ImuRecording) -> dict[str, Any]:
 
 
 def imu_recording(run: Run, rate_hz: float | None) -> ImuRecording:
-    """The run's IMU records as a recording (``rate_hz``: override the rate, Hz)."""
+    """The run's IMU records as a recording.
+
+    Parameters
+    ----------
+    run : Run
+        A decoded run file.
+    rate_hz : float or None
+        Override the sample rate in Hz (samples at ``k / rate_hz``).
+    """
     from poise.io.frames import from_arrays
 
     im = run.imu
@@ -51,7 +59,15 @@ def imu_recording(run: Run, rate_hz: float | None) -> ImuRecording:
 
 
 def sensor_recording(run: Run, rate_hz: float | None) -> ImuRecording:
-    """The run's SENSOR frames as a recording (``rate_hz``: override the rate, Hz)."""
+    """The run's SENSOR frames as a recording.
+
+    Parameters
+    ----------
+    run : Run
+        A decoded run file.
+    rate_hz : float or None
+        Override the sample rate in Hz (samples at ``k / rate_hz``).
+    """
     from poise.io.frames import from_arrays
 
     v, n = run.sensor.values, len(run.sensor)
@@ -81,7 +97,13 @@ def sensor_recording(run: Run, rate_hz: float | None) -> ImuRecording:
 
 
 def default_dt(run: Run) -> float:
-    """The header's ``params['dt']`` in s, else :data:`DEFAULT_DT`."""
+    """The header's ``params['dt']`` in s, else :data:`DEFAULT_DT`.
+
+    Parameters
+    ----------
+    run : Run
+        A decoded run file.
+    """
     p = run.meta.get("params")
     if isinstance(p, dict) and isinstance(p.get("dt"), int | float) and p["dt"] > 0:
         return float(p["dt"])

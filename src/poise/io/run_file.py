@@ -370,7 +370,17 @@ class Recorder:
 
 
 def read_run(path: str | Path):
-    """Decode the run file at ``path`` (see :func:`poise.io.run_timeline.read_run`)."""
+    """Decode the run file at ``path`` (see :func:`poise.io.run_timeline.read_run`).
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.poiserun`` file.
+
+    Returns
+    -------
+    Run
+    """
     from poise.io.run_timeline import read_run as _read_run
 
     return _read_run(path)

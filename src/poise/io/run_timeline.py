@@ -269,11 +269,23 @@ class Run:
         return self.header.meta
 
     def frames(self, direction: str) -> list[LinkEvent]:
-        """The decoded frames of one direction (``"tx"`` or ``"rx"``), in order."""
+        """The decoded frames of one direction, in order.
+
+        Parameters
+        ----------
+        direction : {"tx", "rx"}
+            Host → device or device → host.
+        """
         return [e for e in self.events if e.direction == direction and e.frame is not None]
 
     def corrupt(self, direction: str | None = None) -> list[LinkEvent]:
-        """The dropped (corrupt) frames, of one direction or both."""
+        """The dropped (corrupt) frames, of one direction or both.
+
+        Parameters
+        ----------
+        direction : {"tx", "rx"}, optional
+            Host → device or device → host (default both).
+        """
         return [
             e
             for e in self.events
