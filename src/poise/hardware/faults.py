@@ -35,7 +35,9 @@ from poise.hardware.protocol import (
 )
 from poise.hardware.virtual import FirmwareModel
 
-__all__ = ["LinkFaults", "FaultyLink", "FaultyDevice", "FuzzReport", "fuzz_link"]
+__all__ = [
+    "LinkFaults", "FaultyLink", "FaultyDevice", "FuzzReport", "fuzz_link", "fuzz_serial",
+]  # fmt: skip
 
 #: The noise the issue names: a start byte, the STATE type and zeros (it swallows the next
 #: frame's start byte as its CRC).
@@ -282,7 +284,27 @@ def _sample(rng: np.random.Generator) -> SensorSample:
     )  # fmt: skip
 
 
-def _one_request(dev: FaultyDevice, rng: np.random.Generator, rep: FuzzReport) -> None:
+class _TruthSpy:
+    """Wraps a model's ``feed``: the last reply it sent for each tag (a pty-served model)."""
+
+    def __init__(self, model: FirmwareModel) -> None:
+        self.model = model
+        self.sent: dict[int, Frame] = {}
+        self._dec = FrameDecoder()
+        self._feed = model.feed
+        model.feed = self.feed  # type: ignore[method-assign]
+
+    def feed(self, data: bytes) -> bytes:
+        out = self._feed(data)
+        for ev in self._dec.feed(out):
+            if isinstance(ev, Frame):
+                self.sent[ev.tag] = ev
+        return out
+
+
+def _one_request(
+    dev: Device, truth: FaultyDevice | _TruthSpy, rng: np.random.Generator, rep: FuzzReport
+) -> None:
     k = int(rng.integers(9))
     first = dev._tag % 255 + 1
     n = 1
@@ -310,12 +332,12 @@ def _one_request(dev: FaultyDevice, rng: np.random.Generator, rep: FuzzReport) -
     except DeviceError as exc:
         if exc.report is None:
             rep.unknown += 1  # a reply lost in a batch, or a malformed one
-            if dev.armed is not None and dev.armed != dev.model.armed:
-                rep._wrong(f"after {exc} armed={dev.armed}, the device {dev.model.armed}")
+            if dev.armed is not None and dev.armed != truth.model.armed:
+                rep._wrong(f"after {exc} armed={dev.armed}, the device {truth.model.armed}")
         else:
             rep.refused += 1
-            if dev.armed is not None and dev.armed != dev.model.armed:
-                rep._wrong(f"after {exc.report} armed={dev.armed}, device {dev.model.armed}")
+            if dev.armed is not None and dev.armed != truth.model.armed:
+                rep._wrong(f"after {exc.report} armed={dev.armed}, device {truth.model.armed}")
         return
     finally:
         rep.requests += 1
@@ -324,16 +346,16 @@ def _one_request(dev: FaultyDevice, rng: np.random.Generator, rep: FuzzReport) -
     replies = out if isinstance(out, list) else [out]
     for i, got in enumerate(replies):
         tag = (first - 1 + i) % 255 + 1
-        truth = dev.sent.get(tag)
+        sent = truth.sent.get(tag)
         kind = MsgType.PARAMS if isinstance(got, DeviceParams) else MsgType.STATE
-        if truth is None or truth.type != kind:
-            rep._wrong(f"tag {tag}: reported {got}, the device sent {truth}")
+        if sent is None or sent.type != kind:
+            rep._wrong(f"tag {tag}: reported {got}, the device sent {sent}")
             continue
-        want = type(got).from_payload(truth.payload)  # type: ignore[attr-defined]
+        want = type(got).from_payload(sent.payload)  # type: ignore[attr-defined]
         if got != want:
             rep._wrong(f"tag {tag}: reported {got}, the device sent {want}")
-    if dev.armed is not None and dev.armed != dev.model.armed:
-        rep._wrong(f"armed={dev.armed} reported, the device is armed={dev.model.armed}")
+    if dev.armed is not None and dev.armed != truth.model.armed:
+        rep._wrong(f"armed={dev.armed} reported, the device is armed={truth.model.armed}")
 
 
 def fuzz_link(
@@ -375,7 +397,7 @@ def fuzz_link(
     for i in range(int(n_streams)):
         dev = FaultyDevice(faults, seed=seed + 1 + i)
         for _ in range(requests_per_stream):
-            _one_request(dev, rng, rep)
+            _one_request(dev, dev, rng, rep)
         rep.streams += 1
         for name, v in dev.link.applied.items():
             rep.faults[name] = rep.faults.get(name, 0) + v
@@ -383,4 +405,72 @@ def fuzz_link(
             rep.stats[name] = rep.stats.get(name, 0) + v
         if progress is not None and (i + 1) % 1000 == 0:
             progress(i + 1)  # type: ignore[operator]
+    return rep
+
+
+def fuzz_serial(
+    n_streams: int,
+    faults: LinkFaults | None = None,
+    *,
+    seed: int = 0,
+    requests_per_stream: int = 16,
+    timeout: float = 0.02,
+    progress: object | None = None,
+) -> FuzzReport:
+    """As :func:`fuzz_link`, through :class:`~poise.hardware.SerialDevice` on a pty (POSIX).
+
+    The firmware's model is served on a pseudo-terminal
+    (:class:`~poise.hardware.PtyFirmwareServer`) whose bytes the :class:`FaultyLink` garbles
+    both ways, so the serial host's own reading, timeouts (real, ``timeout`` s) and input
+    flushing are in the loop. Each stream opens the port on a fresh model (faults start once
+    it is open).
+
+    Parameters
+    ----------
+    n_streams : int
+        Streams to run.
+    faults : LinkFaults, optional
+        Default :meth:`LinkFaults.harsh`.
+    seed : int, default 0
+        Seeds the streams.
+    requests_per_stream : int, default 16
+        Requests per stream.
+    timeout : float, default 0.02
+        The host's reply timeout in s.
+    progress : callable, optional
+        ``progress(done)`` called every 100 streams.
+
+    Returns
+    -------
+    FuzzReport
+    """
+    import warnings
+
+    from poise.hardware.device import _default_gains
+    from poise.hardware.link import DisarmUnconfirmedWarning, SerialDevice
+    from poise.hardware.pty_server import PtyFirmwareServer
+
+    faults = LinkFaults.harsh() if faults is None else faults
+    rng = np.random.default_rng(seed)
+    rep = FuzzReport()
+    K, u_max = _default_gains()
+    with PtyFirmwareServer() as srv, warnings.catch_warnings():
+        warnings.simplefilter("ignore", DisarmUnconfirmedWarning)  # a garbled DISARM on close
+        for i in range(int(n_streams)):
+            srv.mangle = srv.garble = None
+            srv.model = FirmwareModel(K, float(u_max))
+            truth = _TruthSpy(srv.model)
+            link = FaultyLink(faults, seed + 1 + i)
+            with SerialDevice(srv.path, timeout=timeout, reset_delay=0.0) as dev:
+                srv.mangle, srv.garble = link.to_host, link.to_device
+                for _ in range(requests_per_stream):
+                    _one_request(dev, truth, rng, rep)
+                srv.mangle = srv.garble = None
+                rep.streams += 1
+                for name, v in link.applied.items():
+                    rep.faults[name] = rep.faults.get(name, 0) + v
+                for name, v in dev.stats.as_dict().items():
+                    rep.stats[name] = rep.stats.get(name, 0) + v
+            if progress is not None and (i + 1) % 100 == 0:
+                progress(i + 1)  # type: ignore[operator]
     return rep
