@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import sys
 import webbrowser
 from pathlib import Path
 
@@ -72,6 +73,9 @@ def dashboard(
     from poise.hardware.live import LiveRig
 
     real = device not in _SIM_DEVICES
+    # the loop thread waits at most 1 ms for the interpreter lock (default 5 ms) while the
+    # web server's thread encodes JSON
+    sys.setswitchinterval(0.001)
     if record_dir is not None and not record_dir.is_dir():
         raise click.BadParameter(f"{record_dir} is not a directory", param_hint="--record-dir")
     if not math.isfinite(tilt_deg):

@@ -76,7 +76,7 @@ def _clean(v: Any) -> Any:
 
 
 def page_rows(rig: LiveRig, rows: np.ndarray) -> dict[str, list[float | None]]:
-    """Telemetry rows as page columns (:data:`PAGE_COLUMNS`), NaN → None, 6 significant digits.
+    """Telemetry rows as page columns (:data:`PAGE_COLUMNS`), NaN → None, to 5 decimals.
 
     Parameters
     ----------
@@ -92,8 +92,9 @@ def page_rows(rig: LiveRig, rows: np.ndarray) -> dict[str, list[float | None]]:
     """
     out: dict[str, list[float | None]] = {}
     for name, (col, scale) in PAGE_COLUMNS.items():
-        v = rig.telemetry.column(rows, col) * scale
-        out[name] = [float(f"{x:.6g}") if math.isfinite(x) else None for x in v.tolist()]
+        v = np.round(rig.telemetry.column(rows, col) * scale, 5)
+        v[~np.isfinite(v)] = np.nan
+        out[name] = [None if x != x else x for x in v.tolist()]  # NaN != NaN
     return out
 
 

@@ -16,10 +16,10 @@ request's round trip). Commands (:data:`COMMANDS`) go through a thread-safe queu
 the loop's thread, between ticks, so only that thread talks to the device: :meth:`LiveRig.submit`
 returns a :class:`concurrent.futures.Future`, :meth:`LiveRig.call` waits for it.
 
-The body: the rig starts with it held by "hand" at ``tilt_deg`` (it cannot fall; the estimator
-converges). ``place`` puts it at a tilt and holds it (for ``hold_s`` seconds, or until
-``release``); ``tap`` gives it a torque impulse. A body that falls comes to rest on the stop at
-the preset's fall angle.
+The body (:class:`~poise.sim.live_plant.LivePlant`): the rig starts with it held by "hand" at
+``tilt_deg`` (it cannot fall; the estimator converges). ``place`` puts it at a tilt and holds
+it (for ``hold_s`` seconds, or until ``release``); ``tap`` gives it a torque impulse. A body
+that falls comes to rest on the stop at the preset's fall angle.
 
 Safety:
 
@@ -38,56 +38,33 @@ import queue
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
 from concurrent.futures import Future
-from dataclasses import asdict, fields, replace
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from poise.errors import PoiseError
 from poise.hardware.device import Device, DeviceError
 from poise.hardware.linkstats import LatencyHistogram
-from poise.hardware.protocol import DeviceParams, DeviceState, Mode, StateFlag
+from poise.hardware.live_commands import (
+    COMMANDS,
+    RecorderFactory,
+    RigCommandError,
+    RigCommands,
+    _default_recorder,
+)
+from poise.hardware.protocol import DeviceState, Mode, StateFlag
 from poise.hardware.telemetry import TELEMETRY_COLUMNS, TelemetryBuffer
+from poise.plants.base import ParameterError
 
 __all__ = ["COMMANDS", "LiveRig", "RigCommandError"]
 
-#: Commands :meth:`LiveRig.submit` accepts, with their keyword arguments.
-COMMANDS = {
-    "arm": ("confirm",),
-    "disarm": (),
-    "place": ("tilt_deg", "hold_s"),
-    "release": (),
-    "tap": ("impulse",),
-    "set_mode": ("mode",),
-    "set_params": tuple(f.name for f in fields(DeviceParams)),
-    "reset_device": (),
-    "record_start": ("name",),
-    "record_stop": (),
-}
-#: Largest tap in N·m·s (10× the twin's default tap).
-MAX_TAP = 0.02
 #: A tick later than this (s) re-bases the schedule instead of running the missed ticks.
 RESYNC_AFTER = 0.25
 
-RecorderFactory = Callable[[Path, dict[str, Any]], Any]
 
-
-class RigCommandError(PoiseError):
-    """A command the rig or the device refused (the message says why)."""
-
-
-def _default_recorder(path: Path, meta: dict[str, Any]) -> Any:
-    try:
-        from poise.io.run_file import Recorder
-    except ImportError as exc:
-        raise RigCommandError(f"recording needs poise.io.run_file: {exc}") from None
-    return Recorder(path, meta=meta)
-
-
-class LiveRig:
+class LiveRig(RigCommands):
     """The twin's plant in real time with ``device`` as estimator and controller.
 
     Parameters
@@ -134,9 +111,8 @@ class LiveRig:
     ) -> None:
         from poise.hardware.device import _default_gains
         from poise.hardware.sil import FirmwareEstimator, sil_params
-        from poise.plants.integrate import _stepper
+        from poise.sim.live_plant import LivePlant
         from poise.sim.twin import DigitalTwin
-        from poise.sim.twin_sensors import TwinSensors
 
         if not 0.0 <= float(grace) <= 1.0:
             raise ValueError(f"grace must be between 0 and 1 s; got {grace!r}")
@@ -148,27 +124,20 @@ class LiveRig:
         self.require_client = bool(require_client)
         self.grace = float(grace)
         self.dt = tw.timing.sensor_dt
-        self.fall_angle = float(tw.preset.fall_angle)
         self.telemetry = TelemetryBuffer(capacity)
         self.record_dir = Path.cwd() if record_dir is None else Path(record_dir)
         self._recorder_factory = recorder or _default_recorder
-        self._sensors = TwinSensors(tw.sensor_spec, tw.preset.params.gravity)
-        self._sensors.reset(self.seed)
+        try:
+            self.plant = LivePlant(tw, self.seed, tilt_deg)
+        except ParameterError as exc:
+            raise RigCommandError(str(exc)) from None
+        sensors = self.plant.sensors
         self.estimator = FirmwareEstimator(
-            device, self._sensors.imu1, self._sensors.imu2,
+            device, sensors.imu1, sensors.imu2,
             calibrated=tw.config.calibration == "calibrated", mode=mode,
             params=sil_params(tw.mu, self.dt),
         )  # fmt: skip
         self.K, self.u_max = _default_gains()
-        self._step = _stepper(tw.plant)
-        self._x = np.zeros(tw.plant.n_states)
-        self._step(self._x, 0.0, self.dt, 1)  # compile the kernel now, not in the first tick
-        self._check_tilt(tilt_deg)
-        self._x[0] = math.radians(tilt_deg)
-        self._hold_until: float | None = math.inf
-        self._integral = np.zeros(tw.plant.n_states)
-        self._t = 0.0
-        self._u = 0.0
         self._armed: bool | None = False
         self._flags = 0
         self._clients = 0
@@ -190,6 +159,7 @@ class LiveRig:
         self._thread: threading.Thread | None = None
         self._start_error: BaseException | None = None
         self._t0 = time.monotonic()
+        self._publish(force=True)
 
     # ------------------------------------------------------------------ lifecycle
     def start(self, timeout: float = 10.0) -> LiveRig:
@@ -265,195 +235,6 @@ class LiveRig:
     def clients(self) -> int:
         """Clients attached now."""
         return self._clients
-
-    # ------------------------------------------------------------------ commands
-    def submit(self, command: str, **args: Any) -> Future[Any]:
-        """Queue ``command`` for the loop's thread.
-
-        Parameters
-        ----------
-        command : str
-            One of :data:`COMMANDS`.
-        **args
-            Its keyword arguments (:data:`COMMANDS` names them; SI units, but ``tilt_deg``).
-
-        Returns
-        -------
-        concurrent.futures.Future
-            Resolves to the command's result (a dict) or its :class:`RigCommandError`.
-
-        Raises
-        ------
-        RigCommandError
-            For an unknown command or argument, or when the rig is not running.
-        """
-        if command not in COMMANDS:
-            raise RigCommandError(f"unknown command {command!r}; expected one of {list(COMMANDS)}")
-        unknown = sorted(set(args) - set(COMMANDS[command]))
-        if unknown:
-            raise RigCommandError(
-                f"{command} takes {', '.join(COMMANDS[command]) or 'no arguments'}; got {unknown}"
-            )
-        if not self.running:
-            raise RigCommandError("the rig is not running")
-        fut: Future[Any] = Future()
-        self._commands.put((command, args, fut))
-        return fut
-
-    def call(self, command: str, timeout: float = 10.0, **args: Any) -> Any:
-        """:meth:`submit` and wait for the result.
-
-        Parameters
-        ----------
-        command : str
-            One of :data:`COMMANDS`.
-        timeout : float, default 10.0
-            Seconds to wait.
-        **args
-            The command's keyword arguments.
-
-        Returns
-        -------
-        dict
-            The command's result.
-        """
-        return self.submit(command, **args).result(timeout)
-
-    def _run_commands(self) -> None:
-        while True:
-            try:
-                command, args, fut = self._commands.get_nowait()
-            except queue.Empty:
-                return
-            if not fut.set_running_or_notify_cancel():
-                continue
-            try:
-                result = getattr(self, f"_cmd_{command}")(**args)
-            except (RigCommandError, DeviceError, ValueError, TypeError) as exc:
-                self._event(f"{command} failed: {exc}")
-                fut.set_exception(exc if isinstance(exc, RigCommandError) else
-                                  RigCommandError(f"{command}: {exc}"))  # fmt: skip
-                if isinstance(exc, DeviceError) and exc.report is None:
-                    self._failsafe(f"{command}: {exc}")
-            else:
-                self._note("command", {"command": command, **args})
-                fut.set_result(result)
-
-    def _disarmed_only(self, what: str) -> None:
-        if self._armed is not False:
-            raise RigCommandError(f"{what} needs the device disarmed: disarm first")
-
-    def _cmd_arm(self, confirm: object = False) -> dict[str, Any]:
-        if confirm is not True:
-            raise RigCommandError("arm needs confirm=True: the motor will drive the wheel")
-        if self.require_client and self._clients == 0:
-            raise RigCommandError("arm needs a client watching (none is attached)")
-        try:
-            st = self.device.arm()
-        except DeviceError as exc:
-            if exc.report is not None:
-                raise RigCommandError(
-                    f"the device refused to arm ({exc.report.code.name}): the estimator must "
-                    "have its first angle and |tilt| be within the fall limit"
-                ) from None
-            raise
-        self._took(st)
-        self._event("armed")
-        return {"armed": st.armed}
-
-    def _cmd_disarm(self) -> dict[str, Any]:
-        st = self.device.disarm()
-        self._armed = False if not st.armed else self._armed
-        self._took(st)
-        self._event("disarmed")
-        return {"armed": st.armed}
-
-    def _cmd_place(self, tilt_deg: float = 3.0, hold_s: float | None = None) -> dict[str, Any]:
-        self._check_tilt(tilt_deg)
-        if hold_s is not None and not (math.isfinite(float(hold_s)) and float(hold_s) >= 0):
-            raise RigCommandError(f"hold_s must be a time >= 0 s or None; got {hold_s!r}")
-        self._x[0], self._x[1] = math.radians(float(tilt_deg)), 0.0
-        self._hold_until = math.inf if hold_s is None else self._t + float(hold_s)
-        self._event(f"body placed at {float(tilt_deg):g} deg")
-        return {"tilt_deg": float(tilt_deg), "hold_s": hold_s}
-
-    def _cmd_release(self) -> dict[str, Any]:
-        self._hold_until = None
-        self._event("body released")
-        return {}
-
-    def _cmd_tap(self, impulse: float = 2e-3) -> dict[str, Any]:
-        p = float(impulse)
-        if not (math.isfinite(p) and abs(p) <= MAX_TAP):
-            raise RigCommandError(f"impulse must be a finite N*m*s within +-{MAX_TAP}; got {p!r}")
-        self._hold_until = None
-        self._x = self.twin.tap_event(p)(self._x)
-        self._event(f"tap {p * 1e3:g} mN*m*s")
-        return {"impulse": p}
-
-    def _cmd_set_mode(self, mode: str = "kalman") -> dict[str, Any]:
-        self._disarmed_only("set_mode")
-        try:
-            m = Mode[str(mode).upper()]
-        except KeyError:
-            raise RigCommandError(
-                f"mode must be 'kalman' or 'complementary'; got {mode!r}"
-            ) from None
-        self._took(self.device.set_mode(m))
-        self.estimator.mode = m
-        self._event(f"estimator: {m.name.lower()}")
-        return {"mode": m.name.lower()}
-
-    def _cmd_set_params(self, **values: float) -> dict[str, Any]:
-        self._disarmed_only("set_params")
-        current = self.estimator.params or self.device.get_params()
-        new = replace(current, **{k: float(v) for k, v in values.items()})
-        if abs(new.dt - self.dt) > 1e-9:
-            raise RigCommandError(f"dt is the rig's sensor period, {self.dt:g} s; got {new.dt:g}")
-        try:
-            stored = self.device.set_params(new)
-        except DeviceError as exc:
-            if exc.report is not None:
-                raise RigCommandError(f"the device refused the parameters: {exc}") from None
-            raise
-        self.estimator.params = stored
-        self._event("parameters uploaded")
-        return asdict(stored)
-
-    def _cmd_reset_device(self) -> dict[str, Any]:
-        self.estimator.reset()
-        self._armed = False
-        self._event("device reset")
-        return {}
-
-    def _cmd_record_start(self, name: str = "") -> dict[str, Any]:
-        if self._recorder is not None:
-            raise RigCommandError(f"already recording to {self._record_path}")
-        name = str(name).strip()
-        if not name or "/" in name or "\\" in name or name.startswith(".") or "\0" in name:
-            raise RigCommandError(f"a recording name is a plain file name; got {name!r}")
-        path = self.record_dir / name
-        if path.exists():
-            raise RigCommandError(f"{path} exists; choose another name")
-        rec = self._recorder_factory(path, self.describe())
-        rec.attach(self.device)
-        self._recorder, self._record_path = rec, path
-        self._event(f"recording to {path}")
-        return {"path": str(path)}
-
-    def _cmd_record_stop(self) -> dict[str, Any]:
-        rec, path = self._recorder, self._record_path
-        if rec is None:
-            raise RigCommandError("not recording")
-        stats = getattr(self.device, "stats", None)
-        if stats is not None:
-            self._note("link", stats.as_dict())
-        self._note("loop", {"lateness": self.lateness.as_dict(), "overruns": self._overruns})
-        self._recorder = self._record_path = None
-        rec.detach()
-        rec.close()
-        self._event(f"recording stopped: {path}")
-        return {"path": str(path)}
 
     # ------------------------------------------------------------------ loop
     def _run(self) -> None:
@@ -537,14 +318,9 @@ class LiveRig:
         self._flags = int(st.flags)
 
     def _tick(self, now: float, late: float) -> None:
-        tw, x = self.twin, self._x
-        held = self._hold_until is not None and self._t < self._hold_until
-        if self._hold_until is not None and not held:
-            self._hold_until = None
-        xdot = np.asarray(tw.plant.dynamics(x, self._u), dtype=np.float64)
-        if held:
-            xdot[:2] = 0.0
-        m = self._sensors.sample(self._t, x.copy(), xdot, self._integral)
+        plant = self.plant
+        t, x, held = plant.t, plant.x, plant.held
+        m = plant.sample()
         t_req = time.monotonic()
         try:
             est = self.estimator.step(m)
@@ -558,59 +334,35 @@ class LiveRig:
         if st is not None:
             self._took(st)
         u_dev = float(st.u) if st is not None and st.armed else 0.0
-        self._u = float(tw.actuator(u_dev))
+        plant.advance(u_dev)  # the device's command over the next period; 0 V unless armed
         armed = math.nan if self._armed is None else float(self._armed)
         flags = float(st.flags) if st is not None else math.nan
         self.telemetry.append((
-            self._t, now - self._t0, x[0], est[0], x[1], est[1], x[2], m[9], est[3], self._u,
+            t, now - self._t0, x[0], est[0], x[1], est[1], x[2], m[9], est[3], plant.u,
             u_dev, armed, flags, float(held), late, rtt,
         ))  # fmt: skip
         self.lateness.add(max(late, 0.0))
         if late > self.dt:
             self._overruns += 1
         if self._recorder is not None:
-            self._record_tick(m, x, held)
-        self._advance(held)
+            self._record_tick(t, m, x, held)
         self._publish()
 
-    def _record_tick(self, m: np.ndarray, x: np.ndarray, held: bool) -> None:
+    def _record_tick(self, t: float, m: np.ndarray, x: np.ndarray, held: bool) -> None:
         """The twin's raw IMU sample and its true state, into the recording."""
         try:
-            self._recorder.imu(t_sample=self._t, wheel_speed=float(m[9]), acc=m[0:3],
+            self._recorder.imu(t_sample=t, wheel_speed=float(m[9]), acc=m[0:3],
                                acc2=m[3:6], gyr=m[6:9])  # fmt: skip
         except Exception as exc:  # pragma: no cover - the recording is not the loop
             self._last_error = f"recorder: {exc}"
-        self._note("twin", {"t": self._t, "theta": float(x[0]), "rate": float(x[1]),
-                            "wheel": float(x[2]), "u": self._u, "held": held})  # fmt: skip
-
-    def _advance(self, held: bool) -> None:
-        """Integrate the plant over one sensor period with the input held."""
-        sub = self.twin.timing.substeps
-        h = self.dt / sub
-        x = self._x
-        integral = np.zeros_like(x)
-        for _ in range(sub):
-            x_new = np.asarray(self._step(x, self._u, h, 1), dtype=np.float64)
-            if held:
-                x_new[0], x_new[1] = x[0], 0.0
-            elif abs(x_new[0]) >= self.fall_angle:  # at rest on the stop
-                x_new[0] = math.copysign(self.fall_angle, x_new[0])
-                x_new[1] = 0.0 if x_new[1] * x_new[0] > 0 else x_new[1]
-            integral += 0.5 * h * (x + x_new)
-            x = x_new
-        self._x, self._integral = x, integral
-        self._t += self.dt
+        self._note("twin", {"t": t, "theta": float(x[0]), "rate": float(x[1]),
+                            "wheel": float(x[2]), "u": self.plant.u, "held": held})  # fmt: skip
 
     # ------------------------------------------------------------------ status
-    def _check_tilt(self, tilt_deg: float) -> None:
-        v = float(tilt_deg)
-        limit = math.degrees(self.fall_angle)
-        if not (math.isfinite(v) and abs(v) < limit):
-            raise RigCommandError(f"tilt_deg must be finite and within +-{limit:g} deg; got {v!r}")
-
     def _event(self, text: str) -> None:
         self._events.append((round(time.monotonic() - self._t0, 3), text))
         self._note("event", {"text": text})
+        self._publish(force=True)
 
     def _note(self, kind: str, data: dict[str, Any]) -> None:
         if self._recorder is not None:
@@ -635,13 +387,13 @@ class LiveRig:
             "armed": self._armed,
             "mode": Mode(self.estimator.mode).name.lower(),
             "flags": self._flags,
-            "held": self._hold_until is not None,
-            "t": self._t,
+            "held": self.plant.held,
+            "t": self.plant.t,
             "ticks": n,
             "clients": self._clients,
             "running": not self._stop.is_set(),
             "sensor_dt": self.dt,
-            "fall_angle": self.fall_angle,
+            "fall_angle": self.plant.fall_angle,
             "params": asdict(params) if params is not None else None,
             "K": np.asarray(self.K, dtype=float).ravel().tolist(),
             "u_max": float(self.u_max),

@@ -196,6 +196,7 @@
   $("place").onclick = () => run("place", { tilt_deg: Number($("tilt").value) });
   $("release").onclick = () => run("release");
   $("tap").onclick = () => run("tap", { impulse_mNms: Number($("tap-size").value) });
+  $("reset-device").onclick = () => run("reset_device");
   $("set-mode").onclick = () => run("set_mode", { mode: $("mode").value });
   $("params").onsubmit = async (e) => {
     e.preventDefault();
