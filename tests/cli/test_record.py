@@ -94,7 +94,7 @@ def test_poll_mode_and_refusals(tmp_path: Path) -> None:
 
 
 def _kill_once(tmp_path: Path, after: float) -> tuple[float, object]:
-    p = tmp_path / f"kill-{after:g}.poiserun"
+    p = tmp_path / f"kill-{after:g}-{time.monotonic_ns()}.poiserun"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(
         [sys.executable, "-m", "poise", "record", "virtual", "-o", str(p), "--realtime",
@@ -103,8 +103,8 @@ def _kill_once(tmp_path: Path, after: float) -> tuple[float, object]:
     )  # fmt: skip
     try:
         deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:  # until the loop runs (imports take a while)
-            if p.exists() and p.stat().st_size > 20_000:
+        while time.monotonic() < deadline:  # until ~150 samples are in (steady state)
+            if p.exists() and p.stat().st_size > 30_000:
                 break
             if proc.poll() is not None:
                 pytest.fail(f"poise record exited early: {proc.stderr.read().decode()}")

@@ -259,3 +259,50 @@ def test_a_run_without_samples(tmp_path: Path) -> None:
         dev.get_state()
     with pytest.raises(RunFileError, match="no sensor samples"):
         read_imu(p)
+
+
+_WRITER = """
+import sys, time
+from poise.io.run_file import Recorder
+rec = Recorder(sys.argv[1])
+k = 0
+while True:
+    rec.note("tick", {"k": k})
+    print(k, rec.now(), flush=True)  # the witness: this record was handed to the recorder
+    k += 1
+    time.sleep(0.002)
+"""
+
+
+def test_kill_9_of_a_writer_loses_at_most_100_ms(tmp_path: Path) -> None:
+    """What the recorder was given but the file lacks after ``kill -9`` spans <= 100 ms."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    p = tmp_path / "w.poiserun"
+    proc = subprocess.Popen([sys.executable, "-c", _WRITER, str(p)], stdout=subprocess.PIPE)
+    try:
+        assert proc.stdout is not None
+        lines = [proc.stdout.readline() for _ in range(200)]  # ~0.5 s of records
+        assert all(lines)
+        time.sleep(0.3)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+        rest = proc.stdout.read().split(b"\n")
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        if proc.stdout is not None:
+            proc.stdout.close()
+    given = [ln for ln in lines + rest if ln.strip()]
+    k_given, t_given = int(given[-1].split()[0]), float(given[-1].split()[1])
+    run = read_run(p)
+    ticks = [n for n in run.notes if n.kind == "tick"]
+    assert [n.data["k"] for n in ticks] == list(range(len(ticks)))  # a prefix, in order
+    lost = t_given - ticks[-1].t
+    print(f"writer killed: {k_given + 1 - len(ticks)} of {k_given + 1} records lost, "
+          f"spanning {lost * 1e3:.1f} ms; torn tail {run.summary.dropped_bytes} B")  # fmt: skip
+    assert 0 <= lost <= 0.100 and len(ticks) >= 200

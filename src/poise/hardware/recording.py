@@ -205,6 +205,10 @@ def record_sil(
         },
     })  # fmt: skip
     ctrl = FirmwareController(est, arm=arm)
+    if realtime:  # compile the plant's kernel now, not at the release (a 0.5 s stall)
+        from poise.plants.integrate import _stepper
+
+        _stepper(tw.plant)(np.zeros(tw.plant.n_states), 0.0, dt, 1)
     x0 = np.zeros(tw.plant.n_states)
     x0[0] = scenario.tilt0
     fall = tw.preset.fall_angle
