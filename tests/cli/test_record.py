@@ -132,3 +132,25 @@ def test_kill_9_loses_at_most_100_ms(tmp_path: Path) -> None:
     assert run.summary.sensor_samples > 50 and run.summary.imu_samples > 50
     rec = run.to_recording()
     assert len(rec) == run.summary.imu_samples
+
+
+def test_a_serial_board_is_recorded_without_arming(tmp_path: Path) -> None:
+    pytest.importorskip("serial")
+    from poise.hardware import MsgType, PtyFirmwareServer
+
+    p = tmp_path / "board.poiserun"
+    with PtyFirmwareServer() as srv:
+        r = _run("record", srv.path, "-o", p, "--duration", 0.3, "--reset-delay", 0,
+                 "--json", "-")  # fmt: skip
+        assert r.exit_code == 0, r.output
+        assert json.loads(r.stdout)["armed"] is False
+        run = read_run(p)
+        tx = [e.frame.type for e in run.frames("tx")]
+        assert MsgType.ARM not in tx and tx[-1] == MsgType.DISARM  # the close's DISARM
+        assert run.meta["serial_port"] is True
+        r = _run("replay", p, "--device", srv.path, "--speed", 0, "--reset-delay", 0,
+                 "--json", "-")  # fmt: skip
+        assert r.exit_code == 0, r.output
+        res = json.loads(r.stdout)
+        assert res["skipped_arm"] == 0 and res["missing"] == 0
+        assert res["equal"] and res["paired"] == len(tx)  # frame by frame, in lock step

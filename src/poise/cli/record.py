@@ -163,8 +163,9 @@ def record(
     info: dict[str, Any] = {}
     t_start = time.monotonic()
     with _sigterm_as_interrupt(), contextlib.ExitStack() as stack:
-        rec = stack.enter_context(Recorder(output, meta=meta, overwrite=force))
         dev = stack.enter_context(_open_device(device_name, build_dir, baud, timeout, reset_delay))
+        rec = stack.enter_context(Recorder(output, meta=meta, overwrite=force))
+        stack.callback(dev.close)  # before the recorder's close: its DISARM is recorded
         rec.attach(dev)
         progress(f"recording {device_name} to {output} ({what}) ...")
         try:
@@ -300,14 +301,14 @@ def replay(
         progress(f"note: {run_path}: {run.summary.dropped_bytes} bytes of a torn tail dropped "
                  f"({run.summary.tail_problem})")  # fmt: skip
     with _sigterm_as_interrupt(), contextlib.ExitStack() as stack:
+        dev = stack.enter_context(_open_device(device_name, build_dir, baud, timeout, reset_delay))
         rec = None
         if output is not None:
             rec = stack.enter_context(Recorder(output, overwrite=force, meta={
                 "device": device_name, "command": "replay", "replay_of": str(run_path),
                 "speed": speed, "serial_port": real,
             }))  # fmt: skip
-        dev = stack.enter_context(_open_device(device_name, build_dir, baud, timeout, reset_delay))
-        if rec is not None:
+            stack.callback(dev.close)
             rec.attach(dev)
         n = len([c for c in run.chunks if c.kind == 1])
         ticker = _Ticker("replay", n)
