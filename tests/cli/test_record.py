@@ -93,7 +93,7 @@ def test_poll_mode_and_refusals(tmp_path: Path) -> None:
     assert same.exit_code == 2 and "input" in same.output
 
 
-def _kill_once(tmp_path: Path, after: float) -> tuple[float, object]:
+def _kill_once(tmp_path: Path, after: float, sig: int = signal.SIGKILL) -> tuple[float, object]:
     p = tmp_path / f"kill-{after:g}-{time.monotonic_ns()}.poiserun"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(
@@ -111,14 +111,14 @@ def _kill_once(tmp_path: Path, after: float) -> tuple[float, object]:
             time.sleep(0.02)
         time.sleep(after)
         t_kill = time.monotonic()  # CLOCK_MONOTONIC: the same clock in both processes
-        os.kill(proc.pid, signal.SIGKILL)
+        os.kill(proc.pid, sig)
         proc.wait(timeout=10)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
         proc.stderr.close()
-    assert proc.returncode == -signal.SIGKILL
+    assert proc.returncode == (-signal.SIGKILL if sig == signal.SIGKILL else 0)
     run = read_run(p)  # readable: the torn tail (if any) is dropped
     last = run.meta["start_monotonic"] + max(c.t for c in run.chunks)
     return t_kill - last, run
@@ -154,3 +154,12 @@ def test_a_serial_board_is_recorded_without_arming(tmp_path: Path) -> None:
         res = json.loads(r.stdout)
         assert res["skipped_arm"] == 0 and res["missing"] == 0
         assert res["equal"] and res["paired"] == len(tx)  # frame by frame, in lock step
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_and_sigterm_close_the_recording(tmp_path: Path, sig: int) -> None:
+    _, run = _kill_once(tmp_path, 0.2, sig)
+    assert run.summary.dropped_bytes == 0 and run.summary.tail_problem == ""
+    stop = [n for n in run.notes if n.kind == "stop"]
+    assert len(stop) == 1 and stop[0].data["interrupted"] is True
+    assert run.notes[-1].kind == "detach"
