@@ -207,10 +207,13 @@ def _loop_core(
     qt = (kf_sw * edt) ** 2
     qb = kf_sb * kf_sb * edt
     ad_a, tau_a = P[_AD_A], P[_AD_TAU]
-    beta = edt / (tau_a + edt)
-    nu = 2.0 * kf_sw * kf_sw / (edt * edt) if P[_AD_FLOOR] != 0.0 else 0.0
+    beta, nu, cf_g = 0.0, 0.0, 0.0
+    if est_kind == 3:
+        beta = edt / (tau_a + edt)
+        nu = 2.0 * kf_sw * kf_sw / (edt * edt) if P[_AD_FLOOR] != 0.0 else 0.0
     sharp, w_prev = 0.0, math.nan
-    cf_g = edt / (P[_CF_TAU] + edt)
+    if est_kind == 2:
+        cf_g = edt / (P[_CF_TAU] + edt)
     cf_theta, cf_init, cf_wrap = P[_CF_TH0], P[_CF_INIT] != 0.0, P[_CF_WRAP] != 0.0
     if est_kind == 2:
         theta = cf_theta

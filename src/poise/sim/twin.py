@@ -394,12 +394,20 @@ class DigitalTwin:
         *,
         controller: str | None = None,
         estimator: str | None = None,
+        engine: str = "compiled",
     ) -> ClosedLoopTrajectory:
         """Simulate ``scenario``; the controller and estimator default to the config's.
 
         The body starts at rest at ``scenario.tilt0`` (held for ``scenario.hold`` s), and the
         run stops early when ``|θ|`` reaches the preset's fall angle or the state turns
         non-finite.
+
+        Two engines give the same trajectory on the same seed (tested to 1e-9): the compiled
+        loop (:mod:`poise.sim.compiled`, the default) and the object loop
+        (:func:`~poise.sim.closed_loop.simulate_closed_loop` with the twin's sensor,
+        estimator and controller objects — the extensible reference). Where the compiled
+        loop does not cover the configuration (:func:`poise.sim.compiled.compiled_coverage`,
+        e.g. a plant with armature inductance) the object loop runs and ``info`` says why.
 
         Parameters
         ----------
@@ -411,18 +419,22 @@ class DigitalTwin:
             Default ``config.controller``.
         estimator : {"kalman", "complementary", "adaptive", "truth"}, optional
             Default ``config.estimator``.
+        engine : {"compiled", "object"}, default "compiled"
+            The compiled loop (falling back to the object loop where it does not cover the
+            configuration) or the object loop.
 
         Returns
         -------
         ClosedLoopTrajectory
             ``info`` holds ``fallen`` (the body reached the fall angle), the scenario, the
-            controller, the estimator and the seed.
+            controller, the estimator, the seed and ``engine`` (the one that ran; with
+            ``engine_fallback``, the reason, when the compiled loop could not).
 
         Raises
         ------
         ParameterError
-            If ``scenario`` is not a :class:`Scenario`, or the controller or estimator is
-            unknown.
+            If ``scenario`` is not a :class:`Scenario`, the controller or estimator is
+            unknown, or ``engine`` is neither ``"compiled"`` nor ``"object"``.
         """
         if not isinstance(scenario, Scenario):
             raise ParameterError(f"scenario must be a Scenario; got {type(scenario).__name__}")
@@ -430,6 +442,17 @@ class DigitalTwin:
         est_kind = self.config.estimator if estimator is None else estimator
         if est_kind not in ESTIMATORS:
             raise ParameterError(f"unknown estimator {est_kind!r}; expected one of {ESTIMATORS}")
+        if engine not in ("compiled", "object"):
+            raise ParameterError(f"engine must be 'compiled' or 'object'; got {engine!r}")
+        fallback = None
+        if engine == "compiled":
+            from poise.sim import compiled  # the kernels load on first use
+
+            fallback = compiled.compiled_coverage(self, ctrl_kind, est_kind)
+            if fallback is None:
+                return compiled.run_compiled(
+                    self, scenario, seed, controller=ctrl_kind, estimator=est_kind
+                )
         ctrl = self.make_controller(ctrl_kind)
         sensor, est = self.make_sensing(est_kind)
         x0 = np.zeros(self.plant.n_states)
@@ -445,8 +468,10 @@ class DigitalTwin:
         )  # fmt: skip
         traj.info.update(
             fallen=traj.stopped_early, scenario=scenario.name, controller=ctrl_kind,
-            estimator=est_kind, seed=seed,
+            estimator=est_kind, seed=seed, engine="object",
         )  # fmt: skip
+        if fallback is not None:
+            traj.info["engine_fallback"] = fallback
         return traj
 
     # ------------------------------------------------------------------ description
