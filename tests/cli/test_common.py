@@ -39,7 +39,8 @@ LEAVES = _leaves(main)
 WITH_RESULTS = {
     ("demo",), ("design", "lqr"), ("design", "pid"), ("noise",), ("fuse",),
     ("bench", "broad"), ("bench", "synthetic"), ("tune", "broad"), ("tune", "loto"),
-    ("firmware", "bench"), ("firmware", "sil"), ("record",), ("replay",),
+    ("firmware", "bench"), ("firmware", "sil"), ("firmware", "monitor"), ("record",),
+    ("replay",),
 }  # fmt: skip
 WITH_FIGURES = {
     ("demo",), ("noise",), ("bench", "broad"), ("bench", "synthetic"),

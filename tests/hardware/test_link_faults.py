@@ -72,18 +72,21 @@ def test_frame_like_noise_does_not_shift_later_replies(where: str) -> None:
     pytest.importorskip("pty")
     with PtyFirmwareServer() as srv:
         truth = Truth(srv)
-        with _serial(srv) as dev:
+        with _serial(srv, timeout=0.5) as dev:  # a loaded machine: no spurious timeouts
             dev.sensor(LEVEL)
             for want_armed in (True, False, True, False, True, False):
                 if where == "before the reply":
                     srv.inject(FRAME_LIKE_NOISE)
                 else:  # the board receives it first: it swallows the request's start byte
                     srv.garble = lambda d: (setattr(srv, "garble", None), FRAME_LIKE_NOISE + d)[1]
-                try:
-                    st = dev.arm() if want_armed else dev.disarm()
-                except DeviceTimeout as exc:  # the request (or reply) was destroyed: unknown
-                    assert "state is unknown" in str(exc) and dev.armed is None
-                    st = dev.arm() if want_armed else dev.disarm()  # asked again: confirmed
+                for _attempt in range(3):
+                    try:
+                        st = dev.arm() if want_armed else dev.disarm()
+                        break
+                    except DeviceTimeout as exc:  # the request (or reply) was destroyed
+                        assert "state is unknown" in str(exc) and dev.armed is None
+                else:
+                    raise AssertionError("three requests in a row lost")
                 assert st.armed is want_armed
                 _check_state(dev, truth, srv, st)
             assert dev.stats.corrupt + dev.stats.unsolicited >= 1

@@ -37,6 +37,7 @@ _KINDS = {
     "rosbag": "ROS bag",
     "delimited": "delimited file",
     "parquet": "Parquet table",
+    "poise-run": "poise recording",
 }
 
 

@@ -158,7 +158,13 @@ class Device(ABC):
         self._taps.append(fn)
 
     def remove_tap(self, fn: LinkTap) -> None:
-        """Stop calling ``fn`` (no error if it was not added)."""
+        """Stop calling a tap (no error if it was not added).
+
+        Parameters
+        ----------
+        fn : callable
+            A tap given to :meth:`add_tap`.
+        """
         with contextlib.suppress(ValueError):
             self._taps.remove(fn)
 

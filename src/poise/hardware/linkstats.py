@@ -106,7 +106,13 @@ class LatencyHistogram:
         self.min = math.inf
 
     def add(self, seconds: float) -> None:
-        """Count one duration in s (NaN is ignored)."""
+        """Count one duration.
+
+        Parameters
+        ----------
+        seconds : float
+            The duration in s (≤ ``lo`` counts in the first bin; NaN is ignored).
+        """
         v = float(seconds)
         if math.isnan(v):
             return
@@ -121,10 +127,15 @@ class LatencyHistogram:
         self.min = min(self.min, v)
 
     def percentile(self, q: float) -> float:
-        """The ``q``-th percentile (0 … 100) in s, to the bin's resolution (NaN when empty).
+        """A percentile in s, to the bin's resolution (NaN when empty).
 
         The value is the geometric centre of the bin holding it, clipped to the observed
         minimum and maximum.
+
+        Parameters
+        ----------
+        q : float
+            Percentile, 0 … 100.
         """
         if not 0 <= q <= 100:
             raise ValueError(f"q must be in [0, 100]; got {q}")

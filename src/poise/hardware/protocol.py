@@ -373,7 +373,13 @@ class SensorSample:
         return struct.pack(SENSOR_FMT, *astuple(self))
 
     def encode(self, tag: int = 0) -> bytes:
-        """The SENSOR frame's bytes, with request ``tag`` (0 … 255)."""
+        """The SENSOR frame's bytes.
+
+        Parameters
+        ----------
+        tag : int, default 0
+            Request tag, 0 … 255 (:class:`~poise.hardware.Device` picks one per request).
+        """
         return encode_frame(MsgType.SENSOR, self.payload(), tag)
 
     @classmethod

@@ -24,6 +24,8 @@ the twin's own Kalman filter, ``R`` the variance of the dual-accelerometer angle
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -84,6 +86,10 @@ class FirmwareEstimator:
     mode : {"kalman", "complementary"}
     params : DeviceParams, optional
         Sent at every :meth:`reset` (default: the device's own).
+    on_measurement : callable, optional
+        ``on_measurement(k, measurement)`` before sample ``k`` (0, 1, … since the last
+        :meth:`reset`) goes to the device, with the raw twin measurement (10 columns, before
+        the calibration): to record or pace the samples.
     """
 
     names = SIL_NAMES
@@ -97,8 +103,11 @@ class FirmwareEstimator:
         calibrated: bool = True,
         mode: Mode | str = Mode.KALMAN,
         params: DeviceParams | None = None,
+        on_measurement: Callable[[int, Array], None] | None = None,
     ) -> None:
         self.device = device
+        self.on_measurement = on_measurement
+        self._k = 0
         self.mode = Mode[mode.upper()] if isinstance(mode, str) else Mode(mode)
         self.params = params
         self.calibrated = bool(calibrated)
@@ -112,6 +121,7 @@ class FirmwareEstimator:
         if self.params is not None:
             self.device.set_params(self.params)
         self.states = []
+        self._k = 0
 
     def _correct(self, y: Array, which: int) -> Array:
         if not self.calibrated:
@@ -133,6 +143,9 @@ class FirmwareEstimator:
             Columns :data:`SIL_NAMES` (rad, rad/s, V), from the device's STATE frame.
         """
         m = np.asarray(measurement, dtype=np.float64)
+        if self.on_measurement is not None:
+            self.on_measurement(self._k, m)
+        self._k += 1
         a1 = self._correct(m[0:3], 0)
         a2 = self._correct(m[3:6], 1)
         g = self._correct(m[6:9], 2)
@@ -228,6 +241,7 @@ def run_sil(
     mode: Mode | str = Mode.KALMAN,
     twin: object | None = None,
     arm: bool = True,
+    on_measurement: Callable[[int, Array], None] | None = None,
 ):
     """The twin recovering from ``tilt_deg`` with the firmware as estimator and controller.
 
@@ -251,6 +265,9 @@ def run_sil(
         armed (its motor output stays 0, checked at every tick) and the firmware's law
         ``u = −K x`` (the header's gains) is evaluated on the host from its estimate: the way
         to run a real board in the loop without its motor.
+    on_measurement : callable, optional
+        ``on_measurement(k, measurement)`` before each SENSOR frame, with the raw twin
+        measurement (:class:`FirmwareEstimator`); the hold's samples count too.
 
     Returns
     -------
@@ -270,7 +287,7 @@ def run_sil(
     est = FirmwareEstimator(
         device, sensors.imu1, sensors.imu2,
         calibrated=tw.config.calibration == "calibrated", mode=mode,
-        params=sil_params(tw.mu, tw.timing.sensor_dt),
+        params=sil_params(tw.mu, tw.timing.sensor_dt), on_measurement=on_measurement,
     )  # fmt: skip
     ctrl = FirmwareController(est, arm=arm)
     x0 = np.zeros(tw.plant.n_states)
