@@ -1,6 +1,8 @@
 """``poise calibrate gyro|accel|mag|align INPUT -o calib.json``.
 
-INPUT is a CSV IMU log (:mod:`poise.io.imu_csv`, format in ``docs/imu-csv.md``). Each command
+INPUT is anything :func:`poise.io.read_imu` reads (``docs/formats.md``): a CSV IMU log
+(``docs/imu-csv.md``), a BROAD trial, a ROS bag, a Parquet table, a ``poise record`` run file,
+or any delimited file through ``--columns``. Each command
 prints its table (stdout) and writes PNG figures next to the output file (or into
 ``--figures DIR``), unless ``--no-figures``. An existing output file is updated: only the
 calibrated sensor's section is replaced (a file there that is not a calibration is an error,
@@ -39,7 +41,8 @@ __all__ = ["calibrate"]
 
 @click.group("calibrate", cls=PoiseGroup)
 def calibrate() -> None:
-    """Calibrate a sensor from a CSV IMU log (format: docs/imu-csv.md, poise.io.imu_csv)."""
+    """Calibrate a sensor from an IMU log: CSV (docs/imu-csv.md), a poise recording, or any
+    format of poise.io.read_imu (docs/formats.md)."""
 
 
 @calibrate.command("gyro")

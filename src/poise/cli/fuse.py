@@ -1,7 +1,8 @@
 """``poise fuse INPUT --filter NAME -o OUT.csv``: orientation from an IMU log.
 
 INPUT is anything :func:`poise.io.read_imu` reads (``docs/formats.md``): a CSV IMU log, a
-BROAD trial, a ROS bag, a Parquet table, or any delimited file through ``--columns``. The
+BROAD trial, a ROS bag, a Parquet table, a ``poise record`` run file, or any delimited file
+through ``--columns``. The
 output (:func:`poise.io.orientation.write_orientation`) has one row per input sample:
 ``t, qw, qx, qy, qz, roll_deg, pitch_deg, yaw_deg``, the body → Earth orientation in
 ``--frame`` (ENU by default), then the flags and the gyro bias, after a ``# meta:`` line
@@ -267,8 +268,9 @@ def fuse(
     """Estimate the orientation of every sample of INPUT.
 
     INPUT is a CSV IMU log (docs/imu-csv.md), a BROAD trial (.mat, .hdf5), a ROS bag (.bag,
-    .mcap, .db3 or a ROS 2 bag directory), a .parquet table, or any delimited file read
-    through --columns (docs/formats.md). The output (CSV, or Parquet by its suffix) holds the
+    .mcap, .db3 or a ROS 2 bag directory), a .parquet table, a poise recording
+    (.poiserun, from poise record), or any delimited file read through --columns
+    (docs/formats.md). The output (CSV, or Parquet by its suffix) holds the
     orientation, the flags and the gyro bias of every sample, and says what made it. INPUT is
     not needed with --list-params.
     """

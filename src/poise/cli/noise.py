@@ -1,6 +1,8 @@
 """``poise noise INPUT``: the noise of one sensor at rest (variance, histogram, Allan deviation).
 
-INPUT is a CSV IMU log (:mod:`poise.io.imu_csv`, ``docs/imu-csv.md``). The tables go to stdout,
+INPUT is anything :func:`poise.io.read_imu` reads (``docs/formats.md``: a CSV IMU log, a BROAD
+trial, a ROS bag, a Parquet table, a ``poise record`` run file, or any delimited file through
+``--columns``). The tables go to stdout,
 the two PNG figures into ``--out DIR`` (unless ``--no-figures``), the numbers as JSON with
 ``--json FILE``.
 """
