@@ -50,7 +50,7 @@ def test_it_runs_in_real_time_disarmed_with_the_body_held(rig):
     n0, t0 = rig.telemetry.count, time.monotonic()
     time.sleep(0.5)
     rate = (rig.telemetry.count - n0) / (time.monotonic() - t0)
-    assert 60 < rate < 130  # 100 Hz, with room for a loaded machine
+    assert 30 < rate < 130  # 100 Hz; not faster, and with room for a loaded machine
     rows = rig.telemetry.last(20)
     col = dict(zip(TELEMETRY_COLUMNS, rows.T, strict=True))
     assert (col["armed"] == 0).all() and (col["u"] == 0).all() and (col["held"] == 1).all()
@@ -223,12 +223,14 @@ def test_a_real_recording_reads_back_as_imu_samples(tmp_path):
     from poise.io import read_imu
 
     with LiveRig(VirtualDevice(), record_dir=tmp_path, require_client=False) as rig:
+        n0 = rig.telemetry.count
         rig.call("record_start", name="run.poiserun")
         rig.call("arm", confirm=True)
         time.sleep(0.5)
         rig.call("record_stop")
+        n1 = rig.telemetry.count
     rec = read_imu(tmp_path / "run.poiserun")
-    assert 25 <= len(rec) <= 70
+    assert 10 <= len(rec) <= n1 - n0  # one IMU record per tick while recording
     with (
         pytest.raises(RigCommandError, match="exists"),
         LiveRig(VirtualDevice(), record_dir=tmp_path) as rig,

@@ -33,8 +33,11 @@ Safety:
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import queue
+import sys
 import threading
 import time
 from collections import deque
@@ -62,6 +65,16 @@ __all__ = ["COMMANDS", "LiveRig", "RigCommandError"]
 
 #: A tick later than this (s) re-bases the schedule instead of running the missed ticks.
 RESYNC_AFTER = 0.25
+
+
+def _raise_priority() -> None:
+    """Nice −10 for the calling thread (Linux; needs CAP_SYS_NICE, else left as it is): the
+    loop's ticks start on time under load from a browser on the same machine."""
+    setpriority = getattr(os, "setpriority", None)
+    if setpriority is None or not sys.platform.startswith("linux"):
+        return
+    with contextlib.suppress(OSError):
+        setpriority(os.PRIO_PROCESS, threading.get_native_id(), -10)
 
 
 class LiveRig(RigCommands):
@@ -238,6 +251,7 @@ class LiveRig(RigCommands):
 
     # ------------------------------------------------------------------ loop
     def _run(self) -> None:
+        _raise_priority()
         try:
             self.estimator.reset()
             self.estimator.states.clear()
