@@ -243,3 +243,24 @@ def test_bad_construction_is_refused():
         LiveRig(VirtualDevice(), grace=5.0)
     with pytest.raises(RigCommandError, match="tilt_deg"):
         LiveRig(VirtualDevice(), tilt_deg=math.inf)
+
+
+def test_over_a_serial_port_a_board_that_stops_answering_leaves_the_state_unknown():
+    """Hardware in the loop over a pty: the rig runs, arms on request; when the board goes
+    quiet the SENSOR requests time out, no DISARM is confirmed: armed is unknown (None)."""
+    pytest.importorskip("serial")
+    from poise.hardware import PtyFirmwareServer, SerialDevice
+
+    with (
+        PtyFirmwareServer() as srv,
+        SerialDevice(srv.path, reset_delay=0.0, timeout=0.05) as dev,
+        LiveRig(dev, name=srv.path, require_client=False) as rig,
+    ):
+        time.sleep(0.3)
+        assert rig.status()["link"]["matched"] > 10
+        rig.call("arm", confirm=True)
+        srv.paused.set()
+        assert wait_for(lambda: rig.armed is None, 5.0)
+        assert wait_for(lambda: rig.status()["link_errors"] > 0)
+        srv.paused.clear()
+        assert wait_for(lambda: rig.armed is False, 5.0)  # the next disarm attempt is confirmed

@@ -156,6 +156,8 @@ class LiveRig(RigCommands):
         self._clients = 0
         self._detached_at = time.monotonic()
         self._next_failsafe = 0.0
+        #: Why a disarm is still owed (a failsafe no reply confirmed), retried every second.
+        self._disarm_due: str | None = None
         self._link_errors = 0
         self._last_error = ""
         self._recorder: Any = None
@@ -275,7 +277,7 @@ class LiveRig(RigCommands):
                     self._resyncs += 1
                     base, k = now, 0
                 self._run_commands()
-                self._watch_clients(now)
+                self._watch(now)
                 self._tick(now, late)
                 k += 1
         except Exception as exc:  # pragma: no cover - a bug: stop safely, say why
@@ -299,7 +301,11 @@ class LiveRig(RigCommands):
             fut.set_exception(RigCommandError("the rig stopped"))
         self._publish(force=True)
 
-    def _watch_clients(self, now: float) -> None:
+    def _watch(self, now: float) -> None:
+        """Retry an owed disarm; disarm when no client has watched for :attr:`grace` s."""
+        if self._disarm_due is not None and now >= self._next_failsafe:
+            self._failsafe(self._disarm_due, tries=1)
+            return
         if not self.require_client or self._clients > 0 or self._armed is False:
             return
         if now - self._detached_at >= self.grace and now >= self._next_failsafe:
@@ -317,10 +323,13 @@ class LiveRig(RigCommands):
             if not st.armed:
                 self._armed = False
                 self._took(st)
+                self._disarm_due = None
                 self._event(f"disarmed: {reason}")
                 return True
         self._armed = None
-        self._event(f"DISARM NOT CONFIRMED ({reason}): the device's state is unknown")
+        if self._disarm_due is None:
+            self._event(f"DISARM NOT CONFIRMED ({reason}): the device's state is unknown")
+        self._disarm_due = reason
         return False
 
     def _took(self, st: DeviceState) -> None:
@@ -344,9 +353,13 @@ class LiveRig(RigCommands):
             st, est, rtt = None, np.full(6, np.nan), math.nan
             self._link_errors += 1
             self._last_error = str(exc)
-            self._failsafe(f"link failure: {exc}")
+            self._armed = None
+            if self._disarm_due is None or now >= self._next_failsafe:
+                self._failsafe(f"link failure: {exc}")
         if st is not None:
             self._took(st)
+            if self._disarm_due is not None:  # the link answers again: disarm now
+                self._failsafe(self._disarm_due, tries=1)
         u_dev = float(st.u) if st is not None and st.armed else 0.0
         plant.advance(u_dev)  # the device's command over the next period; 0 V unless armed
         armed = math.nan if self._armed is None else float(self._armed)

@@ -62,6 +62,7 @@ class RigCommands:
     helpers)."""
 
     _commands: queue.Queue[tuple[str, dict[str, Any], Future[Any]]]
+    _disarm_due: str | None
 
     def submit(self, command: str, **args: Any) -> Future[Any]:
         """Queue ``command`` for the loop's thread.
@@ -154,12 +155,14 @@ class RigCommands:
                 ) from None
             raise
         self._took(st)
+        self._disarm_due = None
         self._event("armed")
         return {"armed": st.armed}
 
     def _cmd_disarm(self) -> dict[str, Any]:
         st = self.device.disarm()
-        self._armed = False if not st.armed else self._armed
+        if not st.armed:
+            self._armed, self._disarm_due = False, None
         self._took(st)
         self._event("disarmed")
         return {"armed": st.armed}
@@ -209,8 +212,8 @@ class RigCommands:
         return asdict(stored)
 
     def _cmd_reset_device(self) -> dict[str, Any]:
-        self.estimator.reset()
-        self._armed = False
+        self.estimator.reset()  # RESET (disarms), SET_MODE, SET_PARAMS: all answered
+        self._armed, self._disarm_due = False, None
         self._event("device reset")
         return {}
 
