@@ -210,3 +210,14 @@ def test_bad_arguments_are_clear_errors() -> None:
         run_batch(twin, [recovery()], [0, 1])
     with pytest.raises(ParameterError, match="chunk"):
         run_batch(twin, recovery(), [0], chunk=0)
+
+
+def test_tanh_is_exactly_one_where_the_kernel_skips_it() -> None:
+    from poise.sim._loop_parts import TANH_ONE, _tanh
+
+    a = np.concatenate([TANH_ONE + np.geomspace(1e-12, 1e300, 2000), [TANH_ONE]])
+    for v in a:
+        assert math.tanh(v) == 1.0 and math.tanh(-v) == -1.0
+        assert _tanh(v) == 1.0 and _tanh(-v) == -1.0
+    b = np.linspace(-TANH_ONE, TANH_ONE, 2001)[1:-1]
+    assert all(_tanh(v) == math.tanh(v) for v in b)

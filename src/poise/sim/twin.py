@@ -402,12 +402,9 @@ class DigitalTwin:
         run stops early when ``|θ|`` reaches the preset's fall angle or the state turns
         non-finite.
 
-        Two engines give the same trajectory on the same seed (tested to 1e-9): the compiled
-        loop (:mod:`poise.sim.compiled`, the default) and the object loop
-        (:func:`~poise.sim.closed_loop.simulate_closed_loop` with the twin's sensor,
-        estimator and controller objects — the extensible reference). Where the compiled
-        loop does not cover the configuration (:func:`poise.sim.compiled.compiled_coverage`,
-        e.g. a plant with armature inductance) the object loop runs and ``info`` says why.
+        The compiled loop (:mod:`poise.sim.compiled`) and the object loop
+        (:func:`~poise.sim.closed_loop.simulate_closed_loop`, the reference) give the same
+        trajectory on the same seed (tested to 1e-9).
 
         Parameters
         ----------
@@ -420,15 +417,15 @@ class DigitalTwin:
         estimator : {"kalman", "complementary", "adaptive", "truth"}, optional
             Default ``config.estimator``.
         engine : {"compiled", "object"}, default "compiled"
-            The compiled loop (falling back to the object loop where it does not cover the
-            configuration) or the object loop.
+            The compiled loop — or the object loop where it does not cover the configuration
+            (:func:`~poise.sim.compiled.compiled_coverage`) — or the object loop.
 
         Returns
         -------
         ClosedLoopTrajectory
             ``info`` holds ``fallen`` (the body reached the fall angle), the scenario, the
-            controller, the estimator, the seed and ``engine`` (the one that ran; with
-            ``engine_fallback``, the reason, when the compiled loop could not).
+            controller, the estimator, the seed, ``engine`` (the one that ran) and, after a
+            fallback, ``engine_fallback`` (why).
 
         Raises
         ------
