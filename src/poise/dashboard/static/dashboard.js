@@ -43,6 +43,27 @@
     const chart = new uPlot(opts, [[], ...series.map(() => [])], el);
     charts.push({ el, chart, cols: series.map((s) => s[0]) });
   }
+  // histogram of the loop's tick lateness and of the request round trip (log-spaced bins)
+  const histEl = $("p-hist");
+  const hist = new uPlot({
+    title: "latency histogram (whole run)", width: plotWidth(histEl), height: 180,
+    scales: { x: { time: false, distr: 3 }, y: { distr: 3 } },
+    axes: [{ label: "ms (bin's lower edge)", size: 34 }, { size: 50, label: "ticks" }],
+    legend: { live: false }, cursor: { show: false },
+    series: [{ label: "ms" },
+      { label: "tick lateness", stroke: "#ff7f0e", fill: "rgba(255,127,14,.35)", paths: uPlot.paths.bars({ size: [0.9, 12] }), points: { show: false } },
+      { label: "round trip", stroke: "#9467bd", fill: "rgba(148,103,189,.35)", paths: uPlot.paths.bars({ size: [0.9, 12] }), points: { show: false } }],
+  }, [[], [], []], histEl);
+  charts.push({ el: histEl, chart: hist, cols: null });
+  function showHistogram(s) {
+    const a = new Map(), b = new Map();
+    for (const [e, c] of (s.lateness || {}).bins || []) a.set(e, c);
+    for (const [e, c] of (s.rtt || {}).bins || []) b.set(e, c);
+    const xs = [...new Set([...a.keys(), ...b.keys()])].sort((p, q) => p - q);
+    if (!xs.length) return;
+    hist.setData([xs.map((e) => Math.max(1e3 * e, 1e-3)), xs.map((e) => a.get(e) ?? null),
+      xs.map((e) => b.get(e) ?? null)]);
+  }
   let dirty = false;
   function redraw() {
     dirty = false;
@@ -50,6 +71,7 @@
     if (!t.length) return;
     const t1 = t[t.length - 1];
     for (const { chart, cols } of charts) {
+      if (!cols) continue;
       chart.batch(() => {
         chart.setData([t, ...cols.map((c) => data[c])], false);
         chart.setScale("x", { min: Math.max(t[0], t1 - WINDOW_S), max: Math.max(t1, WINDOW_S / 10) });
@@ -88,6 +110,7 @@
     $("held").textContent = s.held ? "body held" : "";
     $("simt").textContent = fmt(s.t, 1);
     const lat = s.lateness || {};
+    showHistogram(s);
     $("latep99").textContent = ms(lat.p99_s);
     for (const b of document.querySelectorAll(".needs-disarmed")) b.disabled = s.armed !== false;
     $("arm").disabled = s.armed === true;
