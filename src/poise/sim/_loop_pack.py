@@ -105,16 +105,18 @@ def compiled_coverage(
         A sentence naming the part that is not compiled.
     """
     ctrl, est = _kinds(twin, controller, estimator)
+    sensors = None if est == "truth" else TwinSensors(twin.sensor_spec, twin.preset.params.gravity)
+    return _reason(twin, sensors, twin.make_controller(ctrl))
+
+
+def _reason(twin: DigitalTwin, sensors: TwinSensors | None, c: object) -> str | None:
     if not isinstance(twin.plant, ReactionWheelPendulum) or twin.plant.n_states != 3:
         return (
             f"the plant of preset {twin.preset.name!r} has {twin.plant.n_states} states "
             "(armature inductance): only the 3-state reaction-wheel plant is compiled"
         )
-    if est != "truth":
-        sensors = TwinSensors(twin.sensor_spec, twin.preset.params.gravity)
-        if sensors.imu1.gyr.sharpness_noise[0] > 0:
-            return "motion-dependent gyro noise is not compiled"
-    c = twin.make_controller(ctrl)
+    if sensors is not None and sensors.imu1.gyr.sharpness_noise[0] > 0:
+        return "motion-dependent gyro noise is not compiled"
     if isinstance(c, LQRController):
         sf = c._ctrl
         if sf.observer is not None or sf.C_int is not None or sf.m != 1 or sf.n != 3:
@@ -173,11 +175,13 @@ def _pack(
     params: RunParams | None = None,
     settle_band: float = DEFAULT_SETTLE_BAND,
 ) -> _Packed:
-    reason = compiled_coverage(twin, ctrl, est)
-    if reason is not None:
-        raise NotCompiledError(f"{reason}; run it with engine='object'")
     if not isinstance(scenario, Scenario):
         raise ParameterError(f"scenario must be a Scenario; got {type(scenario).__name__}")
+    c = twin.make_controller(ctrl)
+    sensing = None if est == "truth" else twin.make_sensing(est)
+    reason = _reason(twin, None if sensing is None else sensing[0], c)
+    if reason is not None:
+        raise NotCompiledError(f"{reason}; run it with engine='object'")
     timing = twin.timing
     hs, ratio, sub = timing.sensor_dt, timing.ratio, timing.substeps
     n_ticks = int(round(scenario.duration / timing.control_dt))
@@ -189,8 +193,11 @@ def _pack(
     P[K._SDELAY], P[K._ADELAY] = timing.sensing_delay, timing.actuation_delay
     P[K._ARM], P[K._FALL] = scenario.arm_time, twin.preset.fall_angle
     P[K._X0] = scenario.tilt0
-    plant_params = twin.preset.params if params is None or params.plant is None else params.plant
-    plant = ReactionWheelPendulum(plant_params)
+    plant = (
+        twin.plant
+        if params is None or params.plant is None
+        else ReactionWheelPendulum(params.plant)
+    )
     if plant.n_states != 3:
         raise NotCompiledError("a true plant with armature inductance (4 states) is not compiled")
     events = np.zeros((1, 3))
@@ -205,7 +212,7 @@ def _pack(
     if est == "truth":
         meas_names = est_names = tuple(twin.plant.state_names)
     else:
-        sensors, estimator = twin.make_sensing(est)
+        sensors, estimator = sensing  # type: ignore[misc]
         assert isinstance(sensors, TwinSensors) and isinstance(estimator, TwinEstimator)
         spec = sensors.spec
         d1, d2 = (
@@ -246,7 +253,6 @@ def _pack(
             P[K._CF_WRAP] = float(f.params.wrap)
         meas_names, est_names = tuple(sensors.names), tuple(estimator.names)
     # controller and actuator
-    c = twin.make_controller(ctrl)
     P[K._CTRL] = _CTRL_CODE[ctrl]
     if isinstance(c, LQRController):
         sf = c._ctrl

@@ -445,11 +445,12 @@ class DigitalTwin:
         if engine == "compiled":
             from poise.sim import compiled  # the kernels load on first use
 
-            fallback = compiled.compiled_coverage(self, ctrl_kind, est_kind)
-            if fallback is None:
+            try:
                 return compiled.run_compiled(
                     self, scenario, seed, controller=ctrl_kind, estimator=est_kind
                 )
+            except compiled.NotCompiledError as exc:
+                fallback = str(exc)
         ctrl = self.make_controller(ctrl_kind)
         sensor, est = self.make_sensing(est_kind)
         x0 = np.zeros(self.plant.n_states)
