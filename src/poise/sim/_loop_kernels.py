@@ -163,7 +163,7 @@ def _loop_core(
     prev_t, prev_u = 0.0, 0.0
     x0, x1, x2 = P[_X0], P[_X0 + 1], P[_X0 + 2]
     u_held, cmd = 0.0, 0.0
-    i0, i1, i2 = 0.0, 0.0, 0.0
+    i2 = 0.0  # ∫φ̇ dt over the last sensor period (the encoder's; trapezoid over the steps)
     was_armed, armed = False, False
     stopped = False
     ev_i = 0
@@ -361,7 +361,7 @@ def _loop_core(
         if j == n_samples:
             break
         # ---- plant over one sensor period, events on step boundaries
-        i0, i1, i2 = 0.0, 0.0, 0.0
+        i2 = 0.0
         for i in range(sub):
             t_sub = t + i * h
             while ev_i < n_ev and events[ev_i, 0] <= t_sub + 1e-9 * h:
@@ -370,8 +370,6 @@ def _loop_core(
                 ev_i += 1
             n0, n1, n2 = _rk4_3(x0, x1, x2, u_held, pp, h)
             hh = 0.5 * h
-            i0 += hh * (x0 + n0)
-            i1 += hh * (x1 + n1)
             i2 += hh * (x2 + n2)
             x0, x1, x2 = n0, n1, n2
         if abs(x0) >= fall or not (math.isfinite(x0) and math.isfinite(x1) and math.isfinite(x2)):
