@@ -134,6 +134,15 @@ static void send_state(void)
     proto_send(MSG_STATE, reply_tag, b, STATE_LEN);
 }
 
+static void send_gains(void)
+{
+    uint8_t b[GAINS_LEN];
+    for (uint8_t i = 0; i < 3; i++)
+        put_f32(b + 4 * i, lqr_gains.k[i]);
+    put_f32(b + 12, lqr_gains.u_max);
+    proto_send(MSG_GAINS, reply_tag, b, GAINS_LEN);
+}
+
 static void send_params(void)
 {
     uint8_t b[PARAMS_LEN];
@@ -176,7 +185,7 @@ __attribute__((noinline)) static void step_control(void)
     x_est[0] = theta;
     x_est[1] = rate;
     x_est[2] = in_wheel;
-    u_cmd = lqr_control(x_est, POISE_LQR_U_MAX, &u_sat);
+    u_cmd = lqr_control(x_est, &u_sat);
 }
 
 static uint8_t initialized(void)
@@ -233,9 +242,10 @@ static void handle_frame(uint8_t type, uint8_t len, const uint8_t *b)
     static const uint8_t expected_len[] = {
         [MSG_SENSOR] = SENSOR_LEN, [MSG_ARM] = 0,        [MSG_DISARM] = 0,
         [MSG_SET_MODE] = 1,        [MSG_SET_PARAMS] = PARAMS_LEN, [MSG_GET_STATE] = 0,
-        [MSG_RESET] = 0,           [MSG_GET_PARAMS] = 0,
+        [MSG_RESET] = 0,           [MSG_GET_PARAMS] = 0,        [MSG_SET_GAINS] = GAINS_LEN,
+        [MSG_GET_GAINS] = 0,
     };
-    if (type < MSG_SENSOR || type > MSG_GET_PARAMS) {
+    if (type < MSG_SENSOR || type > MSG_GET_GAINS) {
         send_error(ERR_UNKNOWN_TYPE, type);
         return;
     }
@@ -293,6 +303,25 @@ static void handle_frame(uint8_t type, uint8_t len, const uint8_t *b)
     case MSG_GET_PARAMS:
         send_params();
         return;
+    case MSG_SET_GAINS: {
+        if (armed) {
+            send_error(ERR_ARMED, type);
+            return;
+        }
+        lqr_gains_t g;
+        for (uint8_t i = 0; i < 3; i++)
+            g.k[i] = get_f32(b + 4 * i);
+        g.u_max = get_f32(b + 12);
+        if (!lqr_set_gains(&g)) {
+            send_error(ERR_BAD_VALUE, type);
+            return;
+        }
+        send_gains();
+        return;
+    }
+    case MSG_GET_GAINS:
+        send_gains();
+        return;
     case MSG_RESET:
         disarm();
         reset_estimator();
@@ -316,6 +345,7 @@ int main(void)
     prm.mu = POISE_DEFAULT_MU;
     prm.fall_limit = POISE_DEFAULT_FALL_LIMIT;
     derive_params();
+    lqr_reset_gains();
     mode = MODE_KALMAN;
     motor_init();
     disarm(); /* safe default: motor off until ARM */

@@ -21,10 +21,13 @@
 #define MSG_GET_STATE 0x06
 #define MSG_RESET 0x07
 #define MSG_GET_PARAMS 0x08
+#define MSG_SET_GAINS 0x09
+#define MSG_GET_GAINS 0x0A
 /* device -> host */
 #define MSG_STATE 0x81
 #define MSG_ERROR 0x82
 #define MSG_PARAMS 0x83
+#define MSG_GAINS 0x84
 
 /* ERROR codes */
 #define ERR_BAD_CRC 1
@@ -37,6 +40,7 @@
 #define SENSOR_LEN 24
 #define STATE_LEN 31
 #define PARAMS_LEN 28
+#define GAINS_LEN 16
 
 typedef enum { PROTO_NONE = 0, PROTO_FRAME, PROTO_ERR_CRC, PROTO_ERR_LENGTH } proto_status_t;
 

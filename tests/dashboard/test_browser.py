@@ -149,3 +149,22 @@ def test_a_request_without_the_token_is_refused(browser, server):
         assert pg.goto(server.base_url + "/?token=wrong").status == 403
     finally:
         ctx.close()
+
+
+def test_gains_upload_from_the_page(page, rig):
+    rig.call("disarm")
+    assert poll(page, "document.querySelector('#gains-form [name=k_theta]').value !== ''")
+    k_rate = float(page.input_value("#gains-form [name=k_rate]"))
+    page.fill("#gains-form [name=k_theta]", "-45")
+    page.fill("#gains-form [name=u_max]", "8")
+    page.click("#upload-gains")
+    assert poll(page, "document.querySelector('#message').textContent === 'set_gains: done'")
+    g = rig.device.get_gains()
+    assert g.k_theta == -45.0 and g.u_max == 8.0 and abs(g.k_rate - k_rate) < 1e-3 * abs(k_rate)
+    assert poll(page, "document.querySelector('#umax').textContent === '8.0'")
+    page.fill("#gains-form [name=u_max]", "1000")  # above the supply: refused, nothing changed
+    page.click("#upload-gains")
+    assert poll(page, "document.querySelector('#message').textContent.includes('refused')")
+    assert rig.device.get_gains() == g
+    page.screenshot(path=str(SCREENSHOT.with_name("poise-dashboard-gains.png")), full_page=True)
+    assert not page.errors, page.errors

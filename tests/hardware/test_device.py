@@ -15,6 +15,7 @@ from poise.fusion.complementary1d import Complementary1D, Complementary1DParams
 from poise.fusion.kalman1d import ThetaBiasKF, ThetaBiasKFParams
 from poise.hardware import (
     DeviceError,
+    DeviceGains,
     DeviceParams,
     ErrorCode,
     Mode,
@@ -166,6 +167,36 @@ def test_set_params_validates_and_applies(device) -> None:
     device.sensor(_tilt_sample(0.0))
     st = device.sensor(SensorSample(1.0, 0.0, G, 0.0, G, 0.0))  # θ = 0.9 (0 + 0.005·1)
     assert st.theta == pytest.approx(0.9 * 0.005, rel=1e-5)
+
+
+def test_gains_start_as_the_header_and_can_be_replaced_disarmed(device) -> None:
+    g = device.get_gains()
+    np.testing.assert_allclose(g.K, np.asarray(K_HEADER["K"]).reshape(-1), rtol=1e-6)
+    assert g.u_max == pytest.approx(K_HEADER["u_max"], rel=1e-7)
+    for bad in (
+        DeviceGains(1.0, 0.1, 0.01, g.u_max * 1.01),  # above the supply
+        DeviceGains(1.0, 0.1, 0.01, 0.0),
+        DeviceGains(1.0, 0.1, 0.01, -1.0),
+    ):
+        with pytest.raises(DeviceError, match="BAD_VALUE"):
+            device.set_gains(bad)
+    assert device.get_gains() == g  # a refused upload changes nothing
+    new = DeviceGains(-50.0, -4.0, -0.05, 6.0).as_float32()
+    assert device.set_gains(new) == new and device.get_gains() == new
+    device.sensor(_tilt_sample(0.0))
+    device.arm()
+    st = device.sensor(_tilt_sample(0.01, rate=0.1, wheel=2.0))
+    u = -(new.k_theta * st.theta + new.k_rate * st.rate + new.k_wheel * 2.0)
+    assert st.u == pytest.approx(max(-6.0, min(6.0, u)), rel=1e-5, abs=1e-6)
+    with pytest.raises(DeviceError, match="ARMED"):
+        device.set_gains(g)
+    device.disarm()
+    device.run([_tilt_sample(0.3)] * 100)  # the estimate settles at 0.3 rad: -K x > 6 V
+    device.arm()
+    big = device.sensor(_tilt_sample(0.3))
+    assert abs(big.u) == pytest.approx(6.0, rel=1e-6) and big.flags & StateFlag.SATURATED
+    with pytest.raises(Exception, match="must be finite"):
+        DeviceGains(float("nan"), 0.0, 0.0, 1.0).payload()
 
 
 def test_non_finite_sensor_value_refused_and_disarms(device) -> None:

@@ -161,6 +161,26 @@ def test_mode_and_parameters_only_disarmed(rig):
         rig.call("set_mode", mode="magic")
 
 
+def test_gain_upload_only_disarmed_and_checked(rig):
+    k0, u0 = list(rig.status()["K"]), rig.status()["u_max"]
+    rig.attach_client()
+    rig.call("arm", confirm=True)
+    with pytest.raises(RigCommandError, match="disarmed"):
+        rig.call("set_gains", k_theta=-40.0)
+    rig.call("disarm")
+    out = rig.call("set_gains", k_theta=-40.0, u_max=6.0)
+    assert out["k_theta"] == pytest.approx(-40.0) and out["u_max"] == pytest.approx(6.0)
+    assert out["k_rate"] == pytest.approx(k0[1], rel=1e-6)  # the others kept
+    g = rig.device.get_gains()
+    assert g.k_theta == pytest.approx(-40.0) and g.u_max == pytest.approx(6.0)
+    assert rig.status()["K"][0] == pytest.approx(-40.0) and rig.status()["u_max"] == 6.0
+    with pytest.raises(RigCommandError, match="refused"):
+        rig.call("set_gains", u_max=u0 * 2)  # above the firmware's supply limit
+    with pytest.raises(RigCommandError, match="finite"):
+        rig.call("set_gains", k_wheel=float("inf"))
+    assert rig.device.get_gains() == g
+
+
 def test_commands_and_arguments_are_checked_at_once(rig):
     with pytest.raises(RigCommandError, match="unknown command"):
         rig.submit("launch")

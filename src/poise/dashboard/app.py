@@ -128,7 +128,7 @@ def _command_args(cmd: str, args: dict[str, Any]) -> dict[str, Any]:
         a["impulse"] = float(a.pop("impulse_mNms")) * 1e-3
     if cmd == "set_params" and "fall_limit_deg" in a:
         a["fall_limit"] = math.radians(float(a.pop("fall_limit_deg")))
-    if cmd == "set_params":
+    if cmd in ("set_params", "set_gains"):
         a = {k: float(v) for k, v in a.items()}
     return a
 

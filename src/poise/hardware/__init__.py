@@ -37,6 +37,7 @@ from poise.hardware.linkstats import LatencyHistogram, LinkStats
 from poise.hardware.protocol import (
     PROTOCOL_VERSION,
     DeviceErrorReport,
+    DeviceGains,
     DeviceParams,
     DeviceState,
     ErrorCode,
@@ -60,7 +61,8 @@ __all__ = [
     "SerialDevice", "DisarmUnconfirmedWarning", "PtyFirmwareServer", "list_serial_ports",
     "ToolchainMissingError",
     "VirtualDevice", "build_firmware", "firmware_dir", "firmware_size",
-    "read_lqr_header", "toolchain_problem", "DeviceErrorReport", "DeviceParams", "DeviceState",
+    "read_lqr_header", "toolchain_problem", "DeviceErrorReport", "DeviceGains", "DeviceParams",
+    "DeviceState",
     "ErrorCode", "Frame", "FrameDecoder", "FrameError", "Mode", "MsgType", "SensorSample",
     "StateFlag", "crc16", "decode_frame", "encode_frame", "FirmwareModel", "default_params",
 ]  # fmt: skip

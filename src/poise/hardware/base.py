@@ -15,6 +15,7 @@ Subclasses provide the byte transport (:meth:`Device._write`, :meth:`Device._rea
 from __future__ import annotations
 
 import contextlib
+import threading
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable
@@ -22,17 +23,17 @@ from collections.abc import Callable, Iterable
 import numpy as np
 from numpy.typing import ArrayLike
 
-from poise.errors import InputShapeError, PoiseError
+from poise.errors import InputShapeError
+from poise.hardware.commands import DeviceCommands
+from poise.hardware.errors import DeviceError, DeviceTimeout
 from poise.hardware.linkstats import LatencyHistogram, LinkStats
 from poise.hardware.protocol import (
     DeviceErrorReport,
-    DeviceParams,
     DeviceState,
     ErrorCode,
     Frame,
     FrameDecoder,
     FrameError,
-    Mode,
     MsgType,
     SensorSample,
     decode_frame,
@@ -43,26 +44,6 @@ __all__ = ["LinkTap", "DeviceError", "DeviceTimeout", "Device"]
 
 #: ``fn(direction, t, data)``: a tap on a device's traffic (:meth:`Device.add_tap`).
 LinkTap = Callable[[str, float, bytes], None]
-
-
-class DeviceError(PoiseError):
-    """The device answered with an ERROR frame (``report``), or stopped answering sensibly.
-
-    Parameters
-    ----------
-    message : str
-        What went wrong.
-    report : DeviceErrorReport, optional
-        The ERROR frame's content, when the device sent one.
-    """
-
-    def __init__(self, message: str, report: DeviceErrorReport | None = None) -> None:
-        super().__init__(message)
-        self.report = report
-
-
-class DeviceTimeout(DeviceError):
-    """No reply within the timeout."""
 
 
 def _as_samples(samples: ArrayLike | Iterable[SensorSample]) -> list[SensorSample]:
@@ -80,9 +61,10 @@ def _as_samples(samples: ArrayLike | Iterable[SensorSample]) -> list[SensorSampl
     return out
 
 
-class Device(ABC):
+class Device(DeviceCommands, ABC):
     """Frame-level access to a poise firmware; one reply frame per request, matched by tag.
 
+    A device may be shared between threads: requests are serialised (one in flight).
     Subclasses provide the byte transport (:meth:`_write`, :meth:`_read`); every byte goes
     through :meth:`_send` / :meth:`_recv`, which hand it to the taps (:meth:`add_tap`: a
     recorder sees all traffic, line noise and corrupt frames included, with host times).
@@ -110,6 +92,7 @@ class Device(ABC):
         self._pending: list[Frame | FrameError] = []
         self._taps: list[LinkTap] = []
         self._tag = 0
+        self._lock = threading.RLock()
         self._awaiting = "a reply"
         self._armed: bool | None = None
         self.stats = LinkStats()
@@ -307,6 +290,10 @@ class Device(ABC):
         return self._ask(f.type, f.payload, expect, f.tag)
 
     def _ask(self, msg_type: int, payload: bytes, expect: MsgType, tag: int = 0) -> Frame:
+        with self._lock:  # one request in flight per thread-shared device
+            return self._ask_locked(msg_type, payload, expect, tag)
+
+    def _ask_locked(self, msg_type: int, payload: bytes, expect: MsgType, tag: int) -> Frame:
         tag = tag or self._next_tag()
         self._awaiting = f"{expect.name} reply to {_type_name(msg_type)} (tag {tag})"
         t0, before = time.monotonic(), self._faults()
@@ -370,6 +357,10 @@ class Device(ABC):
             A reply did not come (the state from that sample on is unknown).
         """
         items = _as_samples(samples)
+        with self._lock:
+            return self._run_locked(items)
+
+    def _run_locked(self, items: list[SensorSample]) -> list[DeviceState]:
         out: list[DeviceState] = []
         for i in range(0, len(items), self.chunk):
             part = items[i : i + self.chunk]
@@ -406,83 +397,6 @@ class Device(ABC):
             return DeviceState.from_payload(frame.payload)
         except FrameError as exc:  # CRC-valid but malformed: the link's documented error
             raise DeviceError(f"malformed STATE reply from the device: {exc}") from None
-
-    @staticmethod
-    def _params(frame: Frame) -> DeviceParams:
-        try:
-            return DeviceParams.from_payload(frame.payload)
-        except FrameError as exc:
-            raise DeviceError(f"malformed PARAMS reply from the device: {exc}") from None
-
-    def get_state(self) -> DeviceState:
-        """The current state (no cycle is run)."""
-        return self._state_of(self._ask(MsgType.GET_STATE, b"", MsgType.STATE))
-
-    def arm(self) -> DeviceState:
-        """Enable the motor output; refused (DeviceError ARM_REFUSED) before the estimator has
-        an angle or beyond the fall limit.
-
-        Raises
-        ------
-        DeviceTimeout
-            No reply carrying this request's tag: whether the device is armed is unknown
-            (:attr:`armed` is None), never taken from an earlier reply.
-        """
-        return self._state_of(self._ask(MsgType.ARM, b"", MsgType.STATE))
-
-    def disarm(self) -> DeviceState:
-        """Motor output to 0."""
-        return self._state_of(self._ask(MsgType.DISARM, b"", MsgType.STATE))
-
-    def set_mode(self, mode: Mode | str) -> DeviceState:
-        """Select the estimator (``"kalman"`` or ``"complementary"``) and reset it; disarmed only.
-
-        Parameters
-        ----------
-        mode : Mode or {"kalman", "complementary"}
-            The estimator.
-
-        Returns
-        -------
-        DeviceState
-
-        Raises
-        ------
-        DeviceError
-            ARMED if the device is armed.
-        """
-        m = Mode[mode.upper()] if isinstance(mode, str) else Mode(mode)
-        return self._state_of(self._ask(MsgType.SET_MODE, bytes([m]), MsgType.STATE))
-
-    def set_params(self, params: DeviceParams) -> DeviceParams:
-        """Replace the run-time parameters (disarmed only; resets the estimator).
-
-        Parameters
-        ----------
-        params : DeviceParams
-            The new values (sent as float32).
-
-        Returns
-        -------
-        DeviceParams
-            As stored (float32).
-
-        Raises
-        ------
-        DeviceError
-            ARMED, or BAD_VALUE for out-of-range values.
-        """
-        f = self._ask(MsgType.SET_PARAMS, params.payload(), MsgType.PARAMS)
-        return self._params(f)
-
-    def get_params(self) -> DeviceParams:
-        """The run-time parameters."""
-        f = self._ask(MsgType.GET_PARAMS, b"", MsgType.PARAMS)
-        return self._params(f)
-
-    def reset(self) -> DeviceState:
-        """Disarm, reset the estimator, the flags and the sample counter."""
-        return self._state_of(self._ask(MsgType.RESET, b"", MsgType.STATE))
 
 
 _DEADLINE = "deadline passed"

@@ -150,7 +150,11 @@ class LiveRig(RigCommands):
             calibrated=tw.config.calibration == "calibrated", mode=mode,
             params=sil_params(tw.mu, self.dt),
         )  # fmt: skip
-        self.K, self.u_max = _default_gains()
+        try:  # the gains the device runs (GET_GAINS); the header's if it cannot say
+            g = device.get_gains()
+            self.K, self.u_max = np.array(g.K), g.u_max
+        except DeviceError:
+            self.K, self.u_max = _default_gains()
         self._armed: bool | None = False
         self._flags = 0
         self._clients = 0

@@ -9,7 +9,8 @@ disarms the rig.
 
 Commands (:data:`COMMANDS`): ``arm`` (only with ``confirm=True``, and with a client attached
 when the rig requires one), ``disarm``, ``place`` / ``release`` / ``tap`` (the twin's body),
-``set_mode`` and ``set_params`` (disarmed only, as the firmware requires), ``reset_device``,
+``set_mode``, ``set_params`` and ``set_gains`` (the LQR law's K and u_max; disarmed only, as
+the firmware requires), ``reset_device``,
 ``record_start`` / ``record_stop`` (a :class:`poise.io.run_file.Recorder` on the device).
 """
 
@@ -22,9 +23,11 @@ from dataclasses import asdict, fields, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from poise.errors import PoiseError
 from poise.hardware.device import DeviceError
-from poise.hardware.protocol import DeviceParams, Mode
+from poise.hardware.protocol import DeviceGains, DeviceParams, Mode
 
 __all__ = ["COMMANDS", "RigCommandError", "RigCommands", "RecorderFactory"]
 
@@ -37,6 +40,7 @@ COMMANDS = {
     "tap": ("impulse",),
     "set_mode": ("mode",),
     "set_params": tuple(f.name for f in fields(DeviceParams)),
+    "set_gains": tuple(f.name for f in fields(DeviceGains)),
     "reset_device": (),
     "record_start": ("name",),
     "record_stop": (),
@@ -209,6 +213,23 @@ class RigCommands:
             raise
         self.estimator.params = stored
         self._event("parameters uploaded")
+        return asdict(stored)
+
+    def _cmd_set_gains(self, **values: float) -> dict[str, Any]:
+        self._disarmed_only("set_gains")
+        new = replace(
+            DeviceGains.from_k(self.K, self.u_max), **{k: float(v) for k, v in values.items()}
+        )
+        try:
+            stored = self.device.set_gains(new)
+        except DeviceError as exc:
+            if exc.report is not None:
+                raise RigCommandError(f"the device refused the gains: {exc}") from None
+            raise
+        except PoiseError as exc:  # not finite: refused before it is sent
+            raise RigCommandError(str(exc)) from None
+        self.K, self.u_max = np.array(stored.K), stored.u_max
+        self._event(f"LQR gains uploaded: K = {list(stored.K)}, |u| <= {stored.u_max:g} V")
         return asdict(stored)
 
     def _cmd_reset_device(self) -> dict[str, Any]:

@@ -40,6 +40,7 @@ __all__ = [
     "Frame",
     "SensorSample",
     "DeviceParams",
+    "DeviceGains",
     "DeviceState",
     "DeviceErrorReport",
     "crc16",
@@ -71,9 +72,12 @@ class MsgType(IntEnum):
     GET_STATE = 0x06
     RESET = 0x07
     GET_PARAMS = 0x08
+    SET_GAINS = 0x09
+    GET_GAINS = 0x0A
     STATE = 0x81
     ERROR = 0x82
     PARAMS = 0x83
+    GAINS = 0x84
 
 
 class ErrorCode(IntEnum):
@@ -123,6 +127,7 @@ class FrameError(PoiseError):
 
 SENSOR_FMT = "<6f"
 PARAMS_FMT = "<7f"
+GAINS_FMT = "<4f"
 STATE_FMT = "<H5fBBBHHH"
 ERROR_FMT = "<BB"
 
@@ -442,6 +447,69 @@ class DeviceParams:
     def as_float32(self) -> DeviceParams:
         """These values rounded to float32, as the device stores them."""
         return DeviceParams.from_payload(self.payload())
+
+
+@dataclass(frozen=True)
+class DeviceGains:
+    """The LQR law's gains (SET_GAINS / GAINS frames): ``u = −K x`` clipped at ``±u_max``.
+
+    Attributes
+    ----------
+    k_theta, k_rate, k_wheel : float
+        ``K`` on ``[θ, θ̇, φ̇]`` in V/rad, V·s/rad, V·s/rad.
+    u_max : float
+        Saturation of ``u`` in V (0 < ``u_max`` ≤ the firmware's compile-time
+        ``POISE_LQR_U_MAX``, the supply).
+    """
+
+    k_theta: float
+    k_rate: float
+    k_wheel: float
+    u_max: float
+
+    @classmethod
+    def from_k(cls, K: Any, u_max: float) -> DeviceGains:
+        """From a gain of shape (3,) or (1, 3) and the saturation in V.
+
+        Parameters
+        ----------
+        K : array_like, shape (3,) or (1, 3)
+            ``K`` on ``[θ, θ̇, φ̇]``.
+        u_max : float
+            Saturation in V.
+        """
+        import numpy as np
+
+        k = np.asarray(K, dtype=np.float64).reshape(-1)
+        if k.shape != (3,):
+            raise PoiseError(f"K must hold 3 gains on [theta, rate, wheel]; got {np.shape(K)}")
+        return cls(float(k[0]), float(k[1]), float(k[2]), float(u_max))
+
+    @property
+    def K(self) -> tuple[float, float, float]:
+        """``(k_theta, k_rate, k_wheel)``."""
+        return (self.k_theta, self.k_rate, self.k_wheel)
+
+    def payload(self) -> bytes:
+        """The 16-byte payload (float32 each)."""
+        values = astuple(self)
+        _check_finite(values, "DeviceGains")
+        return struct.pack(GAINS_FMT, *values)
+
+    @classmethod
+    def from_payload(cls, payload: bytes) -> DeviceGains:
+        """Decode a GAINS / SET_GAINS payload.
+
+        Parameters
+        ----------
+        payload : bytes
+            The frame's payload.
+        """
+        return cls(*_unpack(GAINS_FMT, payload, "GAINS"))
+
+    def as_float32(self) -> DeviceGains:
+        """These values rounded to float32, as the device stores them."""
+        return DeviceGains.from_payload(self.payload())
 
 
 @dataclass(frozen=True)

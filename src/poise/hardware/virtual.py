@@ -20,6 +20,7 @@ from poise.hardware.protocol import (
     MAX_PAYLOAD,
     START,
     DeviceErrorReport,
+    DeviceGains,
     DeviceParams,
     DeviceState,
     ErrorCode,
@@ -40,6 +41,7 @@ KF_P0_BIAS = 0.035**2
 _EXPECTED_LEN = {
     MsgType.SENSOR: 24, MsgType.ARM: 0, MsgType.DISARM: 0, MsgType.SET_MODE: 1,
     MsgType.SET_PARAMS: 28, MsgType.GET_STATE: 0, MsgType.RESET: 0, MsgType.GET_PARAMS: 0,
+    MsgType.SET_GAINS: 16, MsgType.GET_GAINS: 0,
 }  # fmt: skip
 
 
@@ -85,7 +87,7 @@ class FirmwareModel:
     K : array_like, shape (3,) or (1, 3)
         LQR gain on ``[θ, θ̇, φ̇]`` (the firmware's ``POISE_LQR_K``).
     u_max : float
-        Saturation of ``u`` in V (``POISE_LQR_U_MAX``).
+        Saturation of ``u`` in V (``POISE_LQR_U_MAX``): also the most SET_GAINS may ask for.
     params : DeviceParams, optional
         Start-up parameters; default :func:`default_params`.
     """
@@ -95,6 +97,7 @@ class FirmwareModel:
         if self.K.shape != (3,):
             raise ValueError(f"K must hold 3 gains; got shape {np.shape(K)}")
         self.u_max = float(u_max)
+        self.u_supply = self.u_max  # the compile-time limit
         self.params = (default_params() if params is None else params).as_float32()
         self.mode = Mode.KALMAN
         self.armed = False
@@ -209,6 +212,10 @@ class FirmwareModel:
     def _params_frame(self) -> bytes:
         return encode_frame(MsgType.PARAMS, self.params.payload(), self._reply_tag)
 
+    def _gains_frame(self) -> bytes:
+        g = DeviceGains.from_k(self.K, self.u_max)
+        return encode_frame(MsgType.GAINS, g.payload(), self._reply_tag)
+
     def _error(self, code: ErrorCode, detail: int) -> bytes:
         payload = DeviceErrorReport(code, int(detail)).payload()
         return encode_frame(MsgType.ERROR, payload, self._reply_tag)
@@ -245,6 +252,16 @@ class FirmwareModel:
             return self._params_frame()
         elif t == MsgType.GET_PARAMS:
             return self._params_frame()
+        elif t == MsgType.SET_GAINS:
+            if self.armed:
+                return self._error(ErrorCode.ARMED, t)
+            g = DeviceGains.from_payload(payload)
+            if not (all(map(math.isfinite, g.K)) and 0.0 < g.u_max <= self.u_supply):
+                return self._error(ErrorCode.BAD_VALUE, t)
+            self.K, self.u_max = np.array(g.K), g.u_max
+            return self._gains_frame()
+        elif t == MsgType.GET_GAINS:
+            return self._gains_frame()
         elif t == MsgType.RESET:
             self._disarm()
             self._reset_estimator()

@@ -116,6 +116,7 @@
     $("arm").disabled = s.armed === true;
     $("mode").value = s.mode;
     if (s.params && !paramsShown) fillParams(s.params);
+    if (s.K && !gainsShown) fillGains(s);
     $("gains").textContent = "[" + (s.K || []).map((k) => fmt(k, 3)).join(", ") + "]";
     $("umax").textContent = fmt(s.u_max, 1);
     $("rec-state").textContent = s.recording ? "recording to " + s.recording : "not recording";
@@ -146,6 +147,13 @@
       li.textContent = `${fmt(t, 1)} s  ${text}`;
       ev.appendChild(li);
     }
+  }
+  let gainsShown = false;
+  function fillGains(s) {
+    const form = $("gains-form");
+    const v = { k_theta: s.K[0], k_rate: s.K[1], k_wheel: s.K[2], u_max: s.u_max };
+    for (const [k, x] of Object.entries(v)) form.elements[k].value = Number(x).toPrecision(5);
+    gainsShown = true;
   }
   let paramsShown = false;
   function fillParams(p) {
@@ -228,6 +236,14 @@
     const r = await run("set_params", args);
     if (r && r.ok) { paramsShown = false; }
   };
+  $("gains-form").onsubmit = async (e) => {
+    e.preventDefault();
+    const args = {};
+    for (const el of e.target.elements) if (el.name && el.value.trim() !== "") args[el.name] = Number(el.value);
+    const r = await run("set_gains", args);
+    if (r && r.ok) { gainsShown = false; }
+  };
+  $("reload-gains").onclick = () => { gainsShown = false; if (state.status) fillGains(state.status); };
   $("reload-params").onclick = () => { paramsShown = false; if (state.status) fillParams(state.status.params); };
   const stamp = new Date().toISOString().slice(0, 19).replace(/[-:]/g, "").replace("T", "-");
   $("rec-name").value = `run-${stamp}.poiserun`;

@@ -1,0 +1,147 @@
+"""The firmware's commands as methods: :class:`DeviceCommands`, a base of
+:class:`~poise.hardware.Device`.
+
+Each method sends one request frame (``firmware/PROTOCOL.md``) through the device's
+tag-matched :meth:`~poise.hardware.Device.request` machinery and decodes its reply; a
+malformed reply raises :class:`~poise.hardware.DeviceError`.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from poise.hardware.errors import DeviceError
+from poise.hardware.protocol import (
+    DeviceGains,
+    DeviceParams,
+    DeviceState,
+    Frame,
+    FrameError,
+    Mode,
+    MsgType,
+)
+
+__all__ = ["DeviceCommands"]
+
+
+class DeviceCommands:
+    """GET_STATE, ARM, DISARM, SET_MODE, SET/GET_PARAMS, SET/GET_GAINS and RESET.
+
+    Mixed into :class:`~poise.hardware.Device`, which provides ``_ask`` (send a request, wait
+    for the reply with its tag) and ``_state_of`` (decode a STATE and record it).
+    """
+
+    if TYPE_CHECKING:
+
+        def _ask(self, msg_type: int, payload: bytes, expect: MsgType, tag: int = 0) -> Frame: ...
+
+        def _state_of(self, frame: Frame) -> DeviceState: ...
+
+    @staticmethod
+    def _params(frame: Frame) -> DeviceParams:
+        try:
+            return DeviceParams.from_payload(frame.payload)
+        except FrameError as exc:
+            raise DeviceError(f"malformed PARAMS reply from the device: {exc}") from None
+
+    def get_state(self) -> DeviceState:
+        """The current state (no cycle is run)."""
+        return self._state_of(self._ask(MsgType.GET_STATE, b"", MsgType.STATE))
+
+    def arm(self) -> DeviceState:
+        """Enable the motor output; refused (DeviceError ARM_REFUSED) before the estimator has
+        an angle or beyond the fall limit.
+
+        Raises
+        ------
+        DeviceTimeout
+            No reply carrying this request's tag: whether the device is armed is unknown
+            (:attr:`armed` is None), never taken from an earlier reply.
+        """
+        return self._state_of(self._ask(MsgType.ARM, b"", MsgType.STATE))
+
+    def disarm(self) -> DeviceState:
+        """Motor output to 0."""
+        return self._state_of(self._ask(MsgType.DISARM, b"", MsgType.STATE))
+
+    def set_mode(self, mode: Mode | str) -> DeviceState:
+        """Select the estimator (``"kalman"`` or ``"complementary"``) and reset it; disarmed only.
+
+        Parameters
+        ----------
+        mode : Mode or {"kalman", "complementary"}
+            The estimator.
+
+        Returns
+        -------
+        DeviceState
+
+        Raises
+        ------
+        DeviceError
+            ARMED if the device is armed.
+        """
+        m = Mode[mode.upper()] if isinstance(mode, str) else Mode(mode)
+        return self._state_of(self._ask(MsgType.SET_MODE, bytes([m]), MsgType.STATE))
+
+    def set_params(self, params: DeviceParams) -> DeviceParams:
+        """Replace the run-time parameters (disarmed only; resets the estimator).
+
+        Parameters
+        ----------
+        params : DeviceParams
+            The new values (sent as float32).
+
+        Returns
+        -------
+        DeviceParams
+            As stored (float32).
+
+        Raises
+        ------
+        DeviceError
+            ARMED, or BAD_VALUE for out-of-range values.
+        """
+        f = self._ask(MsgType.SET_PARAMS, params.payload(), MsgType.PARAMS)
+        return self._params(f)
+
+    def get_params(self) -> DeviceParams:
+        """The run-time parameters."""
+        f = self._ask(MsgType.GET_PARAMS, b"", MsgType.PARAMS)
+        return self._params(f)
+
+    def set_gains(self, gains: DeviceGains) -> DeviceGains:
+        """Replace the LQR law's gains and saturation (disarmed only).
+
+        Parameters
+        ----------
+        gains : DeviceGains
+            ``K`` on ``[θ, θ̇, φ̇]`` and ``u_max`` in V (sent as float32; ``u_max`` at most the
+            firmware's compile-time limit).
+
+        Returns
+        -------
+        DeviceGains
+            As stored (float32).
+
+        Raises
+        ------
+        DeviceError
+            ARMED, or BAD_VALUE for a non-finite gain or ``u_max`` out of range.
+        """
+        return self._gains(self._ask(MsgType.SET_GAINS, gains.payload(), MsgType.GAINS))
+
+    def get_gains(self) -> DeviceGains:
+        """The LQR law's gains and saturation in use."""
+        return self._gains(self._ask(MsgType.GET_GAINS, b"", MsgType.GAINS))
+
+    @staticmethod
+    def _gains(frame: Frame) -> DeviceGains:
+        try:
+            return DeviceGains.from_payload(frame.payload)
+        except FrameError as exc:
+            raise DeviceError(f"malformed GAINS reply from the device: {exc}") from None
+
+    def reset(self) -> DeviceState:
+        """Disarm, reset the estimator, the flags and the sample counter."""
+        return self._state_of(self._ask(MsgType.RESET, b"", MsgType.STATE))
