@@ -45,6 +45,16 @@ def test_record_summary_and_notes(run_path: Path) -> None:
     assert run.meta["device"] == "virtual" and run.meta["imu_calibrated"] is False
 
 
+def test_a_realtime_recording_holds_the_loop_lateness(tmp_path: Path) -> None:
+    p = tmp_path / "rt.poiserun"
+    r = _run("record", "virtual", "-o", p, "--duration", 0.3, "--realtime", "-q")
+    assert r.exit_code == 0, r.output
+    stop = next(n for n in read_run(p).notes if n.kind == "stop")
+    late = stop.data["loop_lateness"]
+    assert late["count"] == 131 and 0.0 <= late["p50_s"] < 0.01 and late["bins"]
+    assert stop.data["stats"]["timeouts"] == 0 and stop.data["latency"]["count"] > 130
+
+
 def test_replay_virtual_is_equal(run_path: Path, tmp_path: Path) -> None:
     out = tmp_path / "again.poiserun"
     r = _run("replay", run_path, "--speed", "max", "-o", out, "--json", "-")

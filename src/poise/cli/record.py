@@ -179,6 +179,8 @@ def record(
                     on_sample=lambda k: ticker(k, f"{rec.bytes_written / 1e3:.0f} kB"),
                 )  # fmt: skip
                 info = {"fallen": bool(traj.info["fallen"]), "armed": arm}
+                if "loop_lateness" in traj.info:
+                    info["loop_lateness"] = traj.info["loop_lateness"]
             else:
                 info = _poll(dev, rec, float(poll_rate), duration)
         except KeyboardInterrupt:

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from poise.hardware.base import Device
+from poise.hardware.linkstats import LatencyHistogram
 from poise.hardware.protocol import Mode
 
 __all__ = ["record_sil", "link_snapshot", "sil_samples"]
@@ -104,7 +105,9 @@ def record_sil(
     Returns
     -------
     ClosedLoopTrajectory
-        As :func:`~poise.hardware.sil.run_sil`.
+        As :func:`~poise.hardware.sil.run_sil`; with ``realtime``, ``info["loop_lateness"]``
+        is the histogram (:meth:`~poise.hardware.LatencyHistogram.as_dict`) of how late each
+        SENSOR frame left against its schedule.
     """
     from poise.hardware.sil import run_sil
     from poise.sim.twin import DigitalTwin, recovery
@@ -130,6 +133,7 @@ def record_sil(
 
         _stepper(tw.plant)(np.zeros(tw.plant.n_states), 0.0, dt, 1)
     t0 = math.nan
+    late = LatencyHistogram()
 
     def record(k: int, m: np.ndarray) -> None:
         nonlocal t0
@@ -140,11 +144,15 @@ def record_sil(
             delay = t0 + k * dt - now
             if delay > 0:
                 time.sleep(delay)
+            late.add(max(0.0, -delay))
         recorder.imu(t_sample=k * dt, acc=m[0:3], acc2=m[3:6], gyr=m[6:9], wheel_speed=m[9])
         if on_sample is not None:
             on_sample(k + 1)
 
-    return run_sil(
+    traj = run_sil(
         device, tilt_deg=tilt_deg, duration=duration, seed=seed, mode=mode, twin=tw, arm=arm,
         on_measurement=record,
     )  # fmt: skip
+    if realtime:
+        traj.info["loop_lateness"] = late.as_dict()
+    return traj
