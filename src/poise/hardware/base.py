@@ -38,6 +38,7 @@ from poise.hardware.protocol import (
     SensorSample,
     decode_frame,
     encode_frame,
+    type_name,
 )
 
 __all__ = ["LinkTap", "DeviceError", "DeviceTimeout", "Device"]
@@ -295,14 +296,14 @@ class Device(DeviceCommands, ABC):
 
     def _ask_locked(self, msg_type: int, payload: bytes, expect: MsgType, tag: int) -> Frame:
         tag = tag or self._next_tag()
-        self._awaiting = f"{expect.name} reply to {_type_name(msg_type)} (tag {tag})"
+        self._awaiting = f"{expect.name} reply to {type_name(msg_type)} (tag {tag})"
         t0, before = time.monotonic(), self._faults()
         self._send(encode_frame(msg_type, payload, tag))
         self.stats.sent += 1
         try:
             reply = self._await((tag,), t0 + self.timeout)
         except DeviceTimeout as exc:
-            raise self._lost(_type_name(msg_type), exc, before) from None
+            raise self._lost(type_name(msg_type), exc, before) from None
         self.latency.add(time.monotonic() - t0)
         return self._check(reply, expect, msg_type)
 
@@ -404,10 +405,3 @@ _DEADLINE = "deadline passed"
 
 class _Overtaken(Exception):
     """A reply to a later request of a pipelined batch came before the awaited one."""
-
-
-def _type_name(t: int) -> str:
-    try:
-        return MsgType(t).name
-    except ValueError:
-        return f"0x{t:02X}"

@@ -15,7 +15,7 @@ from poise.errors import PoiseError
 __all__ = [
     "PROTOCOL_VERSION", "START", "HEADER_SIZE", "FRAME_OVERHEAD", "MAX_PAYLOAD", "MsgType",
     "ErrorCode", "Mode", "StateFlag", "FrameError", "Frame", "crc16", "encode_frame",
-    "decode_frame", "FrameDecoder",
+    "decode_frame", "FrameDecoder", "type_name",
 ]  # fmt: skip
 
 
@@ -93,6 +93,20 @@ class FrameError(PoiseError):
     def __init__(self, kind: str, message: str) -> None:
         super().__init__(f"{kind}: {message}")
         self.kind = kind
+
+
+def type_name(t: int) -> str:
+    """The name of frame type ``t`` (``"SENSOR"``), or its hex value when unknown (``"0x42"``).
+
+    Parameters
+    ----------
+    t : int
+        A frame type byte.
+    """
+    try:
+        return MsgType(t).name
+    except ValueError:
+        return f"0x{t:02X}"
 
 
 def crc16(data: bytes, crc: int = 0xFFFF) -> int:

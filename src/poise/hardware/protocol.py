@@ -34,6 +34,7 @@ from poise.hardware.framing import (
     crc16,
     decode_frame,
     encode_frame,
+    type_name,
 )
 from poise.hardware.payloads import (
     ERROR_FMT,
@@ -72,6 +73,7 @@ __all__ = [
     "DeviceErrorReport",
     "crc16",
     "encode_frame",
+    "type_name",
     "decode_frame",
     "FrameDecoder",
 ]

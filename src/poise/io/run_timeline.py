@@ -335,15 +335,6 @@ class Run:
         )
 
 
-def _type_name(t: int) -> str:
-    from poise.hardware.protocol import MsgType
-
-    try:
-        return MsgType(t).name
-    except ValueError:
-        return f"0x{t:02X}"
-
-
 def read_run(path: str | Path) -> Run:
     """Read and decode the run file at ``path``, up to a torn tail.
 
@@ -372,6 +363,7 @@ def read_run(path: str | Path) -> Run:
         FrameError,
         MsgType,
         SensorSample,
+        type_name,
     )
 
     p = Path(path)
@@ -381,7 +373,7 @@ def read_run(path: str | Path) -> Run:
     header = read_header(data, p)
     tail = _Tail()
     # TX as the firmware parses it, RX as the host does (it rescans after a bad frame)
-    decoders = {"tx": FrameDecoder(), "rx": _host_decoder(FrameDecoder)}
+    decoders = {"tx": FrameDecoder(), "rx": FrameDecoder(rescan=True)}
     link_bytes = {"tx": 0, "rx": 0}
     chunks: list[RawRecord] = []
     events: list[LinkEvent] = []
@@ -416,7 +408,7 @@ def read_run(path: str | Path) -> Run:
                     events.append(LinkEvent(rec.t, d, error=ev, chunk=ci))
                     continue
                 events.append(LinkEvent(rec.t, d, frame=ev, chunk=ci))
-                frame_counts[d][_type_name(ev.type)] += 1
+                frame_counts[d][type_name(ev.type)] += 1
                 try:
                     if d == "tx" and ev.type == MsgType.SENSOR:
                         s = SensorSample.from_payload(ev.payload)
@@ -476,13 +468,6 @@ def read_run(path: str | Path) -> Run:
         params=params,
         summary=summary,
     )
-
-
-def _host_decoder(cls: Any) -> Any:
-    try:
-        return cls(rescan=True)
-    except TypeError:  # a protocol module without the host's rescanning parser
-        return cls()
 
 
 def _note(rec: RawRecord, path: Path) -> Note:
