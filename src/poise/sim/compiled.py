@@ -166,6 +166,7 @@ def run_compiled(
     *,
     controller: str | None = None,
     estimator: str | None = None,
+    params: RunParams | None = None,
 ) -> ClosedLoopTrajectory:
     """:meth:`DigitalTwin.run <poise.sim.twin.DigitalTwin.run>` on the compiled loop.
 
@@ -179,6 +180,9 @@ def run_compiled(
         Default ``twin.config.controller``.
     estimator : {"kalman", "complementary", "adaptive", "truth"}, optional
         Default ``twin.config.estimator``.
+    params : RunParams, optional
+        The true twin (plant, IMU arms) when it differs from the nominal one, as in
+        :func:`run_batch` (default None: nominal); the same run as that draw of a batch.
 
     Returns
     -------
@@ -197,7 +201,7 @@ def run_compiled(
         zero gravity estimate).
     """
     ctrl, est = _kinds(twin, controller, estimator)
-    pk = _pack(twin, scenario, ctrl, est)
+    pk = _pack(twin, scenario, ctrl, est, params)
     noise = _noise_for(pk, seed)
     traj, _ = _record(pk, seed, noise, pk.events, twin)
     traj.info.update(
