@@ -52,4 +52,21 @@
 /* Tilt (rad) beyond which the motor is cut and the device disarms: 30 degrees. */
 #define POISE_DEFAULT_FALL_LIMIT 0.52359878f
 
+/*
+ * What SET_PARAMS and SENSOR accept (PROTOCOL.md; poise.hardware.payloads.PARAM_LIMITS and
+ * SENSOR_LIMITS hold the same numbers, a test checks they agree). A value outside is refused
+ * with ERROR BAD_VALUE; a SENSOR value outside also disarms, and never reaches the estimator.
+ */
+#define POISE_DT_MIN 1e-4f            /* s: 10 kHz */
+#define POISE_DT_MAX 0.1f             /* s: 10 Hz */
+#define POISE_Q_MAX 1.0f              /* rad^2, (rad/s)^2 per step */
+#define POISE_R_MAX 1.0f              /* rad^2 */
+#define POISE_MU_MIN 1e-3f
+#define POISE_MU_MAX 1e3f
+#define POISE_MU_GAP 1e-3f            /* |1 - mu| at least: (5.5) divides by it */
+#define POISE_FALL_LIMIT_MAX 1.5707964f /* rad: 90 deg */
+#define POISE_GYRO_MAX 100.0f         /* rad/s: 3x an MPU-6050's 2000 deg/s range */
+#define POISE_ACC_MAX 1000.0f         /* m/s^2: 6x a 16 g range */
+#define POISE_WHEEL_MAX 10000.0f      /* rad/s: 95 000 rpm */
+
 #endif /* POISE_CONFIG_H */

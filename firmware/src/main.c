@@ -101,6 +101,10 @@ static void watchdog_start(void)
 
 ISR(WDT_vect)
 {
+    /* stay in interrupt mode: the hardware clears WDIE when it also resets (WDE set), and
+     * simavr before 1.8 clears it after every interrupt, so re-enable it for the next silence
+     * (WDIE needs no timed sequence) */
+    WDTCSR |= _BV(WDIE);
     if (armed) {
         disarm();
         flags |= FLAG_TIMEOUT;
@@ -195,11 +199,13 @@ static uint8_t initialized(void)
 
 static void handle_sensor(const uint8_t *b)
 {
+    static const float limit[6] = {POISE_GYRO_MAX, POISE_ACC_MAX, POISE_ACC_MAX,
+                                   POISE_ACC_MAX, POISE_ACC_MAX, POISE_WHEEL_MAX};
     float v[6];
     for (uint8_t i = 0; i < 6; i++) {
         v[i] = get_f32(b + 4 * i);
-        if (!isfinite(v[i])) {
-            disarm(); /* no trustworthy input: stop the motor */
+        if (!(fabsf(v[i]) <= limit[i])) { /* NaN fails too */
+            disarm(); /* no trustworthy input: stop the motor, leave the estimator alone */
             send_error(ERR_BAD_VALUE, MSG_SENSOR);
             return;
         }
@@ -232,9 +238,12 @@ static uint8_t params_valid(const params_t *p)
     for (uint8_t i = 0; i < 7; i++)
         if (!isfinite(v[i]))
             return 0;
-    return p->dt > 0.0f && p->q_theta >= 0.0f && p->q_bias >= 0.0f && p->r > 0.0f &&
-           p->comp_gain >= 0.0f && p->comp_gain < 1.0f && p->mu > 0.0f &&
-           fabsf(1.0f - p->mu) > 1e-6f && p->fall_limit > 0.0f;
+    return p->dt >= POISE_DT_MIN && p->dt <= POISE_DT_MAX && p->q_theta >= 0.0f &&
+           p->q_theta <= POISE_Q_MAX && p->q_bias >= 0.0f && p->q_bias <= POISE_Q_MAX &&
+           p->r > 0.0f && p->r <= POISE_R_MAX && p->comp_gain >= 0.0f && p->comp_gain < 1.0f &&
+           p->mu >= POISE_MU_MIN && p->mu <= POISE_MU_MAX &&
+           fabsf(1.0f - p->mu) >= POISE_MU_GAP && p->fall_limit > 0.0f &&
+           p->fall_limit <= POISE_FALL_LIMIT_MAX;
 }
 
 static void handle_frame(uint8_t type, uint8_t len, const uint8_t *b)

@@ -7,6 +7,7 @@ estimates against poise.fusion's filters, the LQR law, arming rules and corrupt 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -208,6 +209,56 @@ def test_non_finite_sensor_value_refused_and_disarms(device) -> None:
     after = device.get_state()
     assert not after.armed and after.u == 0.0
     assert (after.seq, after.theta, after.bias) == (before.seq, before.theta, before.bias)
+
+
+@pytest.mark.parametrize(
+    "values",
+    [
+        (3e38, 0.0, G, 0.0, G, 0.0),  # issue 12: a finite but absurd gyro corrupted the filter
+        (-101.0, 0.0, G, 0.0, G, 0.0),
+        (0.0, 2e3, G, 0.0, G, 0.0),
+        (0.0, 0.0, G, 0.0, -1001.0, 0.0),
+        (0.0, 0.0, G, 0.0, G, 1e5),
+        (0.0, 0.0, G, 0.0, G, float("-inf")),
+    ],
+)
+def test_out_of_range_sensor_value_refused_before_the_filter(device, values) -> None:
+    device.run([_tilt_sample(0.02)] * 5)
+    device.arm()
+    before = device.get_state()
+    with pytest.raises(DeviceError, match="BAD_VALUE"):
+        device.sensor(SensorSample(*values))
+    after = device.get_state()
+    assert not after.armed and after.u == 0.0
+    assert (after.seq, after.theta, after.bias) == (before.seq, before.theta, before.bias)
+    st = device.sensor(_tilt_sample(0.02))  # the estimator goes on from where it was
+    assert st.seq == before.seq + 1 and abs(st.theta - before.theta) < 0.01
+
+
+def test_parameters_out_of_range_refused_at_the_limits_accepted(device) -> None:
+    from poise.hardware.payloads import PARAM_LIMITS
+
+    p = device.get_params()
+    bad = {
+        "fall_limit": [1e30, 1.58, 0.0, -0.1], "dt": [1e30, 0.1001, 9e-5, 0.0],
+        "mu": [1.0005, 0.9995, 1e4, 1e-4], "q_theta": [1.5, -1e-9], "q_bias": [2.0],
+        "r": [0.0, 1.01], "comp_gain": [1.0, -0.01],
+    }  # fmt: skip
+    for name, values in bad.items():
+        for v in values:
+            with pytest.raises(DeviceError, match="BAD_VALUE"):
+                device.set_params(replace(p, **{name: v}))
+    assert device.get_params() == p  # nothing changed
+    edges = {
+        "dt": PARAM_LIMITS["dt"], "mu": (1e-3, 1e3, 1.001, 0.9985),
+        "q_theta": (0.0, 1.0), "q_bias": (0.0, 1.0), "r": (1e-12, 1.0), "comp_gain": (0.0,),
+        "fall_limit": (1e-6, PARAM_LIMITS["fall_limit"][1]),
+    }  # fmt: skip
+    for name, values in edges.items():
+        for v in values:
+            q = replace(p, **{name: v}).as_float32()
+            assert device.set_params(q) == q, (name, v)
+    device.set_params(p)
 
 
 def _corrupt_frames() -> list[tuple[bytes, ErrorCode, int]]:

@@ -131,6 +131,24 @@ def test_link_watchdog_disarms_when_the_host_goes_quiet(firmware_build, twin_run
         assert st.armed and not st.flags & StateFlag.TIMEOUT
 
 
+def test_link_watchdog_fires_again_after_an_earlier_timeout(firmware_build, twin_run) -> None:
+    """Issue 12's fuzzing find: the watchdog fired once per run (the interrupt clears WDIE on
+    simavr before 1.8, so a second silence while armed was never caught)."""
+    import time
+
+    samples, _, _ = twin_run
+    with SimulatedDevice(firmware_build, idle_realtime=True) as dev:
+        for s in samples[:3]:
+            dev.sensor(s)
+        for attempt in range(3):
+            assert dev.arm().armed, attempt
+            for s in samples[3:6]:  # SENSOR frames keep it armed
+                assert dev.sensor(s).armed, attempt
+            time.sleep(0.3)
+            st = dev.get_state()
+            assert not st.armed and st.u == 0.0 and st.flags & StateFlag.TIMEOUT, attempt
+
+
 def test_simulated_time_is_frozen_while_idle_by_default(firmware_build, twin_run) -> None:
     """Without --idle-realtime the runs are deterministic: waiting on the host costs nothing."""
     import time

@@ -122,3 +122,25 @@ def test_stream_decoder_resyncs_like_the_firmware() -> None:
     assert kinds == [MsgType.GET_STATE, "bad CRC", "bad length", MsgType.GET_STATE]
     assert dec.skipped == 2 and dec.pending == 0
     assert events[0] == Frame(MsgType.GET_STATE, b"")
+
+
+def test_the_firmware_and_the_host_share_the_limits() -> None:
+    """config.h's SET_PARAMS / SENSOR limits are poise.hardware.payloads' (as float32)."""
+    import re
+    from pathlib import Path
+
+    from poise.hardware.payloads import MU_GAP, PARAM_LIMITS, SENSOR_LIMITS
+
+    text = (Path(__file__).parents[2] / "firmware" / "src" / "config.h").read_text()
+    c = {m[1]: float(m[2]) for m in re.finditer(r"#define (POISE_\w+) ([-+0-9.eE]+)f\b", text)}
+    f32 = np.float32
+    assert f32(c["POISE_DT_MIN"]) == f32(PARAM_LIMITS["dt"][0])
+    assert f32(c["POISE_DT_MAX"]) == f32(PARAM_LIMITS["dt"][1])
+    assert c["POISE_Q_MAX"] == PARAM_LIMITS["q_theta"][1] == PARAM_LIMITS["q_bias"][1]
+    assert c["POISE_R_MAX"] == PARAM_LIMITS["r"][1]
+    assert (c["POISE_MU_MIN"], c["POISE_MU_MAX"]) == PARAM_LIMITS["mu"]
+    assert c["POISE_MU_GAP"] == MU_GAP
+    assert f32(c["POISE_FALL_LIMIT_MAX"]) == f32(PARAM_LIMITS["fall_limit"][1])
+    assert (c["POISE_GYRO_MAX"], c["POISE_ACC_MAX"], c["POISE_WHEEL_MAX"]) == (
+        SENSOR_LIMITS[0], SENSOR_LIMITS[1], SENSOR_LIMITS[5]
+    )

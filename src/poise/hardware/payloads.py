@@ -13,9 +13,29 @@ from poise.errors import PoiseError
 from poise.hardware.framing import ErrorCode, FrameError, Mode, MsgType, StateFlag, encode_frame
 
 __all__ = [
+    "PARAM_LIMITS",
+    "SENSOR_LIMITS",
+    "MU_GAP",
     "SENSOR_FMT", "PARAMS_FMT", "GAINS_FMT", "STATE_FMT", "ERROR_FMT", "SensorSample",
     "DeviceParams", "DeviceGains", "DeviceState", "DeviceErrorReport",
 ]  # fmt: skip
+
+#: What SET_PARAMS accepts, ``(low, high)`` inclusive, as ``firmware/src/config.h`` (float32
+#: there); also ``q ≥ 0``, ``r > 0``, ``0 ≤ c < 1``, ``|1 − μ| ≥ 1e-3``, ``fall_limit > 0``.
+PARAM_LIMITS = {
+    "dt": (1e-4, 0.1),  # s
+    "q_theta": (0.0, 1.0),  # rad² per step
+    "q_bias": (0.0, 1.0),  # (rad/s)² per step
+    "r": (0.0, 1.0),  # rad² (r = 0 refused)
+    "comp_gain": (0.0, 1.0),  # (c = 1 refused)
+    "mu": (1e-3, 1e3),
+    "fall_limit": (0.0, 1.5707964),  # rad (0 refused): up to 90°
+}
+#: Largest ``|value|`` a SENSOR frame may carry (rad/s, m/s², m/s², m/s², m/s², rad/s): beyond,
+#: the device refuses it (ERROR BAD_VALUE) and disarms, leaving its estimator untouched.
+SENSOR_LIMITS = (100.0, 1000.0, 1000.0, 1000.0, 1000.0, 10000.0)
+#: ``|1 − μ|`` at least (the dual-accelerometer angle (5.5) divides by it).
+MU_GAP = 1e-3
 
 SENSOR_FMT = "<6f"
 PARAMS_FMT = "<7f"

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from poise.fusion.kalman1d import THESIS_ACC_ANGLE_VAR, THESIS_GYRO_VAR
+from poise.hardware.payloads import MU_GAP, PARAM_LIMITS, SENSOR_LIMITS
 from poise.hardware.protocol import (
     MAX_PAYLOAD,
     START,
@@ -69,13 +70,20 @@ def default_params(dt: float = 0.01, mu: float = 0.1251 / 0.03) -> DeviceParams:
     )  # fmt: skip
 
 
+def _f32(x: float) -> float:
+    return float(np.float32(x))
+
+
 def _params_valid(p: DeviceParams) -> bool:
-    v = (p.dt, p.q_theta, p.q_bias, p.r, p.comp_gain, p.mu, p.fall_limit)
-    if not all(math.isfinite(x) for x in v):
+    """As the firmware's ``params_valid``: :data:`PARAM_LIMITS` compared in float32."""
+    lim = {k: (_f32(lo), _f32(hi)) for k, (lo, hi) in PARAM_LIMITS.items()}
+    v = {f: _f32(getattr(p, f)) for f in PARAM_LIMITS}
+    if not all(math.isfinite(x) for x in v.values()):
         return False
+    inside = all(lim[f][0] <= v[f] <= lim[f][1] for f in v)
     return (
-        p.dt > 0 and p.q_theta >= 0 and p.q_bias >= 0 and p.r > 0 and 0 <= p.comp_gain < 1
-        and p.mu > 0 and abs(1 - p.mu) > 1e-6 and p.fall_limit > 0
+        inside and v["r"] > 0 and v["comp_gain"] < 1 and v["fall_limit"] > 0
+        and abs(_f32(1.0 - v["mu"])) >= _f32(MU_GAP)
     )  # fmt: skip
 
 
@@ -174,7 +182,7 @@ class FirmwareModel:
 
     def _sensor(self, s: SensorSample) -> bytes:
         values = (s.gyro, s.acc1_x, s.acc1_z, s.acc2_x, s.acc2_z, s.wheel_speed)
-        if not all(math.isfinite(v) for v in values):
+        if not all(abs(v) <= _f32(m) for v, m in zip(values, SENSOR_LIMITS, strict=True)):
             self._disarm()
             return self._error(ErrorCode.BAD_VALUE, MsgType.SENSOR)
         self.seq = (self.seq + 1) & 0xFFFF
