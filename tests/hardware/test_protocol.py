@@ -142,5 +142,7 @@ def test_the_firmware_and_the_host_share_the_limits() -> None:
     assert c["POISE_MU_GAP"] == MU_GAP
     assert f32(c["POISE_FALL_LIMIT_MAX"]) == f32(PARAM_LIMITS["fall_limit"][1])
     assert (c["POISE_GYRO_MAX"], c["POISE_ACC_MAX"], c["POISE_WHEEL_MAX"]) == (
-        SENSOR_LIMITS[0], SENSOR_LIMITS[1], SENSOR_LIMITS[5]
+        SENSOR_LIMITS[0],
+        SENSOR_LIMITS[1],
+        SENSOR_LIMITS[5],
     )
