@@ -406,9 +406,10 @@ def run_study(
 
 # ---------------------------------------------------------------- the studies
 
-#: Default scenarios of :func:`pid_vs_lqr`: recovery from 4° and a 3 mN·m·s tap (4 s each).
+#: Default scenarios of :func:`pid_vs_lqr`: recovery from 4° (the physical limit of the
+#: nominal thesis twin is 5.57°) and a 2 mN·m·s tap on the upright body (4 s each).
 PID_VS_LQR_TILT_DEG = 4.0
-PID_VS_LQR_TAP = 3e-3
+PID_VS_LQR_TAP = 2e-3
 
 
 def pid_vs_lqr_spec(
@@ -459,7 +460,7 @@ def pid_vs_lqr(
         Study seed.
     tilt_deg : float, default 4
         Initial tilt of the recovery scenario, degrees.
-    tap_impulse : float, default 3e-3
+    tap_impulse : float, default 2e-3
         Tap on the upright body, N·m·s.
     duration : float, default 4
         Simulated time of each run, s.

@@ -49,6 +49,22 @@ def _fmt_p(p: float) -> str:
     return "< 1e-300" if p == 0.0 else (f"{p:.2g}" if p < 0.001 else f"{p:.3f}")
 
 
+def _pct(g: dict[str, Any]) -> str:
+    lo, hi = g["ci95"]
+    return f"{100 * g['rate']:.2f} % [95 % CI {100 * lo:.2f}, {100 * hi:.2f}]"
+
+
+def _diff_text(d: dict[str, Any], a: str, b: str, what: str, unit: str, nd: int) -> str:
+    """``A settles faster by x s (95 % CI of A − B: lo to hi; Wilcoxon p)``."""
+    lo, hi = d["ci95"]
+    if d["mean"] == 0.0 or not math.isfinite(d["p_value"]):
+        return f"no difference in {what.split()[-1]}"
+    better = a if d["mean"] < 0 else b
+    p = _fmt_p(d["p_value"])
+    return (f"{better} {what} by {abs(d['mean']):.{nd}f} {unit} on average (95 % CI of "
+            f"{a} − {b}: {lo:+.{nd}f} to {hi:+.{nd}f} {unit}; Wilcoxon p = {p})")  # fmt: skip
+
+
 @dataclass
 class StudyResult:
     """Every run of a study and its aggregates.
@@ -151,8 +167,8 @@ class StudyResult:
         """Draw ``i``: its sensor seed and factors (to re-run it)."""
         from poise.sim.studies import MISMATCH_FACTORS
 
-        return {"draw": int(i), "sensor_seed": int(self.sensor_seeds[i]),
-                "factors": dict(zip(MISMATCH_FACTORS, self.factors[i].tolist(), strict=True))}  # fmt: skip
+        f = dict(zip(MISMATCH_FACTORS, self.factors[i].tolist(), strict=True))
+        return {"draw": int(i), "sensor_seed": int(self.sensor_seeds[i]), "factors": f}
 
     def group(self, arm: int | str, scenario: int | str) -> dict[str, Any]:
         """Aggregates of ``(arm, scenario)`` over the draws.
@@ -216,33 +232,30 @@ class StudyResult:
         best = max(range(len(groups)), key=lambda i: (groups[i]["rate"],
                    -np.nan_to_num(groups[i]["settling_s"]["mean"], nan=np.inf)))  # fmt: skip
         g = groups[best]
-        parts = [f"{self.scenario_names[s]}: {g['arm']} recovers most often, "
-                 f"{100 * g['rate']:.2f} % [{100 * g['ci95'][0]:.2f}, {100 * g['ci95'][1]:.2f}]"]  # fmt: skip
+        tied = [groups[o]["arm"] for o in range(len(groups))
+                if o != best and groups[o]["successes"] == g["successes"]]  # fmt: skip
+        who = " and ".join([g["arm"], *tied]) + (" recover equally often" if tied else
+                                                  " recovers most often")  # fmt: skip
+        parts = [f"{self.scenario_names[s]}: {who}, {_pct(g)}"]
         for o in range(len(groups)):
             if o == best:
                 continue
             c = self.compare(best, o, s)
             go, mc = groups[o], c["mcnemar"]
             sig = "significant" if mc["p_value"] < alpha else "not significant"
-            line = (f"vs {go['arm']} {100 * go['rate']:.2f} % [{100 * go['ci95'][0]:.2f}, "
-                    f"{100 * go['ci95'][1]:.2f}] (paired McNemar p = {_fmt_p(mc['p_value'])}, "
-                    f"{sig} at {alpha:g}; {mc['only_a']} draws only {g['arm']} recovered, "
+            line = (f"; {go['arm']} {_pct(go)} (paired McNemar p = {_fmt_p(mc['p_value'])}, "
+                    f"{sig} at {alpha:g}: {mc['only_a']} draws only {g['arm']} recovered, "
                     f"{mc['only_b']} only {go['arm']})")  # fmt: skip
             st, pu = c["settling_s"], c["peak_u_V"]
-            if st["n"]:
-                faster = g["arm"] if st["mean"] < 0 else go["arm"]
-                line += (f"; on the {st['n']} draws both recovered, {faster} settles faster by "
-                         f"{abs(st['mean']):.3f} s [{abs(st['ci95'][0]):.3f}, "
-                         f"{abs(st['ci95'][1]):.3f}] (Wilcoxon p = {_fmt_p(st['p_value'])})")  # fmt: skip
-                if math.isfinite(st["ci95"][0]) and st["ci95"][0] < 0 < st["ci95"][1]:
-                    line = line.replace(f"[{abs(st['ci95'][0]):.3f}, {abs(st['ci95'][1]):.3f}]",
-                                        f"(95 % CI of the difference {st['ci95'][0]:+.3f} to "
-                                        f"{st['ci95'][1]:+.3f} s)")  # fmt: skip
-                less = g["arm"] if pu["mean"] < 0 else go["arm"]
-                line += (f", and {less} uses the lower peak voltage, by {abs(pu['mean']):.2f} V "
-                         f"(Wilcoxon p = {_fmt_p(pu['p_value'])})")  # fmt: skip
+            if st["n"] >= 2:
+                line += (
+                    f"; on the {st['n']} draws both recovered, "
+                    + _diff_text(st, g["arm"], go["arm"], "settles faster", "s", 3)
+                    + ", "
+                    + _diff_text(pu, g["arm"], go["arm"], "uses less peak voltage", "V", 2)
+                )
             parts.append(line)
-        return " ".join(parts) + "."
+        return "".join(parts) + "."
 
     @property
     def verdict(self) -> str:
@@ -250,16 +263,19 @@ class StudyResult:
         voltage, with the 95 % intervals and the paired tests' p-values."""
         m = self.spec.mismatch
         head = (f"Over {self.spec.n_draws} paired draws (±{100 * m.fraction:g} % "
-                f"{m.distribution} mismatch of {len(m.factors)} factors, seed {self.spec.seed}): ")  # fmt: skip
+                f"{m.distribution} mismatch of {len(m.factors)} factors, seed {self.spec.seed}), "
+                "success rates with Wilson 95 % intervals. ")  # fmt: skip
         return head + " ".join(self._scenario_verdict(s) for s in range(len(self.spec.scenarios)))
 
     def table(self) -> str:
         """The aggregates as a text table (one block per scenario), then the verdict."""
-        lines = [f"{self.spec.name}: {self.spec.n_draws} draws × {len(self.spec.arms)} arms × "
-                 f"{len(self.spec.scenarios)} scenarios, mismatch ±{100 * self.spec.mismatch.fraction:g} % "
-                 f"{self.spec.mismatch.distribution}, seed {self.spec.seed}"]  # fmt: skip
+        sp, mm = self.spec, self.spec.mismatch
+        lines = [f"{sp.name}: {sp.n_draws} draws × {len(sp.arms)} arms × "
+                 f"{len(sp.scenarios)} scenarios, mismatch ±{100 * mm.fraction:g} % "
+                 f"{mm.distribution}, seed {sp.seed}"]  # fmt: skip
         head = (f"  {'arm':<14} {'success %':>9} {'95 % CI':>17} {'settle s':>8} {'± std':>6} "
-                f"{'p50':>6} {'p95':>6} {'peak V':>6} {'∫u²dt':>7} {'tilt° p95':>9}  worst draw")  # fmt: skip
+                f"{'p50':>6} {'p95':>6} {'peak V':>6} {'∫u²dt':>7} {'tilt° p95':>9}"
+                "  worst draw")  # fmt: skip
         for s, name in enumerate(self.scenario_names):
             lines += ["", name, head]
             for a in range(len(self.spec.arms)):
@@ -290,7 +306,8 @@ class StudyResult:
             "groups": [self.group(a, s) for s in range(len(sp.scenarios)) for a in arms],
             "comparisons": [self.compare(a, b, s) for s in range(len(sp.scenarios))
                             for a in arms for b in arms if a < b],
-            "verdict": self.verdict, "wall_time_s": self.wall_time, "runs": int(self.metrics[..., 0].size),
+            "verdict": self.verdict, "wall_time_s": self.wall_time,
+            "runs": int(self.metrics[..., 0].size),
         }  # fmt: skip
 
     # ------------------------------------------------------------ re-run
@@ -312,5 +329,6 @@ class StudyResult:
         params = (
             None if m.fraction == 0.0 or not m.factors else run_params(twin, self.factors[draw])
         )
-        return run_compiled(twin, self.spec.scenarios[s], int(self.sensor_seeds[draw]),
-                            controller=sa.controller, estimator=sa.estimator, params=params)  # fmt: skip
+        seed = int(self.sensor_seeds[draw])
+        return run_compiled(twin, self.spec.scenarios[s], seed, controller=sa.controller,
+                            estimator=sa.estimator, params=params)  # fmt: skip
