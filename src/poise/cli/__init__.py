@@ -18,6 +18,7 @@ _COMMANDS = {
     "fuse": ("poise.cli.fuse", "fuse"),
     "bench": ("poise.cli.bench", "bench"),
     "tune": ("poise.cli.tune", "tune"),
+    "study": ("poise.cli.study", "study"),
     "firmware": ("poise.cli.firmware", "firmware"),
     "record": ("poise.cli.record", "record"),
     "replay": ("poise.cli.record", "replay"),
