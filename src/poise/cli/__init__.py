@@ -23,6 +23,7 @@ _COMMANDS = {
     "record": ("poise.cli.record", "record"),
     "replay": ("poise.cli.record", "replay"),
     "dashboard": ("poise.cli.dashboard", "dashboard"),
+    "report": ("poise.cli.report", "report"),
 }
 
 
