@@ -40,11 +40,12 @@ WITH_RESULTS = {
     ("demo",), ("design", "lqr"), ("design", "pid"), ("noise",), ("fuse",),
     ("bench", "broad"), ("bench", "synthetic"), ("tune", "broad"), ("tune", "loto"),
     ("firmware", "bench"), ("firmware", "sil"), ("firmware", "monitor"), ("record",),
-    ("replay",),
+    ("replay",), ("study", "pid-vs-lqr"), ("study", "capture"), ("study", "estimators"),
 }  # fmt: skip
 WITH_FIGURES = {
     ("demo",), ("noise",), ("bench", "broad"), ("bench", "synthetic"),
     *((("calibrate", c)) for c in ("gyro", "accel", "mag", "align")),
+    ("study", "pid-vs-lqr"), ("study", "capture"), ("study", "estimators"),
 }  # fmt: skip
 
 

@@ -46,7 +46,7 @@ _C = METRIC_COLUMNS
 def _fmt_p(p: float) -> str:
     if not math.isfinite(p):
         return "n/a"
-    return "< 1e-300" if p == 0.0 else (f"{p:.2g}" if p < 0.001 else f"{p:.3f}")
+    return "< 1e-300" if p == 0.0 else "= " + (f"{p:.2g}" if p < 0.001 else f"{p:.3f}")
 
 
 def _pct(g: dict[str, Any]) -> str:
@@ -62,7 +62,7 @@ def _diff_text(d: dict[str, Any], a: str, b: str, what: str, unit: str, nd: int)
     better = a if d["mean"] < 0 else b
     p = _fmt_p(d["p_value"])
     return (f"{better} {what} by {abs(d['mean']):.{nd}f} {unit} on average (95 % CI of "
-            f"{a} − {b}: {lo:+.{nd}f} to {hi:+.{nd}f} {unit}; Wilcoxon p = {p})")  # fmt: skip
+            f"{a} − {b}: {lo:+.{nd}f} to {hi:+.{nd}f} {unit}; Wilcoxon p {p})")  # fmt: skip
 
 
 @dataclass
@@ -243,7 +243,7 @@ class StudyResult:
             c = self.compare(best, o, s)
             go, mc = groups[o], c["mcnemar"]
             sig = "significant" if mc["p_value"] < alpha else "not significant"
-            line = (f"; {go['arm']} {_pct(go)} (paired McNemar p = {_fmt_p(mc['p_value'])}, "
+            line = (f"; {go['arm']} {_pct(go)} (paired McNemar p {_fmt_p(mc['p_value'])}, "
                     f"{sig} at {alpha:g}: {mc['only_a']} draws only {g['arm']} recovered, "
                     f"{mc['only_b']} only {go['arm']})")  # fmt: skip
             st, pu = c["settling_s"], c["peak_u_V"]
