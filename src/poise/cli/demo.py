@@ -239,18 +239,24 @@ def _check_out(out_dir: Path | None, files: list[Path]) -> None:
 @json_option("the summary", default_text="OUT/demo.json")
 @click.option("--quick", is_flag=True, help="Fewer seeds, shorter runs, coarse capture search.")
 @click.option("--no-figures", "--no-figure", "no_figure", is_flag=True,
-              help="Skip the PNG figures.")  # fmt: skip
+              help="Skip the PNG figures (and the report).")  # fmt: skip
+@click.option(
+    "--report/--no-report", "with_report", default=True, show_default=True,
+    help="Also write OUT/report.html: the thesis reproduced (as poise report, with "
+    "500 Monte Carlo draws, or 100 with --quick).",
+)  # fmt: skip
 def demo(
     seed: int, n_seeds: int | None, duration: float | None, rate_hz: float, tilt_deg: float,
     tap_mnms: float, estimator: str, measurement: bool, motion_duration: float | None,
-    out_dir: Path, json_path: Path | None, quick: bool, no_figure: bool,
+    out_dir: Path, json_path: Path | None, quick: bool, no_figure: bool, with_report: bool,
 ) -> None:  # fmt: skip
     """Run the digital twin of the thesis prototype: PID vs LQR, and the estimators in the loop.
 
     The twin is the nonlinear reaction-wheel pendulum (voltage-driven motor, friction,
     limits) with the prototype's two noisy IMUs at their lever arms, a wheel encoder, 8-bit
     PWM and the thesis's estimators, sampled at 100 Hz. No hardware needed. Writes
-    OUT/demo.json (or --json FILE) and OUT/demo.png.
+    OUT/demo.json (or --json FILE) and OUT/demo.png, then the thesis reproduced as one HTML
+    file, OUT/report.html (poise report), and prints its path.
     """
     from poise.sensors.motion import MotionSpec
     from poise.sim.experiments import run_measurement_experiment, run_twin_demo
@@ -265,12 +271,14 @@ def demo(
     figs = [] if no_figure else [out_dir / "demo.png"]
     if measurement and not no_figure:
         figs.append(out_dir / "demo-measurement.png")
+    report_file = out_dir / "report.html" if with_report and not no_figure else None
     files = [*figs, *([] if json_to_stdout(json_file) else [json_file])]
+    files += [] if report_file is None else [report_file]
     uses_out = any(out_dir in p.parents for p in files)
     _check_out(out_dir if uses_out else None, files)
     n = n_seeds if n_seeds is not None else (2 if quick else 5)
     dur = duration if duration is not None else (3.0 if quick else 4.0)
-    stages = 2 if measurement else 1
+    stages = (2 if measurement else 1) + (report_file is not None)
     t0 = time.perf_counter()
     note(f"demo [1/{stages}]: simulating the twin: {n} seeds from {seed}, {dur:g} s runs …")
     from poise.cli._progress import Progress
@@ -315,7 +323,8 @@ def demo(
             "gyro_ideal": [asdict(r) for r in meas.gyro_ideal],
             "gyro_noisy": [asdict(r) for r in meas.gyro_noisy],
         }
-    note(f"demo: done in {time.perf_counter() - t0:.1f} s")
+    if report_file is None:
+        note(f"demo: done in {time.perf_counter() - t0:.1f} s")
     if uses_out:
         out_dir.mkdir(parents=True, exist_ok=True)
     emit_json(json_file, summary)
@@ -325,3 +334,14 @@ def demo(
         wrote(twin_figure(res, figs[0]))
         if meas is not None:
             wrote(demo_figure(meas, figs[1]))
+    if report_file is not None:
+        from poise.cli.report import make_report
+
+        note(f"demo [{stages}/{stages}]: the thesis report ({time.perf_counter() - t0:.1f} s so "
+             "far) …")  # fmt: skip
+        make_report(report_file, quick=quick, n_seeds=100 if quick else 500, seed=seed,
+                    sections=None, firmware=True, command="poise demo" + (" --quick" if quick
+                                                                          else ""))  # fmt: skip
+        note(f"demo: done in {time.perf_counter() - t0:.1f} s")
+        wrote(report_file, "the thesis reproduced; open it in a browser")
+        echo_result(f"\nreport: {report_file}")

@@ -30,8 +30,8 @@ code{font-family:ui-monospace,SFMono-Regular,Menlo,Consolas,monospace;font-size:
 background:#eef1f6;padding:.05rem .3rem;border-radius:3px}
 .cmd{font-size:.85rem;color:#4a5466;margin-top:.3rem}
 table{border-collapse:collapse;margin:.6rem 0 1rem;font-size:.88rem;background:#fff}
-th,td{border:1px solid #d8dde6;padding:.25rem .5rem;text-align:right}
-th{background:#eef1f6}td:first-child,th:first-child{text-align:left}
+th,td{border:1px solid #d8dde6;padding:.25rem .5rem;text-align:left;vertical-align:top}
+th{background:#eef1f6}td.n{text-align:right;white-space:nowrap}
 .wide{overflow-x:auto}.good{color:#17703a}.off{color:#a1421b}.na{color:#777}
 .note{background:#fff8e6;border-left:4px solid #e6b422;padding:.5rem .8rem;font-size:.92rem}
 """
@@ -76,14 +76,15 @@ def _comparison_rows(comps: list[Comparison]) -> str:
         rel = c.relative_difference
         if math.isfinite(rel):
             cls = "good" if abs(rel) <= 0.05 else "off"
-            diff = f'<td class="{cls}">{100 * rel:+.1f} %</td>'
+            diff = f'<td class="n {cls}">{100 * rel:+.1f} %</td>'
         else:
             diff = '<td class="na">—</td>'
         rows.append(
-            f"<tr><td>{_e(c.quantity)}</td><td>{_e(c.where)}</td><td>{_e(c.format(c.thesis))}"
-            f"</td><td>{_e(c.format(c.poise))}</td>{diff}<td>{_e(c.note)}</td></tr>"
+            f'<tr><td>{_e(c.quantity)}</td><td>{_e(c.where)}</td><td class="n">'
+            f'{_e(c.format(c.thesis))}</td><td class="n">{_e(c.format(c.poise))}</td>{diff}'
+            f"<td>{_e(c.note)}</td></tr>"
         )
-    head = ("<tr><th>quantity</th><th>thesis</th><th>thesis value</th><th>poise</th>"
+    head = ("<tr><th>quantity</th><th>where in the thesis</th><th>thesis value</th><th>poise</th>"
             "<th>difference</th><th>how poise measured it</th></tr>")  # fmt: skip
     return f'<div class="wide"><table>{head}{"".join(rows)}</table></div>'
 
@@ -99,13 +100,18 @@ def _figure(f: Figure) -> str:
 
 def _table(t: Table) -> str:
     head = "".join(f"<th>{_e(c)}</th>" for c in t.columns)
-    body = "".join("<tr>" + "".join(f"<td>{_e(c)}</td>" for c in r) + "</tr>" for r in t.rows)
+    body = "".join("<tr>" + "".join(_cell(c) for c in r) + "</tr>" for r in t.rows)
     cmd = f'<div class="cmd">Reproduce: <code>{_e(t.command)}</code></div>' if t.command else ""
     return (
         f'<h3 id="{_e(_anchor(t.label))}">{_e(t.label)}: {_e(t.title)}</h3>'
         f'<div class="wide"><table><tr>{head}</tr>{body}</table></div>'
         f"<p>{_e(t.caption)}</p>{cmd}"
     )
+
+
+def _cell(text: str) -> str:
+    numeric = text[:1].isdigit() or (text[:1] in "-+−#" and text[1:2].isdigit())
+    return f'<td class="n">{_e(text)}</td>' if numeric else f"<td>{_e(text)}</td>"
 
 
 def _anchor(label: str) -> str:

@@ -204,9 +204,10 @@ class Report:
 
     def reproduced(self) -> list[str]:
         """Labels of the thesis figures and tables the report reproduces, in order."""
-        labels = [f.label for s in self.sections for f in s.figures]
-        labels += [t.label for s in self.sections for t in s.tables]
-        thesis = [x for x in labels if x.startswith(("Fig.", "Figs", "Table"))]
+        figs = [f.label for s in self.sections for f in s.figures]
+        tables = [t.label for s in self.sections for t in s.tables]
+        thesis = [x for x in figs if x.startswith(("Fig.", "Figs"))]
+        thesis += [x for x in tables if x.startswith("Table")]
         return list(dict.fromkeys(thesis))
 
     def as_dict(self) -> dict[str, Any]:

@@ -339,6 +339,7 @@ def calibration_section(seed: int = 0) -> tuple[Section, GyroCalibrationRun]:
             gyro.scale,
             "5.1, Fig. 22",
             "poise.calibrate.gyro_scale_from_rotation",
+            5,
         ),  # fmt: skip
         *scomps,
     ]
