@@ -39,7 +39,15 @@ peak voltage, ``∫u² dt`` and peak tilt, and the worst run (its draw, sensor s
 :meth:`StudyResult.rerun` replays it with ``run_compiled``); paired comparisons between arms
 (McNemar on the successes, Wilcoxon on settling time and voltage) give :attr:`StudyResult.verdict`.
 
-Measured (``python benchmarks/study_pid_vs_lqr.py``, 10 000 draws, 2 cores): see that script.
+Measured: ``poise study pid-vs-lqr --seeds 10000`` (or ``python benchmarks/study_pid_vs_lqr.py``)
+— 10 000 draws × 2 controllers × 2 scenarios = 40 000 runs of 4 s (+1 s hold) — took 98 s
+(benchmark) to 146 s (the command, 157 s with the cluster start and the figures) on a 2-worker
+LocalCluster, 2 cores shared with other jobs (~270-410 runs/s; about 80 % of a run's cost is
+packing its true twin, 1.6 ms, the compiled kernel the rest). With ±20 %
+uniform mismatch both controllers recover from 4° in 99.1 % of the draws and from a
+2 mN·m·s tap in 96.3 % (McNemar p = 1: no difference); where both recover, LQR settles
+faster (by 0.28 s and 0.35 s) and PID needs less peak voltage (by 3.6 V and 2.0 V), both
+with Wilcoxon p < 1e-300.
 """
 
 from __future__ import annotations
@@ -478,8 +486,10 @@ def pid_vs_lqr(
     StudyResult
         Arms ``"PID"`` and ``"LQR"``; :attr:`~StudyResult.verdict` compares them.
     """
-    spec = pid_vs_lqr_spec(n_seeds, mismatch=mismatch, seed=seed, tilt_deg=tilt_deg,
-                           tap_impulse=tap_impulse, duration=duration, estimator=estimator)  # fmt: skip
+    spec = pid_vs_lqr_spec(
+        n_seeds, mismatch=mismatch, seed=seed, tilt_deg=tilt_deg, tap_impulse=tap_impulse,
+        duration=duration, estimator=estimator,
+    )  # fmt: skip
     return run_study(spec, client=client, progress=progress, chunk=chunk)
 
 

@@ -234,8 +234,17 @@ class StudyResult:
         g = groups[best]
         tied = [groups[o]["arm"] for o in range(len(groups))
                 if o != best and groups[o]["successes"] == g["successes"]]  # fmt: skip
-        who = " and ".join([g["arm"], *tied]) + (" recover equally often" if tied else
-                                                  " recovers most often")  # fmt: skip
+        others = [self.compare(best, o, s)["mcnemar"]["p_value"] for o in range(len(groups))
+                  if o != best]  # fmt: skip
+        if tied:
+            who = " and ".join([g["arm"], *tied]) + " recover equally often"
+        elif all(p < alpha for p in others):
+            who = f"{g['arm']} recovers most often (significantly)"
+        else:
+            who = (
+                f"{g['arm']} has the highest success rate, not significantly above every other arm"
+            )
+
         parts = [f"{self.scenario_names[s]}: {who}, {_pct(g)}"]
         for o in range(len(groups)):
             if o == best:
@@ -244,7 +253,7 @@ class StudyResult:
             go, mc = groups[o], c["mcnemar"]
             sig = "significant" if mc["p_value"] < alpha else "not significant"
             line = (f"; {go['arm']} {_pct(go)} (paired McNemar p {_fmt_p(mc['p_value'])}, "
-                    f"{sig} at {alpha:g}: {mc['only_a']} draws only {g['arm']} recovered, "
+                    f"{sig} at {alpha:g}: {mc['only_a']} draw(s) only {g['arm']} recovered, "
                     f"{mc['only_b']} only {go['arm']})")  # fmt: skip
             st, pu = c["settling_s"], c["peak_u_V"]
             if st["n"] >= 2:
