@@ -41,6 +41,7 @@ WITH_RESULTS = {
     ("bench", "broad"), ("bench", "synthetic"), ("tune", "broad"), ("tune", "loto"),
     ("firmware", "bench"), ("firmware", "sil"), ("firmware", "monitor"), ("record",),
     ("replay",), ("study", "pid-vs-lqr"), ("study", "capture"), ("study", "estimators"),
+    ("report",),
 }  # fmt: skip
 WITH_FIGURES = {
     ("demo",), ("noise",), ("bench", "broad"), ("bench", "synthetic"),

@@ -312,7 +312,7 @@ def demo(
     meas = None
     if measurement:
         mdur = motion_duration if motion_duration is not None else (10.0 if quick else 60.0)
-        note(f"demo [2/2]: measurement on a {mdur:g} s synthetic motion "
+        note(f"demo [2/{stages}]: measurement on a {mdur:g} s synthetic motion "
              f"({time.perf_counter() - t0:.1f} s so far) …")  # fmt: skip
         meas = run_measurement_experiment(MotionSpec(duration=mdur, rate_hz=rate_hz), seed=seed)
         echo_result("\n" + render_report(meas))

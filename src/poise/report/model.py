@@ -142,7 +142,17 @@ class Comparison:
         return (self.poise - self.thesis) / abs(self.thesis)
 
     def format(self, value: float) -> str:
-        """``value`` with :attr:`digits` significant digits ("—" when not finite)."""
+        """``value`` with :attr:`digits` significant digits ("—" when not finite).
+
+        Parameters
+        ----------
+        value : float
+            In the unit of :attr:`quantity`.
+
+        Returns
+        -------
+        str
+        """
         return f"{value:.{self.digits}g}" if math.isfinite(value) else "—"
 
 

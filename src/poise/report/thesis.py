@@ -43,7 +43,17 @@ NOT_REPRODUCED = (
 
 
 def default_seeds(quick: bool) -> int:
-    """Draws of the PID-vs-LQR Monte Carlo: 100 with ``quick``, else 1000."""
+    """Draws of the PID-vs-LQR Monte Carlo: 100 with ``quick``, else 1000.
+
+    Parameters
+    ----------
+    quick : bool
+        Quick mode.
+
+    Returns
+    -------
+    int
+    """
     return 100 if quick else 1000
 
 
