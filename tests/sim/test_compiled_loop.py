@@ -180,6 +180,26 @@ def test_batch_mismatch_is_the_object_loop_on_the_true_twin() -> None:
     assert not np.array_equal(res.trajectories[0].x, ref.x)  # type: ignore[index]
 
 
+def test_a_tap_on_a_mismatched_body_acts_on_its_true_inertia() -> None:
+    """Δθ̇ = P/J with the simulated (true) body's J, not the nominal one the controller knows."""
+    twin = DigitalTwin()
+    prm = twin.preset.params
+    true_plant = dataclasses.replace(prm, body_inertia=1.15 * prm.body_inertia)
+    sc = recovery(0.0, 0.6, tap_impulse=2e-3, tap_time=0.2, hold=0.1)
+    res = run_batch(twin, sc, [3], params=[RunParams(true_plant)], trajectories=True)
+    true_twin = DigitalTwin()
+    true_twin.plant = ReactionWheelPendulum(true_plant)
+    true_twin.preset = dataclasses.replace(twin.preset, params=true_plant)
+    sensors, est = twin.make_sensing()  # the nominal estimator and controller
+    ref = simulate_closed_loop(
+        true_twin.plant, np.array([sc.tilt0, 0.0, 0.0]), sc.duration, twin.timing, sensors,
+        est, twin.make_controller(), seed=3, arm_time=sc.arm_time, hold=sc.hold,
+        actuator=twin.actuator, events=[(sc.tap_time, true_twin.tap_event(sc.tap_impulse))],
+        stop=lambda x: abs(x[0]) >= twin.preset.fall_angle or not np.all(np.isfinite(x)),
+    )  # fmt: skip
+    assert_same(res.trajectories[0], ref)  # type: ignore[index]
+
+
 def test_uncompiled_corner_falls_back_or_raises() -> None:
     twin = DigitalTwin()
     prm = twin.preset.params

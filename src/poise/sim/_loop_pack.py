@@ -202,7 +202,8 @@ def _pack(
         raise NotCompiledError("a true plant with armature inductance (4 states) is not compiled")
     events = np.zeros((1, 3))
     if scenario.tap_impulse != 0.0:
-        dv = scenario.tap_impulse / twin.preset.params.pivot_inertia  # DigitalTwin.tap_event
+        # DigitalTwin.tap_event on the true body: Δθ̇ = P / J of the plant that is simulated
+        dv = scenario.tap_impulse / plant.params.pivot_inertia
         events[0] = (float(scenario.tap_time), dv, -dv)
         P[K._NEV] = 1
     if not math.isfinite(events[0, 0]):
