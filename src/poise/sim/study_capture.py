@@ -96,7 +96,48 @@ def capture_spec(
     seed: int = 0,
     duration: float = 4.0,
 ) -> tuple[StudySpec, list[dict[str, Any]]]:
-    """The capture study as data: the spec and, per arm, its setting and controller."""
+    """The capture study as data: the spec and, per arm, its setting and controller.
+
+    One arm per (setting, controller): the baseline, then each swept value, each with every
+    controller (LQR or PID, estimator ``"kalman"``); one recovery scenario per grid tilt.
+
+    Parameters
+    ----------
+    n_seeds : int, default 100
+        Draws per (setting, controller, tilt), the same for every arm and tilt (>= 1).
+    controllers : sequence of str, default ("lqr", "pid")
+        Controllers compared, of :data:`~poise.sim.twin_control.CONTROLLERS`.
+    sweeps : mapping of str to sequence, optional
+        Setting → values swept one at a time from :data:`BASELINE` (keys of
+        :data:`BASELINE`: ``control_rate_hz`` in Hz dividing 100 Hz or a multiple of it,
+        ``sensing_delay`` in IMU samples, ``pwm_bits`` (0: none), ``noise`` ``"off"``,
+        ``"white"`` or ``"thesis"``); default :data:`CAPTURE_SWEEPS`.
+    tilts_deg : sequence of float, optional
+        Initial tilts tried, degrees (finite, > 0; sorted here); default
+        :data:`DEFAULT_TILTS_DEG`.
+    mismatch : float or Mismatch, default 0
+        Model mismatch of the draws: relative half-width, uniform on every factor (0:
+        nominal), or a :class:`~poise.sim.studies.Mismatch`.
+    seed : int, default 0
+        Study seed (>= 0).
+    duration : float, default 4
+        Simulated time of each run after the release, s (> 0).
+
+    Returns
+    -------
+    spec : StudySpec
+        Named ``"capture"``; arms labelled ``"<controller> <setting label>"``, scenarios the
+        recoveries from the sorted tilts.
+    info : list of dict
+        Per arm, in order: ``label`` (``"baseline"`` or ``"<key>=<value>"``), ``setting`` (the
+        full setting, a dict keyed as :data:`BASELINE`) and ``controller``.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown sweep key, a control rate that does not divide 100 Hz, an unknown noise
+        level, bad tilts, or a value :class:`~poise.sim.studies.StudySpec` rejects.
+    """
     sweeps = CAPTURE_SWEEPS if sweeps is None else sweeps
     tilts = np.asarray(DEFAULT_TILTS_DEG if tilts_deg is None else tilts_deg, dtype=float)
     if tilts.size == 0 or np.any(~np.isfinite(tilts)) or np.any(tilts <= 0):
@@ -138,7 +179,23 @@ class CaptureResult:
         return self.study.success.mean(axis=2)
 
     def capture(self, arm: int) -> dict[str, Any]:
-        """Capture angle of arm ``arm`` (module docstring) with the rates around it."""
+        """Capture angle of arm ``arm`` (module docstring) with the rates around it.
+
+        Parameters
+        ----------
+        arm : int
+            Index of the arm (a (setting, controller) pair) in :attr:`arms`, in
+            ``0 .. len(arms) - 1``.
+
+        Returns
+        -------
+        dict
+            The arm's ``label``, ``setting`` and ``controller``; ``arm`` (its study label);
+            ``capture_deg`` (largest grid tilt, degrees, up to which every tilt recovers in at
+            least :attr:`threshold` of the draws; 0 if the smallest does not); ``at`` and
+            ``next`` (``tilt_deg``, ``rate`` in [0, 1] and Wilson ``ci95`` at that tilt and at
+            the next one, or None beyond the grid).
+        """
         ok = self.study.success[arm]  # (T, N)
         n = ok.shape[1]
         k = ok.sum(axis=1)

@@ -34,7 +34,22 @@ def _save(fig: Any, path: str | Path) -> Path:
 
 
 def rates_figure(res: StudyResult, path: str | Path) -> Path:
-    """Success rate (%) per arm and scenario with Wilson 95 % intervals; returns ``path``."""
+    """Success rate (%) per arm and scenario with Wilson 95 % intervals; returns ``path``.
+
+    Parameters
+    ----------
+    res : StudyResult
+        The study (:func:`~poise.sim.studies.run_study`): one bar group per scenario, one bar
+        per arm.
+    path : str or Path
+        Output image file (parent directories created); its suffix gives the format (``.png``
+        if none), 110 dpi.
+
+    Returns
+    -------
+    Path
+        ``path`` as a :class:`~pathlib.Path`.
+    """
     fig, ax = plt.subplots(figsize=(7, 3.6))
     n_a = len(res.arm_labels)
     width = 0.8 / n_a
@@ -56,7 +71,22 @@ def rates_figure(res: StudyResult, path: str | Path) -> Path:
 
 
 def settling_figure(res: StudyResult, path: str | Path) -> Path:
-    """Histograms of the settling time (s, successful runs) per arm, one panel per scenario."""
+    """Histograms of the settling time (s, successful runs) per arm, one panel per scenario.
+
+    Parameters
+    ----------
+    res : StudyResult
+        The study (:func:`~poise.sim.studies.run_study`); 40 bins from 0 to the longest finite
+        settling time of the successful runs, s.
+    path : str or Path
+        Output image file (parent directories created); its suffix gives the format (``.png``
+        if none), 110 dpi.
+
+    Returns
+    -------
+    Path
+        ``path`` as a :class:`~pathlib.Path`.
+    """
     ns = len(res.scenario_names)
     fig, axes = plt.subplots(1, ns, figsize=(5 * ns, 3.4), squeeze=False)
     ok = res.success
@@ -75,7 +105,29 @@ def settling_figure(res: StudyResult, path: str | Path) -> Path:
 
 
 def mismatch_figure(res: StudyResult, path: str | Path, scenario: int = 0, bins: int = 5) -> Path:
-    """Success rate (%) against each mismatch factor (draws in ``bins`` bins), per arm."""
+    """Success rate (%) against each mismatch factor (draws in ``bins`` bins), per arm.
+
+    One panel per factor of :data:`~poise.sim.studies.MISMATCH_FACTORS` (2 × 4), the rate with
+    Wilson 95 % bars at each bin's centre; a factor that does not vary is left empty.
+
+    Parameters
+    ----------
+    res : StudyResult
+        The study (:func:`~poise.sim.studies.run_study`), with its draws' factors.
+    path : str or Path
+        Output image file (parent directories created); its suffix gives the format (``.png``
+        if none), 110 dpi.
+    scenario : int, default 0
+        Index of the scenario in :attr:`~poise.sim.study_result.StudyResult.scenario_names`.
+    bins : int, default 5
+        Equal-width bins of each factor (true / nominal, dimensionless) over its drawn range
+        (>= 1).
+
+    Returns
+    -------
+    Path
+        ``path`` as a :class:`~pathlib.Path`.
+    """
     from poise.sim.studies import MISMATCH_FACTORS
 
     fig, axes = plt.subplots(2, 4, figsize=(13, 5.4), sharey=True)
@@ -108,7 +160,24 @@ def mismatch_figure(res: StudyResult, path: str | Path, scenario: int = 0, bins:
 
 
 def capture_figure(cap: CaptureResult, path: str | Path) -> Path:
-    """Capture angle (°) against each swept setting, one line per controller."""
+    """Capture angle (°) against each swept setting, one line per controller.
+
+    One panel per swept key of :data:`~poise.sim.study_capture.BASELINE`, the baseline among
+    its points.
+
+    Parameters
+    ----------
+    cap : CaptureResult
+        The capture study (:func:`~poise.sim.study_capture.capture_region`).
+    path : str or Path
+        Output image file (parent directories created); its suffix gives the format (``.png``
+        if none), 110 dpi.
+
+    Returns
+    -------
+    Path
+        ``path`` as a :class:`~pathlib.Path`.
+    """
     caps = [cap.capture(a) for a in range(len(cap.arms))]
     keys = [k for k in BASELINE if any(c["label"].startswith(k + "=") for c in caps)]
     fig, axes = plt.subplots(1, max(len(keys), 1), figsize=(3.6 * max(len(keys), 1), 3.4),

@@ -155,6 +155,23 @@ class StudyResult:
         Worst: a failure before a success; then the longest settling time (not settled
         counts as infinite); then the largest peak tilt; then the earliest end (the fastest
         fall).
+
+        Parameters
+        ----------
+        arm : int or str
+            Index of the arm (``0 .. A - 1``) or its label (:attr:`arm_labels`).
+        scenario : int or str
+            Index of the scenario (``0 .. S - 1``) or its name (:attr:`scenario_names`).
+
+        Returns
+        -------
+        int
+            The draw's index, in ``0 .. N - 1``.
+
+        Raises
+        ------
+        ParameterError
+            For an unknown arm or scenario.
         """
         a, s = self._arm(arm), self._scen(scenario)
         m, ok = self.metrics[a, s], self.success[a, s]
@@ -164,7 +181,19 @@ class StudyResult:
         return int(order[-1])
 
     def draw(self, i: int) -> dict[str, Any]:
-        """Draw ``i``: its sensor seed and factors (to re-run it)."""
+        """Draw ``i``: its sensor seed and factors (to re-run it).
+
+        Parameters
+        ----------
+        i : int
+            Index of the draw, in ``0 .. N - 1``.
+
+        Returns
+        -------
+        dict
+            ``draw`` (``i``), ``sensor_seed`` (int) and ``factors`` (each of
+            :data:`~poise.sim.studies.MISMATCH_FACTORS` → its multiplier of the nominal value).
+        """
         from poise.sim.studies import MISMATCH_FACTORS
 
         f = dict(zip(MISMATCH_FACTORS, self.factors[i].tolist(), strict=True))
@@ -172,6 +201,13 @@ class StudyResult:
 
     def group(self, arm: int | str, scenario: int | str) -> dict[str, Any]:
         """Aggregates of ``(arm, scenario)`` over the draws.
+
+        Parameters
+        ----------
+        arm : int or str
+            Index of the arm (``0 .. A - 1``) or its label (:attr:`arm_labels`).
+        scenario : int or str
+            Index of the scenario (``0 .. S - 1``) or its name (:attr:`scenario_names`).
 
         Returns
         -------
@@ -200,6 +236,15 @@ class StudyResult:
 
     def compare(self, arm_a: int | str, arm_b: int | str, scenario: int | str) -> dict[str, Any]:
         """Paired comparison of two arms on the same draws of ``scenario``.
+
+        Parameters
+        ----------
+        arm_a : int or str
+            First arm (``a``): index (``0 .. A - 1``) or label (:attr:`arm_labels`).
+        arm_b : int or str
+            Second arm (``b``): index or label; differences are ``a − b``.
+        scenario : int or str
+            Index of the scenario (``0 .. S - 1``) or its name (:attr:`scenario_names`).
 
         Returns
         -------
@@ -325,6 +370,26 @@ class StudyResult:
 
         Its :func:`~poise.sim.compiled.trajectory_metrics` equal ``metrics[arm, scenario,
         draw]``.
+
+        Parameters
+        ----------
+        arm : int or str
+            Index of the arm (``0 .. A - 1``) or its label (:attr:`arm_labels`).
+        scenario : int or str
+            Index of the scenario (``0 .. S - 1``) or its name (:attr:`scenario_names`).
+        draw : int
+            Index of the draw, in ``0 .. N - 1`` (e.g. :meth:`worst_draw`); its sensor seed and,
+            with a mismatch, its true plant and IMU arms.
+
+        Returns
+        -------
+        ClosedLoopTrajectory
+            The run on the arm's nominal twin with its controller and estimator.
+
+        Raises
+        ------
+        ParameterError
+            For an unknown arm or scenario, or a draw out of range.
         """
         from poise.sim.compiled import run_compiled
         from poise.sim.studies import _twin, run_params
