@@ -41,7 +41,8 @@ from poise.hardware.protocol import (
     type_name,
 )
 
-__all__ = ["LinkTap", "DeviceError", "DeviceTimeout", "Device"]
+# DeviceError and DeviceTimeout (poise.hardware.errors) are importable from here too
+__all__ = ["LinkTap", "Device"]
 
 #: ``fn(direction, t, data)``: a tap on a device's traffic (:meth:`Device.add_tap`).
 LinkTap = Callable[[str, float, bytes], None]

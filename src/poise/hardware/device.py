@@ -25,19 +25,13 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from poise.hardware.base import Device, DeviceError, DeviceTimeout, LinkTap
+from poise.hardware.base import Device, DeviceError, DeviceTimeout, LinkTap  # noqa: F401
 from poise.hardware.build import FirmwareBuild, build_firmware, firmware_dir, read_lqr_header
 from poise.hardware.protocol import DeviceParams
 from poise.hardware.virtual import FirmwareModel
 
-__all__ = [
-    "DeviceError",
-    "DeviceTimeout",
-    "Device",
-    "LinkTap",
-    "SimulatedDevice",
-    "VirtualDevice",
-]
+# Device, LinkTap (poise.hardware.base) and the errors are importable from here too
+__all__ = ["SimulatedDevice", "VirtualDevice"]
 
 
 class SimulatedDevice(Device):
