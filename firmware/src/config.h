@@ -53,6 +53,15 @@
 #define POISE_DEFAULT_FALL_LIMIT 0.52359878f
 
 /*
+ * Steady-state Kalman gain [k_theta, k_bias] of the default Q and R above at the default dt
+ * (discrete Riccati equation, poise.fusion.kalman1d.steady_state_gain; a test checks these
+ * numbers). SET_PARAMS does not change it: SET_KF_GAIN does (PROTOCOL.md).
+ */
+#define POISE_DEFAULT_KSS_THETA 0.0946111407f
+#define POISE_DEFAULT_KSS_BIAS -0.0855626483f
+#define POISE_KSS_BIAS_MAX 100.0f /* |k_bias| at most, 1/(rad s) */
+
+/*
  * What SET_PARAMS and SENSOR accept (PROTOCOL.md; poise.hardware.payloads.PARAM_LIMITS and
  * SENSOR_LIMITS hold the same numbers, a test checks they agree). A value outside is refused
  * with ERROR BAD_VALUE; a SENSOR value outside also disarms, and never reaches the estimator.

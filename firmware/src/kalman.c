@@ -12,6 +12,22 @@ void kalman_reset(kalman_t *kf, float p0_theta, float p0_bias)
     kf->initialized = 0;
 }
 
+void kalman_ss_step(kalman_t *kf, const float k[2], float w, float z, uint8_t z_valid, float h)
+{
+    if (isfinite(w))
+        kf->theta += h * (w - kf->bias);
+    if (z_valid) {
+        if (kf->initialized) {
+            float y = z - kf->theta;
+            kf->theta += k[0] * y;
+            kf->bias += k[1] * y;
+        } else {
+            kf->theta = z;
+            kf->initialized = 1;
+        }
+    }
+}
+
 void kalman_step(kalman_t *kf, const kalman_params_t *p, float w, float z, uint8_t z_valid,
                  float h)
 {

@@ -31,4 +31,11 @@ void kalman_reset(kalman_t *kf, float p0_theta, float p0_bias);
 void kalman_step(kalman_t *kf, const kalman_params_t *p, float w, float z, uint8_t z_valid,
                  float h);
 
+/*
+ * The same filter with its steady-state gain k = [k_theta, k_bias] (the gain the full filter
+ * converges to, from the discrete Riccati equation: poise.fusion.kalman1d.steady_state_gain):
+ * no covariance, so about a third of the work. P is left untouched.
+ */
+void kalman_ss_step(kalman_t *kf, const float k[2], float w, float z, uint8_t z_valid, float h);
+
 #endif

@@ -24,6 +24,7 @@
 
 #define MODE_KALMAN 0
 #define MODE_COMPLEMENTARY 1
+#define MODE_KALMAN_SS 2 /* the Kalman filter with its steady-state gain */
 
 #define FLAG_INITIALIZED 0x01
 #define FLAG_FELL 0x02
@@ -42,6 +43,7 @@ static float inv_one_minus_mu, one_minus_c;
 static kalman_t kf;
 static complementary_t cf;
 static uint8_t mode;
+static float kss[2] = {POISE_DEFAULT_KSS_THETA, POISE_DEFAULT_KSS_BIAS};
 /* Written by the watchdog interrupt too (it disarms): volatile. */
 static volatile uint8_t armed, flags;
 static volatile float u_out;
@@ -147,6 +149,14 @@ static void send_gains(void)
     proto_send(MSG_GAINS, reply_tag, b, GAINS_LEN);
 }
 
+static void send_kf_gain(void)
+{
+    uint8_t b[KF_GAIN_LEN];
+    put_f32(b, kss[0]);
+    put_f32(b + 4, kss[1]);
+    proto_send(MSG_KF_GAIN, reply_tag, b, KF_GAIN_LEN);
+}
+
 static void send_params(void)
 {
     uint8_t b[PARAMS_LEN];
@@ -171,8 +181,11 @@ __attribute__((noinline)) static void step_angle(void)
 
 __attribute__((noinline)) static void step_filter(void)
 {
-    if (mode == MODE_KALMAN) {
-        kalman_step(&kf, &kfp, in_w, theta_acc, acc_valid, prm.dt);
+    if (mode == MODE_KALMAN || mode == MODE_KALMAN_SS) {
+        if (mode == MODE_KALMAN)
+            kalman_step(&kf, &kfp, in_w, theta_acc, acc_valid, prm.dt);
+        else
+            kalman_ss_step(&kf, kss, in_w, theta_acc, acc_valid, prm.dt);
         theta = kf.theta;
         bias = kf.bias;
         rate = in_w - kf.bias;
@@ -194,7 +207,7 @@ __attribute__((noinline)) static void step_control(void)
 
 static uint8_t initialized(void)
 {
-    return mode == MODE_KALMAN ? kf.initialized : cf.initialized;
+    return mode == MODE_COMPLEMENTARY ? cf.initialized : kf.initialized;
 }
 
 static void handle_sensor(const uint8_t *b)
@@ -252,9 +265,9 @@ static void handle_frame(uint8_t type, uint8_t len, const uint8_t *b)
         [MSG_SENSOR] = SENSOR_LEN, [MSG_ARM] = 0,        [MSG_DISARM] = 0,
         [MSG_SET_MODE] = 1,        [MSG_SET_PARAMS] = PARAMS_LEN, [MSG_GET_STATE] = 0,
         [MSG_RESET] = 0,           [MSG_GET_PARAMS] = 0,        [MSG_SET_GAINS] = GAINS_LEN,
-        [MSG_GET_GAINS] = 0,
+        [MSG_GET_GAINS] = 0,       [MSG_SET_KF_GAIN] = KF_GAIN_LEN, [MSG_GET_KF_GAIN] = 0,
     };
-    if (type < MSG_SENSOR || type > MSG_GET_GAINS) {
+    if (type < MSG_SENSOR || type > MSG_GET_KF_GAIN) {
         send_error(ERR_UNKNOWN_TYPE, type);
         return;
     }
@@ -283,7 +296,7 @@ static void handle_frame(uint8_t type, uint8_t len, const uint8_t *b)
             send_error(ERR_ARMED, type);
             return;
         }
-        if (b[0] > MODE_COMPLEMENTARY) {
+        if (b[0] > MODE_KALMAN_SS) {
             send_error(ERR_BAD_VALUE, type);
             return;
         }
@@ -330,6 +343,26 @@ static void handle_frame(uint8_t type, uint8_t len, const uint8_t *b)
     }
     case MSG_GET_GAINS:
         send_gains();
+        return;
+    case MSG_SET_KF_GAIN: {
+        if (armed) {
+            send_error(ERR_ARMED, type);
+            return;
+        }
+        float k0 = get_f32(b), k1 = get_f32(b + 4);
+        /* a gain the filter can converge with: 0 < k_theta < 1, |k_bias| bounded */
+        if (!(k0 > 0.0f && k0 < 1.0f && fabsf(k1) <= POISE_KSS_BIAS_MAX)) {
+            send_error(ERR_BAD_VALUE, type);
+            return;
+        }
+        kss[0] = k0;
+        kss[1] = k1;
+        reset_estimator();
+        send_kf_gain();
+        return;
+    }
+    case MSG_GET_KF_GAIN:
+        send_kf_gain();
         return;
     case MSG_RESET:
         disarm();

@@ -23,11 +23,14 @@
 #define MSG_GET_PARAMS 0x08
 #define MSG_SET_GAINS 0x09
 #define MSG_GET_GAINS 0x0A
+#define MSG_SET_KF_GAIN 0x0B
+#define MSG_GET_KF_GAIN 0x0C
 /* device -> host */
 #define MSG_STATE 0x81
 #define MSG_ERROR 0x82
 #define MSG_PARAMS 0x83
 #define MSG_GAINS 0x84
+#define MSG_KF_GAIN 0x85
 
 /* ERROR codes */
 #define ERR_BAD_CRC 1
@@ -41,6 +44,7 @@
 #define STATE_LEN 31
 #define PARAMS_LEN 28
 #define GAINS_LEN 16
+#define KF_GAIN_LEN 8
 
 typedef enum { PROTO_NONE = 0, PROTO_FRAME, PROTO_ERR_CRC, PROTO_ERR_LENGTH } proto_status_t;
 

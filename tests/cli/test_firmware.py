@@ -104,6 +104,9 @@ def test_bench_cycle_table(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> N
     kal, comp = float(rows["kalman filter"]), float(rows["complementary filter"])
     ratio = float(re.search(r"filter step only:\s+([\d.]+)", r.stdout).group(1))
     assert ratio == pytest.approx(kal / comp, abs=0.006)  # the printed ratio is of the means
+    ss = float(rows["steady-state Kalman filter"])
+    ss_ratio = float(re.search(r"steady-state Kalman / complementary.*:\s+([\d.]+)", r.stdout)[1])
+    assert ss_ratio == pytest.approx(ss / comp, abs=0.006) and ss < 0.3 * kal  # issue 12, item 4
     assert "40 raw twin samples" in r.stdout and "thesis (Fig. 29" in r.stdout
     assert "running 40 samples" in r.stderr  # progress on stderr
 

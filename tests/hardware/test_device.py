@@ -19,6 +19,7 @@ from poise.hardware import (
     DeviceGains,
     DeviceParams,
     ErrorCode,
+    KalmanGain,
     Mode,
     MsgType,
     SensorSample,
@@ -78,6 +79,40 @@ def test_kalman_matches_poise_fusion(device, twin_run) -> None:
     assert math.degrees(bias[-1]) == pytest.approx(-1.764, abs=0.3)
     np.testing.assert_allclose([s.rate for s in states], samples[:, 0] - bias, atol=1e-5)
     assert all(s.initialized and not s.armed and s.u == 0.0 for s in states)
+
+
+def test_steady_state_kalman_joins_the_full_filter(device, twin_run) -> None:
+    """Issue 12: the steady-state gain's angle within 1e-3 rad of the full filter once the
+    full filter has converged (2 s here), from the same samples."""
+    samples, _, _ = twin_run
+    full = np.array([s.theta for s in device.run(samples)])
+    device.reset()
+    assert device.set_mode("kalman_ss").mode == Mode.KALMAN_SS
+    ss = device.run(samples)
+    theta = np.array([s.theta for s in ss])
+    assert np.max(np.abs(theta[200:] - full[200:])) < 1e-3
+    assert all(s.initialized and s.mode == Mode.KALMAN_SS for s in ss)
+    # the gain in use is the Riccati solution of the device's parameters
+    g, p = device.get_kf_gain(), device.get_params()
+    want = KalmanGain.for_params(p)
+    assert g.k_theta == pytest.approx(want.k_theta, rel=1e-6)
+    assert g.k_bias == pytest.approx(want.k_bias, rel=1e-6)
+
+
+def test_steady_state_gain_upload_checked_and_locked_while_armed(device) -> None:
+    g = device.get_kf_gain()
+    for bad in (KalmanGain(0.0, -0.1), KalmanGain(1.0, -0.1), KalmanGain(0.1, 101.0)):
+        with pytest.raises(DeviceError, match="BAD_VALUE"):
+            device.set_kf_gain(bad)
+    assert device.get_kf_gain() == g
+    new = KalmanGain(0.2, -0.5).as_float32()
+    assert device.set_kf_gain(new) == new == device.get_kf_gain()
+    device.set_mode("kalman-ss")
+    device.sensor(_tilt_sample(0.0))
+    device.arm()
+    with pytest.raises(DeviceError, match="ARMED"):
+        device.set_kf_gain(g)
+    device.disarm()
 
 
 def test_complementary_matches_poise_fusion(device, twin_run) -> None:

@@ -146,3 +146,20 @@ def test_the_firmware_and_the_host_share_the_limits() -> None:
         SENSOR_LIMITS[1],
         SENSOR_LIMITS[5],
     )
+
+
+def test_the_firmwares_steady_state_gain_is_the_riccati_solution_of_its_defaults() -> None:
+    import re
+    from pathlib import Path
+
+    from poise.fusion.kalman1d import steady_state_gain
+    from poise.hardware.virtual import DEFAULT_KF_GAIN, default_params
+
+    text = (Path(__file__).parents[2] / "firmware" / "src" / "config.h").read_text()
+    c = {m[1]: float(m[2]) for m in re.finditer(r"#define (POISE_\w+) ([-+0-9.eE]+)f\b", text)}
+    p = default_params()
+    k0, k1 = steady_state_gain(p.q_theta, p.q_bias, p.r, p.dt)
+    assert c["POISE_DEFAULT_KSS_THETA"] == pytest.approx(k0, rel=1e-8)
+    assert c["POISE_DEFAULT_KSS_BIAS"] == pytest.approx(k1, rel=1e-8)
+    assert np.float32(DEFAULT_KF_GAIN.k_theta) == np.float32(c["POISE_DEFAULT_KSS_THETA"])
+    assert np.float32(DEFAULT_KF_GAIN.k_bias) == np.float32(c["POISE_DEFAULT_KSS_BIAS"])

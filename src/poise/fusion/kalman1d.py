@@ -61,6 +61,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from poise.errors import ParameterError
 from poise.fusion._filter1d import (
     Angle1DResult,
     check_period,
@@ -77,6 +78,7 @@ __all__ = [
     "ThetaBiasKF",
     "theta_bias_model",
     "observability_matrix",
+    "steady_state_gain",
     "THESIS_GYRO_VAR",
     "THESIS_ACC_ANGLE_VAR",
 ]
@@ -261,6 +263,53 @@ def observability_matrix(dt: float) -> Array:
     """
     a, _, h = theta_bias_model(dt)
     return np.vstack([h, h @ a])
+
+
+def steady_state_gain(q_theta: float, q_bias: float, r: float, dt: float) -> tuple[float, float]:
+    """The gain ``[k_θ, k_b]`` the [θ, b] Kalman filter converges to (discrete Riccati equation).
+
+    The a-priori covariance ``P`` solves ``P = A (P − P Hᵀ (H P Hᵀ + R)⁻¹ H P) Aᵀ + Q`` with
+    ``A``, ``H`` of :func:`theta_bias_model` and ``Q = diag(q_θ, q_b)`` (scipy's
+    ``solve_discrete_are`` on the dual system); the gain is ``P Hᵀ / (H P Hᵀ + R)``. A filter
+    with this fixed gain (the firmware's steady-state mode) costs no covariance update and,
+    once the full filter has converged, gives the same estimates.
+
+    Parameters
+    ----------
+    q_theta : float
+        Process noise of the angle per step, rad² (≥ 0).
+    q_bias : float
+        Process noise of the bias per step, (rad/s)² (> 0: a bias that cannot drift is
+        learned forever, and the gain tends to 0).
+    r : float
+        Variance of the accelerometer angle, rad² (> 0).
+    dt : float
+        Sample period in s (> 0).
+
+    Returns
+    -------
+    k_theta : float
+        Gain on the innovation for the angle (dimensionless, in (0, 1)).
+    k_bias : float
+        Gain for the bias in 1/s per rad of innovation (negative: the bias enters θ with −dt).
+
+    Raises
+    ------
+    ParameterError
+        If a noise is negative or not finite, or ``q_bias``, ``r`` or ``dt`` is not positive.
+    """
+    from scipy.linalg import solve_discrete_are
+
+    vals = {"q_theta": q_theta, "q_bias": q_bias, "r": r}
+    for name, v in vals.items():
+        if not (math.isfinite(v) and v >= 0):
+            raise ParameterError(f"{name} must be a finite variance >= 0; got {v!r}")
+    if not (q_bias > 0 and r > 0):
+        raise ParameterError(f"q_bias and r must be > 0; got {q_bias!r}, {r!r}")
+    a, _, h = theta_bias_model(dt)
+    P = solve_discrete_are(a.T, h.T, np.diag([q_theta, q_bias]), np.array([[r]]))
+    s = P[0, 0] + r
+    return float(P[0, 0] / s), float(P[0, 1] / s)
 
 
 # ---------------------------------------------------------------------------------------------

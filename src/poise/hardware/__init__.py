@@ -44,6 +44,7 @@ from poise.hardware.protocol import (
     Frame,
     FrameDecoder,
     FrameError,
+    KalmanGain,
     Mode,
     MsgType,
     SensorSample,
@@ -62,7 +63,7 @@ __all__ = [
     "ToolchainMissingError",
     "VirtualDevice", "build_firmware", "firmware_dir", "firmware_size",
     "read_lqr_header", "toolchain_problem", "DeviceErrorReport", "DeviceGains", "DeviceParams",
-    "DeviceState",
+    "DeviceState", "KalmanGain",
     "ErrorCode", "Frame", "FrameDecoder", "FrameError", "Mode", "MsgType", "SensorSample",
     "StateFlag", "crc16", "decode_frame", "encode_frame", "FirmwareModel", "default_params",
 ]  # fmt: skip

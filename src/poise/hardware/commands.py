@@ -17,6 +17,7 @@ from poise.hardware.protocol import (
     DeviceState,
     Frame,
     FrameError,
+    KalmanGain,
     Mode,
     MsgType,
 )
@@ -69,7 +70,7 @@ class DeviceCommands:
 
         Parameters
         ----------
-        mode : Mode or {"kalman", "complementary"}
+        mode : Mode or {"kalman", "complementary", "kalman_ss"}
             The estimator.
 
         Returns
@@ -81,7 +82,7 @@ class DeviceCommands:
         DeviceError
             ARMED if the device is armed.
         """
-        m = Mode[mode.upper()] if isinstance(mode, str) else Mode(mode)
+        m = Mode[mode.upper().replace("-", "_")] if isinstance(mode, str) else Mode(mode)
         return self._state_of(self._ask(MsgType.SET_MODE, bytes([m]), MsgType.STATE))
 
     def set_params(self, params: DeviceParams) -> DeviceParams:
@@ -141,6 +142,41 @@ class DeviceCommands:
             return DeviceGains.from_payload(frame.payload)
         except FrameError as exc:
             raise DeviceError(f"malformed GAINS reply from the device: {exc}") from None
+
+    def set_kf_gain(self, gain: KalmanGain) -> KalmanGain:
+        """Replace the steady-state Kalman gain of the ``kalman_ss`` mode (disarmed only).
+
+        The firmware does not derive it from its parameters: after :meth:`set_params`, send
+        ``KalmanGain.for_params(params)`` to keep the two consistent. Resets the estimator.
+
+        Parameters
+        ----------
+        gain : KalmanGain
+            ``0 < k_theta < 1``, ``|k_bias| ≤ 100`` (sent as float32).
+
+        Returns
+        -------
+        KalmanGain
+            As stored (float32).
+
+        Raises
+        ------
+        DeviceError
+            ARMED, or BAD_VALUE for a gain out of range.
+        """
+        f = self._ask(MsgType.SET_KF_GAIN, gain.payload(), MsgType.KF_GAIN)
+        return self._kf_gain(f)
+
+    def get_kf_gain(self) -> KalmanGain:
+        """The steady-state Kalman gain in use."""
+        return self._kf_gain(self._ask(MsgType.GET_KF_GAIN, b"", MsgType.KF_GAIN))
+
+    @staticmethod
+    def _kf_gain(frame: Frame) -> KalmanGain:
+        try:
+            return KalmanGain.from_payload(frame.payload)
+        except FrameError as exc:
+            raise DeviceError(f"malformed KF_GAIN reply from the device: {exc}") from None
 
     def reset(self) -> DeviceState:
         """Disarm, reset the estimator, the flags and the sample counter."""

@@ -68,8 +68,9 @@ class CycleReport:
     Attributes
     ----------
     steps : dict of str to StepCycles
-        ``"angle"`` (dual-accelerometer tilt), ``"kalman"``, ``"complementary"`` (filter
-        steps), ``"control"`` (LQR and saturation).
+        ``"angle"`` (dual-accelerometer tilt), ``"kalman"``, ``"complementary"``,
+        ``"kalman_ss"`` (filter steps; the last the Kalman filter with its steady-state
+        gain), ``"control"`` (LQR and saturation).
     frames_per_s : dict of str to float
         SENSOR frames per second of wall time through the device, per estimator.
     dt : float
@@ -89,6 +90,12 @@ class CycleReport:
     def filter_ratio(self) -> float:
         """Kalman / complementary, filter step only (NaN without counts)."""
         k, c = self.steps["kalman"].mean, self.steps["complementary"].mean
+        return k / c if c > 0 else float("nan")
+
+    @property
+    def steady_state_ratio(self) -> float:
+        """Steady-state Kalman / complementary, filter step only (NaN without counts)."""
+        k, c = self.steps["kalman_ss"].mean, self.steps["complementary"].mean
         return k / c if c > 0 else float("nan")
 
     @property
@@ -166,7 +173,7 @@ def measure_cycles(
         raise InputShapeError(f"samples must have shape (N >= 2, 6); got {arr.shape}")
     steps: dict[str, StepCycles] = {}
     rate: dict[str, float] = {}
-    for mode in ("kalman", "complementary"):
+    for mode in ("kalman", "complementary", "kalman_ss"):
         device.reset()
         device.set_mode(mode)
         device.sensor(arr[0])
@@ -175,13 +182,14 @@ def measure_cycles(
         t0 = time.perf_counter()
         states = device.run(arr[1:])
         rate[mode] = (len(arr) - 1) / max(time.perf_counter() - t0, 1e-9)
-        steps[mode] = _stats(f"{mode} filter", [s.cycles_filter for s in states])
+        name = "steady-state Kalman" if mode == "kalman_ss" else mode
+        steps[mode] = _stats(f"{name} filter", [s.cycles_filter for s in states])
         if mode == "kalman":
             steps["angle"] = _stats("dual-accel angle (5.5)", [s.cycles_angle for s in states])
             steps["control"] = _stats("LQR u = -Kx, saturation", [s.cycles_control for s in states])
     if arm:
         device.disarm()
-    order = ("angle", "kalman", "complementary", "control")
+    order = ("angle", "kalman", "complementary", "kalman_ss", "control")
     return CycleReport({k: steps[k] for k in order}, rate, dt)
 
 
@@ -209,6 +217,7 @@ def format_cycle_report(report: CycleReport) -> str:
         "",
         f"Kalman / complementary, filter step only:          {report.filter_ratio:6.2f}",
         f"Kalman / complementary, angle (5.5) + filter step: {report.ratio_with_angle:6.2f}",
+        f"steady-state Kalman / complementary, filter step:  {report.steady_state_ratio:6.2f}",
         f"thesis (Fig. 29, Arduino UNO):                     {THESIS_RATIO:6.2f}",
         "",
         f"whole Kalman cycle (angle + filter + LQR): {total:.0f} cycles = "

@@ -44,10 +44,13 @@ class MsgType(IntEnum):
     GET_PARAMS = 0x08
     SET_GAINS = 0x09
     GET_GAINS = 0x0A
+    SET_KF_GAIN = 0x0B
+    GET_KF_GAIN = 0x0C
     STATE = 0x81
     ERROR = 0x82
     PARAMS = 0x83
     GAINS = 0x84
+    KF_GAIN = 0x85
 
 
 class ErrorCode(IntEnum):
@@ -66,6 +69,7 @@ class Mode(IntEnum):
 
     KALMAN = 0
     COMPLEMENTARY = 1
+    KALMAN_SS = 2  # the Kalman filter with its steady-state gain (SET_KF_GAIN)
 
 
 class StateFlag(IntFlag):

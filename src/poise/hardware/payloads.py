@@ -17,7 +17,8 @@ __all__ = [
     "SENSOR_LIMITS",
     "MU_GAP",
     "SENSOR_FMT", "PARAMS_FMT", "GAINS_FMT", "STATE_FMT", "ERROR_FMT", "SensorSample",
-    "DeviceParams", "DeviceGains", "DeviceState", "DeviceErrorReport",
+    "DeviceParams", "DeviceGains", "DeviceState", "DeviceErrorReport", "KalmanGain",
+    "KF_GAIN_FMT",
 ]  # fmt: skip
 
 #: What SET_PARAMS accepts, ``(low, high)`` inclusive, as ``firmware/src/config.h`` (float32
@@ -40,6 +41,7 @@ MU_GAP = 1e-3
 SENSOR_FMT = "<6f"
 PARAMS_FMT = "<7f"
 GAINS_FMT = "<4f"
+KF_GAIN_FMT = "<2f"
 STATE_FMT = "<H5fBBBHHH"
 ERROR_FMT = "<BB"
 
@@ -219,6 +221,57 @@ class DeviceGains:
     def as_float32(self) -> DeviceGains:
         """These values rounded to float32, as the device stores them."""
         return DeviceGains.from_payload(self.payload())
+
+
+@dataclass(frozen=True)
+class KalmanGain:
+    """The steady-state Kalman gain of the firmware's ``kalman_ss`` mode (SET_KF_GAIN / KF_GAIN).
+
+    Attributes
+    ----------
+    k_theta : float
+        Gain on the innovation for the angle, in (0, 1).
+    k_bias : float
+        Gain for the gyro bias in 1/s (|k_bias| ≤ 100); from
+        :func:`poise.fusion.kalman1d.steady_state_gain`.
+    """
+
+    k_theta: float
+    k_bias: float
+
+    @classmethod
+    def for_params(cls, params: DeviceParams) -> KalmanGain:
+        """The steady-state gain of the full filter with these parameters (Riccati).
+
+        Parameters
+        ----------
+        params : DeviceParams
+            ``q_theta``, ``q_bias``, ``r`` and ``dt`` are used.
+        """
+        from poise.fusion.kalman1d import steady_state_gain
+
+        return cls(*steady_state_gain(params.q_theta, params.q_bias, params.r, params.dt))
+
+    def payload(self) -> bytes:
+        """The 8-byte payload (float32 each)."""
+        values = astuple(self)
+        _check_finite(values, "KalmanGain")
+        return struct.pack(KF_GAIN_FMT, *values)
+
+    @classmethod
+    def from_payload(cls, payload: bytes) -> KalmanGain:
+        """Decode a KF_GAIN / SET_KF_GAIN payload.
+
+        Parameters
+        ----------
+        payload : bytes
+            The frame's payload.
+        """
+        return cls(*_unpack(KF_GAIN_FMT, payload, "KF_GAIN"))
+
+    def as_float32(self) -> KalmanGain:
+        """These values rounded to float32, as the device stores them."""
+        return KalmanGain.from_payload(self.payload())
 
 
 @dataclass(frozen=True)

@@ -46,6 +46,7 @@ from poise.hardware.payloads import (
     DeviceGains,
     DeviceParams,
     DeviceState,
+    KalmanGain,
     SensorSample,
 )
 
@@ -69,6 +70,7 @@ __all__ = [
     "SensorSample",
     "DeviceParams",
     "DeviceGains",
+    "KalmanGain",
     "DeviceState",
     "DeviceErrorReport",
     "crc16",

@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from poise.hardware.device import Device, DeviceError
-from poise.hardware.protocol import DeviceParams, DeviceState, Mode, SensorSample
+from poise.hardware.protocol import DeviceParams, DeviceState, KalmanGain, Mode, SensorSample
 from poise.hardware.virtual import default_params
 from poise.sensors.imu import ImuModel
 
@@ -83,7 +83,9 @@ class FirmwareEstimator:
         The twin's IMUs (their error models give the calibration constants).
     calibrated : bool
         Remove bias and scale with the calibration constants before sending.
-    mode : {"kalman", "complementary"}
+    mode : {"kalman", "complementary", "kalman_ss"}
+        The firmware's estimator (``kalman_ss``: the Kalman filter with the steady-state gain
+        of ``params``, uploaded at each :meth:`reset`).
     params : DeviceParams, optional
         Sent at every :meth:`reset` (default: the device's own).
     on_measurement : callable, optional
@@ -108,7 +110,7 @@ class FirmwareEstimator:
         self.device = device
         self.on_measurement = on_measurement
         self._k = 0
-        self.mode = Mode[mode.upper()] if isinstance(mode, str) else Mode(mode)
+        self.mode = Mode[mode.upper().replace("-", "_")] if isinstance(mode, str) else Mode(mode)
         self.params = params
         self.calibrated = bool(calibrated)
         self._cal = [(m.bias.copy(), m.scale.copy()) for m in (imu1.acc, imu2.acc, imu1.gyr)]
@@ -120,6 +122,8 @@ class FirmwareEstimator:
         self.device.set_mode(self.mode)
         if self.params is not None:
             self.device.set_params(self.params)
+            if self.mode == Mode.KALMAN_SS:  # the firmware does not derive it from the params
+                self.device.set_kf_gain(KalmanGain.for_params(self.params))
         self.states = []
         self._k = 0
 

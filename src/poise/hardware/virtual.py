@@ -25,6 +25,7 @@ from poise.hardware.protocol import (
     DeviceParams,
     DeviceState,
     ErrorCode,
+    KalmanGain,
     Mode,
     MsgType,
     SensorSample,
@@ -42,7 +43,7 @@ KF_P0_BIAS = 0.035**2
 _EXPECTED_LEN = {
     MsgType.SENSOR: 24, MsgType.ARM: 0, MsgType.DISARM: 0, MsgType.SET_MODE: 1,
     MsgType.SET_PARAMS: 28, MsgType.GET_STATE: 0, MsgType.RESET: 0, MsgType.GET_PARAMS: 0,
-    MsgType.SET_GAINS: 16, MsgType.GET_GAINS: 0,
+    MsgType.SET_GAINS: 16, MsgType.GET_GAINS: 0, MsgType.SET_KF_GAIN: 8, MsgType.GET_KF_GAIN: 0,
 }  # fmt: skip
 
 
@@ -68,6 +69,13 @@ def default_params(dt: float = 0.01, mu: float = 0.1251 / 0.03) -> DeviceParams:
         dt=dt, q_theta=THESIS_GYRO_VAR * dt, q_bias=THESIS_GYRO_VAR * dt, r=THESIS_ACC_ANGLE_VAR,
         comp_gain=0.97, mu=mu, fall_limit=math.radians(30.0),
     )  # fmt: skip
+
+
+#: ``POISE_DEFAULT_KSS_*`` of ``firmware/src/config.h``: the steady-state gain of
+#: :func:`default_params` (a test checks them against the Riccati solution).
+DEFAULT_KF_GAIN = KalmanGain(0.0946111407, -0.0855626483).as_float32()
+#: ``POISE_KSS_BIAS_MAX``: the largest ``|k_bias|`` SET_KF_GAIN accepts, 1/s.
+KSS_BIAS_MAX = 100.0
 
 
 def _f32(x: float) -> float:
@@ -106,6 +114,8 @@ class FirmwareModel:
             raise ValueError(f"K must hold 3 gains; got shape {np.shape(K)}")
         self.u_max = float(u_max)
         self.u_supply = self.u_max  # the compile-time limit
+        #: The ``kalman_ss`` mode's gain: the firmware's compile-time one (config.h) until set.
+        self.kf_gain = DEFAULT_KF_GAIN
         self.params = (default_params() if params is None else params).as_float32()
         self.mode = Mode.KALMAN
         self.armed = False
@@ -125,7 +135,7 @@ class FirmwareModel:
         self.flags &= ~(StateFlag.INITIALIZED | StateFlag.ACC_INVALID | StateFlag.SATURATED)
 
     def _initialized(self) -> bool:
-        return self.kf_init if self.mode == Mode.KALMAN else self.cf_init
+        return self.cf_init if self.mode == Mode.COMPLEMENTARY else self.kf_init
 
     def _disarm(self) -> None:
         self.armed = False
@@ -172,6 +182,19 @@ class FirmwareModel:
                 th, p00, p01, self.kf_init = z, p.r, 0.0, True
         self.kf = [th, b, p00, p01, p11]
 
+    def _kalman_ss(self, w: float, z: float, valid: bool) -> None:
+        """The firmware's ``kalman_ss_step``: the fixed gain :attr:`kf_gain`, no covariance."""
+        th, b = self.kf[0], self.kf[1]
+        th += self.params.dt * (w - b)
+        if valid:
+            if self.kf_init:
+                y = z - th
+                th += self.kf_gain.k_theta * y
+                b += self.kf_gain.k_bias * y
+            else:
+                th, self.kf_init = z, True
+        self.kf[0], self.kf[1] = th, b
+
     def _complementary(self, w: float, z: float, valid: bool) -> None:
         self.cf_theta += self.params.dt * w
         if valid:
@@ -188,8 +211,8 @@ class FirmwareModel:
         self.seq = (self.seq + 1) & 0xFFFF
         z, valid = self._angle(s)
         self.theta_acc = z
-        if self.mode == Mode.KALMAN:
-            self._kalman(s.gyro, z, valid)
+        if self.mode in (Mode.KALMAN, Mode.KALMAN_SS):
+            (self._kalman if self.mode == Mode.KALMAN else self._kalman_ss)(s.gyro, z, valid)
             self.theta, self.bias = self.kf[0], self.kf[1]
         else:
             self._complementary(s.gyro, z, valid)
@@ -220,6 +243,9 @@ class FirmwareModel:
     def _params_frame(self) -> bytes:
         return encode_frame(MsgType.PARAMS, self.params.payload(), self._reply_tag)
 
+    def _kf_gain_frame(self) -> bytes:
+        return encode_frame(MsgType.KF_GAIN, self.kf_gain.payload(), self._reply_tag)
+
     def _gains_frame(self) -> bytes:
         g = DeviceGains.from_k(self.K, self.u_max)
         return encode_frame(MsgType.GAINS, g.payload(), self._reply_tag)
@@ -245,7 +271,7 @@ class FirmwareModel:
         elif t == MsgType.SET_MODE:
             if self.armed:
                 return self._error(ErrorCode.ARMED, t)
-            if payload[0] > Mode.COMPLEMENTARY:
+            if payload[0] > Mode.KALMAN_SS:
                 return self._error(ErrorCode.BAD_VALUE, t)
             self.mode = Mode(payload[0])
             self._reset_estimator()
@@ -270,6 +296,17 @@ class FirmwareModel:
             return self._gains_frame()
         elif t == MsgType.GET_GAINS:
             return self._gains_frame()
+        elif t == MsgType.SET_KF_GAIN:
+            if self.armed:
+                return self._error(ErrorCode.ARMED, t)
+            g = KalmanGain.from_payload(payload)
+            if not (0.0 < g.k_theta < 1.0 and abs(g.k_bias) <= KSS_BIAS_MAX):
+                return self._error(ErrorCode.BAD_VALUE, t)
+            self.kf_gain = g
+            self._reset_estimator()
+            return self._kf_gain_frame()
+        elif t == MsgType.GET_KF_GAIN:
+            return self._kf_gain_frame()
         elif t == MsgType.RESET:
             self._disarm()
             self._reset_estimator()
