@@ -232,7 +232,7 @@ class KalmanGain:
     k_theta : float
         Gain on the innovation for the angle, in (0, 1).
     k_bias : float
-        Gain for the gyro bias in 1/s (|k_bias| ≤ 100); from
+        Gain for the gyro bias in 1/s (at most 100 in magnitude); from
         :func:`poise.fusion.kalman1d.steady_state_gain`.
     """
 
