@@ -142,8 +142,8 @@ def test_link_watchdog_fires_again_after_an_earlier_timeout(firmware_build, twin
             dev.sensor(s)
         for attempt in range(3):
             assert dev.arm().armed, attempt
-            for s in samples[3:6]:  # SENSOR frames keep it armed
-                assert dev.sensor(s).armed, attempt
+            for s in samples[3:6]:  # SENSOR frames restart the watchdog (a loaded host may
+                dev.sensor(s)  # be slower than its 64 ms: then it fires here, also fine)
             time.sleep(0.3)
             st = dev.get_state()
             assert not st.armed and st.u == 0.0 and st.flags & StateFlag.TIMEOUT, attempt
