@@ -129,6 +129,24 @@ def test_sil_virtual_matches_library() -> None:
     assert "device armed" in r.stdout and "not reported" in r.stdout
 
 
+def test_sil_with_the_steady_state_kalman_filter(server) -> None:
+    """--filter kalman-ss: the gain of the run's parameters is uploaded before the run."""
+    spy = Spy(server)
+    r = _run("sil", "--device", server.path, "--duration", 1.0, "--reset-delay", 0, "--arm",
+             "--filter", "kalman-ss")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    assert "estimator:  firmware kalman-ss" in r.stdout
+    i = spy.types.index(MsgType.SET_KF_GAIN)
+    assert spy.types[i - 1] == MsgType.SET_PARAMS and MsgType.SENSOR in spy.types[i:]
+    from poise.hardware import KalmanGain, Mode
+    from poise.hardware.sil import sil_params
+    from poise.sim.twin import DigitalTwin
+
+    tw = DigitalTwin()
+    want = KalmanGain.for_params(sil_params(tw.mu, tw.timing.sensor_dt).as_float32())
+    assert server.model.kf_gain == want.as_float32() and server.model.mode == Mode.KALMAN_SS
+
+
 def test_sil_serial_port_defaults_to_no_arm(server) -> None:
     spy = Spy(server)
     r = _run("sil", "--device", server.path, "--duration", 0.5, "--reset-delay", 0)

@@ -167,7 +167,7 @@ def _fmt(v: float, unit: str, spec: str = ".3g") -> str:
     help="simavr, virtual, or a serial PORT (hardware in the loop).",
 )  # fmt: skip
 @click.option(
-    "--filter", "filter_name", type=click.Choice(["kalman", "complementary"]),
+    "--filter", "filter_name", type=click.Choice(["kalman", "complementary", "kalman-ss"]),
     default="kalman", show_default=True, help="The firmware's estimator.",
 )  # fmt: skip
 @click.option(

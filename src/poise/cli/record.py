@@ -111,7 +111,7 @@ class _Ticker:
 )  # fmt: skip
 @click.option("--seed", type=int, default=0, show_default=True, help="Sensor-noise seed.")
 @click.option(
-    "--filter", "filter_name", type=click.Choice(["kalman", "complementary"]),
+    "--filter", "filter_name", type=click.Choice(["kalman", "complementary", "kalman-ss"]),
     default="kalman", show_default=True, help="The firmware's estimator.",
 )  # fmt: skip
 @click.option(

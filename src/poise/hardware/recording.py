@@ -46,6 +46,10 @@ def link_snapshot(device: Device) -> dict[str, Any]:
     return out
 
 
+def _mode(mode: Mode | str) -> Mode:
+    return Mode[mode.upper().replace("-", "_")] if isinstance(mode, str) else Mode(mode)
+
+
 def sil_samples(duration: float, twin: Any | None = None) -> int:
     """SENSOR frames :func:`record_sil` sends for ``duration`` s after the 1 s hold.
 
@@ -119,7 +123,7 @@ def record_sil(
     dt = tw.timing.sensor_dt
     recorder.note("sil", {
         "scenario": scenario.name, "tilt_deg": tilt_deg, "duration_s": duration, "seed": seed,
-        "mode": Mode[mode.upper()].name.lower() if isinstance(mode, str) else Mode(mode).name,
+        "mode": _mode(mode).name.lower(),
         "arm": arm, "realtime": realtime, "sensor_dt": dt, "mu": tw.mu,
         "imu_records": "raw twin measurements (before the host's calibration)",
         "calibration": {
