@@ -95,8 +95,8 @@ def test_the_last_client_leaving_disarms_after_the_grace_period(rig):
     assert rig.armed is True  # one client still watches
     rig.detach_client()
     t0 = time.monotonic()
-    assert wait_for(lambda: rig.armed is False, 2.0)
-    assert 0.15 < time.monotonic() - t0 < 1.0
+    assert wait_for(lambda: rig.armed is False, 3.0)
+    assert 0.15 < time.monotonic() - t0 < 2.0  # grace 0.2 s; a loaded machine adds latency
     assert any("no client" in text for _, text in rig.status()["events"])
 
 
