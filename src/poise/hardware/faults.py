@@ -267,6 +267,14 @@ class FuzzReport:
     stats: dict[str, int] = field(default_factory=dict)
     examples: list[str] = field(default_factory=list)
 
+    def _end_stream(self, link: FaultyLink, dev: Device) -> None:
+        """Count a finished stream: the faults its link applied, its host's counters."""
+        self.streams += 1
+        for name, v in link.applied.items():
+            self.faults[name] = self.faults.get(name, 0) + v
+        for name, v in dev.stats.as_dict().items():
+            self.stats[name] = self.stats.get(name, 0) + v
+
     def _wrong(self, what: str) -> None:
         self.wrong += 1
         if len(self.examples) < 10:
@@ -398,11 +406,7 @@ def fuzz_link(
         dev = FaultyDevice(faults, seed=seed + 1 + i)
         for _ in range(requests_per_stream):
             _one_request(dev, dev, rng, rep)
-        rep.streams += 1
-        for name, v in dev.link.applied.items():
-            rep.faults[name] = rep.faults.get(name, 0) + v
-        for name, v in dev.stats.as_dict().items():
-            rep.stats[name] = rep.stats.get(name, 0) + v
+        rep._end_stream(dev.link, dev)
         if progress is not None and (i + 1) % 1000 == 0:
             progress(i + 1)  # type: ignore[operator]
     return rep
@@ -466,11 +470,7 @@ def fuzz_serial(
                 for _ in range(requests_per_stream):
                     _one_request(dev, truth, rng, rep)
                 srv.mangle = srv.garble = None
-                rep.streams += 1
-                for name, v in link.applied.items():
-                    rep.faults[name] = rep.faults.get(name, 0) + v
-                for name, v in dev.stats.as_dict().items():
-                    rep.stats[name] = rep.stats.get(name, 0) + v
+                rep._end_stream(link, dev)
             if progress is not None and (i + 1) % 100 == 0:
                 progress(i + 1)  # type: ignore[operator]
     return rep
