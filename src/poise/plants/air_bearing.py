@@ -1,0 +1,468 @@
+r"""A rigid body on a spherical air bearing with reaction wheels: full 3-D rotational dynamics.
+
+Derivation
+----------
+Frames: the Earth frame (ENU, z up) and the body frame, related by the attitude quaternion
+``q`` (body to Earth, :mod:`poise.conventions`). The body turns freely about the bearing's
+centre ``O``. It carries ``n`` reaction wheels with spin axes ``a_i`` (unit, body frame, the
+columns of ``A``), axial inertias ``I_w,i`` and speeds ``Ω_i`` *relative to the body*. ``J`` is
+the inertia tensor about ``O`` of everything with the wheels held rigid (their axial inertia
+included), so the total angular momentum about ``O`` in the body frame is
+
+.. math::
+
+    H = J\omega + A I_w \Omega .
+
+Euler's law about the fixed point ``O``, ``Ḣ + ω × H = τ``, with the wheel's own axial law
+``I_w,i (a_iᵀ ω̇ + Ω̇_i) = τ_m,i − f_i(Ω_i)`` (motor torque minus bearing friction, acting
+between wheel and body), gives
+
+.. math::
+
+    J_s \dot\omega &= \tau_g + m \times B_B + \tau_e - c_b\,\omega
+        - A\,(\tau_m - f(\Omega)) - \omega \times H, \qquad J_s = J - A I_w A^T, \\
+    \dot\Omega &= I_w^{-1} (\tau_m - f(\Omega)) - A^T \dot\omega, \qquad
+    \dot q = \tfrac12\, q \otimes (0, \omega).
+
+The gravity torque comes from the centre of mass sitting at ``r`` (body frame) from the
+bearing's centre — the air-bearing platform's main practical problem:
+``τ_g = r × (M g_B) = (M r) × g_B`` with ``g_B = Rᵀ(q)(0, 0, −g)``; ``M r`` is the *unbalance*
+(kg·m). A magnetorquer dipole ``m`` (body frame) feels ``m × B_B`` in the lab field
+``B_B = Rᵀ(q) B_E``. ``τ_e`` is any other body-frame torque (thrusters, disturbances) and
+``c_b`` a viscous drag of the bearing's air film.
+
+Checks built on it (:meth:`AirBearingPlatform.energy`, :meth:`~AirBearingPlatform.momentum`):
+the energy
+
+.. math::
+
+    E = \tfrac12 \omega^T J \omega + \omega^T A I_w \Omega + \tfrac12 \Omega^T I_w \Omega
+        + g\, e_z^T R(q)\, (M r)
+
+obeys ``Ė = τ_mᵀ Ω − f(Ω)ᵀ Ω − c_b |ω|² + ωᵀ τ_e`` (without a dipole) and the Earth-frame
+momentum ``H_E = R(q) H`` obeys ``Ḣ_E = R(q)(τ_g + m × B_B + τ_e − c_b ω)``: its vertical
+component is conserved under gravity, and all of it when the body is balanced.
+
+The analytic linearisation (:meth:`AirBearingPlatform.linearize`) is in the error state
+``[δθ, ω, Ω]`` with ``q = q₀ ⊗ exp(δθ/2)`` (a body-frame rotation vector), about any attitude,
+rates and inputs; it is checked against finite differences of :meth:`dynamics`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from poise.conventions import GRAVITY
+from poise.errors import InputShapeError, NonFiniteInputError
+from poise.plants._rigid_body_kernels import ENV_SIZE, rhs_impl, rk4_impl, wheel_torque_impl
+from poise.plants.base import ParameterError, check_nonnegative, check_positive, unit_field
+from poise.plants.wheel_array import WheelArray
+
+__all__ = ["AirBearingParams", "AirBearingPlatform", "skew"]
+
+Array = NDArray[np.float64]
+
+
+def skew(v: ArrayLike) -> Array:
+    """The cross-product matrix ``[v×]`` with ``[v×] u = v × u``.
+
+    Parameters
+    ----------
+    v : array_like, shape (3,)
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+    """
+    x, y, z = np.asarray(v, dtype=np.float64)
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def _matrix3(value: ArrayLike, name: str) -> Array:
+    try:
+        m = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"{name} must be numeric; got {type(value).__name__}") from exc
+    if m.shape == (3,):
+        m = np.diag(m)
+    if m.shape != (3, 3):
+        raise ParameterError(f"{name} must have shape (3, 3) or (3,); got {m.shape}")
+    if not np.all(np.isfinite(m)):
+        raise ParameterError(f"{name} holds NaN or Inf")
+    return m
+
+
+def _vector3(value: ArrayLike, name: str, unit: str) -> Array:
+    try:
+        v = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(
+            f"{name} must be numeric ({unit}); got {type(value).__name__}"
+        ) from exc
+    if v.shape != (3,):
+        raise ParameterError(f"{name} must have shape (3,) ({unit}); got {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ParameterError(f"{name} holds NaN or Inf")
+    return v
+
+
+def check_inertia(j: Array, name: str) -> None:
+    """Raise :class:`ParameterError` unless ``j`` is a physical inertia tensor.
+
+    Symmetric (to 1e-9 relative), positive definite, and its principal moments obey the
+    triangle inequality (``I_a + I_b ≥ I_c``), which every real body does.
+    """
+    scale = float(np.max(np.abs(j)))
+    if scale == 0.0 or not np.allclose(j, j.T, rtol=0.0, atol=1e-9 * scale):
+        raise ParameterError(f"{name} must be a symmetric, non-zero 3×3 tensor (kg·m²); got {j}")
+    ev = np.linalg.eigvalsh(j)
+    if ev[0] <= 0.0:
+        raise ParameterError(f"{name} must be positive definite (kg·m²); eigenvalues {ev}")
+    if ev[0] + ev[1] < ev[2] * (1.0 - 1e-9):
+        raise ParameterError(
+            f"{name}'s principal moments {ev} break the triangle inequality I1 + I2 >= I3: "
+            "no rigid body has them"
+        )
+
+
+@dataclass(frozen=True)
+class AirBearingParams:
+    """Parameters of an air-bearing platform (SI units).
+
+    Attributes
+    ----------
+    inertia : ndarray, shape (3, 3)
+        ``J`` in kg·m², about the bearing's centre, body frame, the wheels held rigid (their
+        axial inertia included). A shape-(3,) value means a diagonal tensor.
+    mass : float
+        ``M`` in kg, everything that floats (> 0).
+    com_offset : ndarray, shape (3,)
+        ``r`` in m: the centre of mass from the bearing's centre, body frame. Negative z (below
+        the centre) makes the platform pendulous.
+    wheels : WheelArray
+        The reaction wheels (geometry, inertia, limits, friction).
+    lab_field : ndarray, shape (3,)
+        ``B_E`` in T, the lab's magnetic field in the Earth frame (ENU). Default
+        ``(0, 20e-6, -44e-6)`` (a mid-latitude northern site).
+    bearing_drag : float
+        ``c_b`` in N·m·s/rad, the air film's viscous drag on the body rate (≥ 0). Default 0.
+    gravity : float
+        ``g`` in m/s². Default :data:`poise.conventions.GRAVITY`.
+    """
+
+    inertia: Array = field(metadata={"unit": "kg·m²", "doc": "inertia tensor J about O"})
+    mass: float = unit_field("kg", doc="floating mass M")
+    com_offset: Array = field(metadata={"unit": "m", "doc": "centre of mass from O, body r"})
+    wheels: WheelArray = field(metadata={"unit": "", "doc": "reaction wheels"})
+    lab_field: Array = field(
+        default_factory=lambda: np.array([0.0, 20e-6, -44e-6]),
+        metadata={"unit": "T", "doc": "lab magnetic field B_E (ENU)"},
+    )
+    bearing_drag: float = unit_field("N·m·s/rad", 0.0, "air-film viscous drag c_b")
+    gravity: float = unit_field("m/s²", GRAVITY, "gravitational acceleration g")
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "inertia", _matrix3(self.inertia, "AirBearingParams.inertia"))
+        check_inertia(self.inertia, "AirBearingParams.inertia")
+        check_positive(self, "mass", "gravity")
+        check_nonnegative(self, "bearing_drag")
+        object.__setattr__(
+            self, "com_offset", _vector3(self.com_offset, "AirBearingParams.com_offset", "m")
+        )
+        object.__setattr__(
+            self, "lab_field", _vector3(self.lab_field, "AirBearingParams.lab_field", "T")
+        )
+        if not isinstance(self.wheels, WheelArray):
+            raise ParameterError(
+                f"AirBearingParams.wheels must be a WheelArray; got {type(self.wheels).__name__}"
+            )
+        if float(np.linalg.norm(self.com_offset)) > 1.0:
+            raise ParameterError(
+                f"AirBearingParams.com_offset {self.com_offset} m is over 1 m from the bearing's "
+                "centre: an offset is in m, not mm"
+            )
+        if float(np.linalg.norm(self.lab_field)) > 1e-2:
+            raise ParameterError(
+                f"AirBearingParams.lab_field {self.lab_field} T is over 10 mT: a field is in T "
+                "(the Earth's is about 50e-6 T)"
+            )
+        js = self.inertia - self.wheels.axes @ np.diag(self.wheels.inertias) @ self.wheels.axes.T
+        if np.linalg.eigvalsh(0.5 * (js + js.T))[0] <= 0.0:
+            raise ParameterError(
+                "AirBearingParams: the inertia less the wheels' axial inertia J - A I_w A^T is "
+                "not positive definite; J must include the wheels"
+            )
+
+    @property
+    def unbalance(self) -> Array:
+        """``M r`` in kg·m, body frame."""
+        return self.mass * self.com_offset
+
+    @property
+    def reduced_inertia(self) -> Array:
+        """``J_s = J − A I_w Aᵀ`` in kg·m², the inertia that the body's rate equation sees."""
+        w = self.wheels
+        return self.inertia - w.axes @ np.diag(w.inertias) @ w.axes.T
+
+
+class AirBearingPlatform:
+    """An air-bearing platform with reaction wheels; state ``[q (4), ω (3), Ω (n)]``.
+
+    Parameters
+    ----------
+    params : AirBearingParams
+        Physical parameters; :func:`poise.plants.platform_presets.cubesat_platform` is a preset.
+
+    Notes
+    -----
+    Inputs (SI, body frame): ``tau_m``, shape (n,), the wheel motor torques (N·m) *as applied*
+    (pass commands through :meth:`wheel_torque` first to get the drive's limits);
+    ``dipole``, shape (3,), the magnetorquer dipole (A·m²); ``tau_e``, shape (3,), any other
+    torque on the body (N·m).
+    """
+
+    def __init__(self, params: AirBearingParams) -> None:
+        if not isinstance(params, AirBearingParams):
+            raise TypeError(f"expected AirBearingParams; got {type(params).__name__}")
+        self.params = params
+        w = params.wheels
+        self.n_wheels = w.n
+        self.n_states = 7 + w.n
+        self._js = params.reduced_inertia
+        self._js_inv = np.ascontiguousarray(np.linalg.inv(self._js))
+        self._jt = np.ascontiguousarray(params.inertia)
+        self._axes = np.ascontiguousarray(w.axes)
+        self._wheel = np.ascontiguousarray(w.kernel_rows())
+        self._limits = np.ascontiguousarray(w.limit_rows())
+        env = np.zeros(ENV_SIZE)
+        env[0:3] = params.unbalance
+        env[3] = params.gravity
+        env[4:7] = params.lab_field
+        env[7] = params.bearing_drag
+        self._env = env
+
+    # ------------------------------------------------------------------ names
+
+    @property
+    def state_names(self) -> list[str]:
+        """Names of the state entries."""
+        return ["qw", "qx", "qy", "qz", "wx", "wy", "wz"] + [
+            f"wheel{i + 1}" for i in range(self.n_wheels)
+        ]
+
+    @property
+    def kernel_args(self) -> tuple[Array, Array, Array, Array, Array]:
+        """``(js_inv, jt, axes, wheel, env)`` for the kernels in ``_rigid_body_kernels``."""
+        return self._js_inv, self._jt, self._axes, self._wheel, self._env
+
+    @property
+    def limit_rows(self) -> Array:
+        """The wheel drive limits, shape (6, n), for ``wheel_torque_impl``."""
+        return self._limits
+
+    # ------------------------------------------------------------------ checks
+
+    def _state(self, x: ArrayLike) -> Array:
+        arr = np.asarray(x, dtype=np.float64)
+        if arr.shape != (self.n_states,):
+            raise InputShapeError(
+                f"state must have shape ({self.n_states},) = [q (4), ω (3), wheel speeds "
+                f"({self.n_wheels})]; got {arr.shape}"
+            )
+        if not np.all(np.isfinite(arr)):
+            raise NonFiniteInputError(f"state holds NaN or Inf: {arr}")
+        nq = float(np.linalg.norm(arr[:4]))
+        if abs(nq - 1.0) > 1e-6:
+            raise InputShapeError(f"state's quaternion must have unit norm; got norm {nq:.9g}")
+        return np.ascontiguousarray(arr)
+
+    def _vec(self, v: ArrayLike | None, n: int, name: str, unit: str) -> Array:
+        if v is None:
+            return np.zeros(n)
+        arr = np.asarray(v, dtype=np.float64)
+        if arr.shape == () and n == 1:
+            arr = arr.reshape(1)
+        if arr.shape != (n,):
+            raise InputShapeError(f"{name} must have shape ({n},) in {unit}; got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise NonFiniteInputError(f"{name} holds NaN or Inf: {arr}")
+        return np.ascontiguousarray(arr)
+
+    def _inputs(
+        self, tau_m: ArrayLike | None, dipole: ArrayLike | None, tau_e: ArrayLike | None
+    ) -> tuple[Array, Array, Array]:
+        return (
+            self._vec(tau_m, self.n_wheels, "tau_m", "N·m"),
+            self._vec(dipole, 3, "dipole", "A·m²"),
+            self._vec(tau_e, 3, "tau_e", "N·m"),
+        )
+
+    # ------------------------------------------------------------------ model
+
+    def initial_state(
+        self,
+        q: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+        rate: ArrayLike = (0.0, 0.0, 0.0),
+        wheel_speed: ArrayLike | None = None,
+    ) -> Array:
+        """A state from an attitude ``q`` (normalised here), body rate (rad/s) and wheel speeds."""
+        qa = np.asarray(q, dtype=np.float64)
+        if qa.shape != (4,) or not np.all(np.isfinite(qa)) or np.linalg.norm(qa) == 0.0:
+            raise InputShapeError(f"q must be a finite non-zero quaternion [w, x, y, z]; got {q}")
+        x = np.zeros(self.n_states)
+        x[:4] = qa / np.linalg.norm(qa)
+        x[4:7] = self._vec(rate, 3, "rate", "rad/s")
+        x[7:] = self._vec(wheel_speed, self.n_wheels, "wheel_speed", "rad/s")
+        return x
+
+    def dynamics(
+        self,
+        x: ArrayLike,
+        tau_m: ArrayLike | None = None,
+        dipole: ArrayLike | None = None,
+        tau_e: ArrayLike | None = None,
+    ) -> Array:
+        """``ẋ`` at state ``x`` for the inputs (see the class notes), shape ``(7 + n,)``."""
+        xs = self._state(x)
+        out = np.empty(self.n_states)
+        rhs_impl(xs, *self._inputs(tau_m, dipole, tau_e), *self.kernel_args, out)
+        return out
+
+    def step(
+        self,
+        x: ArrayLike,
+        dt: float,
+        tau_m: ArrayLike | None = None,
+        dipole: ArrayLike | None = None,
+        tau_e: ArrayLike | None = None,
+        substeps: int = 1,
+    ) -> Array:
+        """Advance ``x`` by ``dt`` s with the inputs held (``substeps`` RK4 steps)."""
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ParameterError(f"dt must be a finite positive time in s; got {dt!r}")
+        if int(substeps) < 1:
+            raise ParameterError(f"substeps must be >= 1; got {substeps!r}")
+        xs = self._state(x)
+        return rk4_impl(
+            xs, *self._inputs(tau_m, dipole, tau_e), float(dt), int(substeps), *self.kernel_args
+        )
+
+    def wheel_torque(self, command: ArrayLike, wheel_speed: ArrayLike) -> Array:
+        """The torques the wheel drives deliver for commanded torques (N·m), shape (n,)."""
+        cmd = self._vec(command, self.n_wheels, "command", "N·m")
+        spd = self._vec(wheel_speed, self.n_wheels, "wheel_speed", "rad/s")
+        out = np.empty(self.n_wheels)
+        wheel_torque_impl(cmd, spd, self._limits, out)
+        return out
+
+    def momentum(self, x: ArrayLike, frame: str = "earth") -> Array:
+        """Total angular momentum about the bearing's centre, ``H = Jω + A I_w Ω`` (N·m·s).
+
+        Parameters
+        ----------
+        x : array_like, shape (7 + n,)
+        frame : {"earth", "body"}
+        """
+        xs = self._state(x)
+        w = self.params.wheels
+        h = self._jt @ xs[4:7] + w.axes @ (w.inertias * xs[7:])
+        if frame == "body":
+            return h
+        if frame != "earth":
+            raise ValueError(f"frame must be 'earth' or 'body'; got {frame!r}")
+        return _rotation_matrix(xs[:4]) @ h
+
+    def wheel_momentum(self, x: ArrayLike) -> Array:
+        """The wheels' momentum in the body frame, ``A I_w Ω`` (N·m·s)."""
+        xs = self._state(x)
+        w = self.params.wheels
+        return w.axes @ (w.inertias * xs[7:])
+
+    def energy(self, x: ArrayLike) -> float:
+        """Kinetic plus gravitational potential energy (J); see the module notes."""
+        xs = self._state(x)
+        w = self.params.wheels
+        om, sp = xs[4:7], xs[7:]
+        kin = 0.5 * om @ self._jt @ om + om @ w.axes @ (w.inertias * sp)
+        kin += 0.5 * float(np.sum(w.inertias * sp * sp))
+        r = _rotation_matrix(xs[:4])
+        pot = self.params.gravity * float(r[2] @ self.params.unbalance)
+        return float(kin + pot)
+
+    def gravity_torque(self, q: ArrayLike) -> Array:
+        """``τ_g = (M r) × g_B`` in N·m, body frame, at attitude ``q``."""
+        qa = np.asarray(q, dtype=np.float64)
+        g_b = _rotation_matrix(qa).T @ np.array([0.0, 0.0, -self.params.gravity])
+        return np.cross(self.params.unbalance, g_b)
+
+    def linearize(
+        self,
+        x0: ArrayLike,
+        tau_m: ArrayLike | None = None,
+        dipole: ArrayLike | None = None,
+        tau_e: ArrayLike | None = None,
+    ) -> tuple[Array, Array]:
+        """Analytic Jacobians in the error state ``[δθ (3), ω (3), Ω (n)]``.
+
+        Parameters
+        ----------
+        x0 : array_like, shape (7 + n,)
+            Operating point (any attitude, rates and wheel speeds).
+        tau_m, dipole, tau_e : array_like, optional
+            Inputs at the operating point (zero by default).
+
+        Returns
+        -------
+        A : ndarray, shape (6 + n, 6 + n)
+        B : ndarray, shape (6 + n, n + 3 + 3)
+            Columns: the wheel torques, the dipole, the external torque.
+        """
+        xs = self._state(x0)
+        tm, dip, te = self._inputs(tau_m, dipole, tau_e)
+        p, w = self.params, self.params.wheels
+        n = w.n
+        om, sp = xs[4:7], xs[7:]
+        r = _rotation_matrix(xs[:4])
+        g_b = r.T @ np.array([0.0, 0.0, -p.gravity])
+        b_b = r.T @ p.lab_field
+        h = self._jt @ om + w.axes @ (w.inertias * sp)
+        fprime = w.viscous + w.coulomb / w.coulomb_speed / np.cosh(sp / w.coulomb_speed) ** 2
+        jsi = self._js_inv
+        a_mat = np.zeros((6 + n, 6 + n))
+        b_mat = np.zeros((6 + n, n + 6))
+        # δθ̇ = −[ω₀×] δθ + δω
+        a_mat[0:3, 0:3] = -skew(om)
+        a_mat[0:3, 3:6] = np.eye(3)
+        # torque sensitivities, then ω̇ rows = J_s⁻¹ (…)
+        d_theta = skew(p.unbalance) @ skew(g_b) + skew(dip) @ skew(b_b)
+        d_omega = -p.bearing_drag * np.eye(3) - skew(om) @ self._jt + skew(h)
+        d_speed = w.axes @ np.diag(fprime) - skew(om) @ w.axes @ np.diag(w.inertias)
+        a_mat[3:6, 0:3] = jsi @ d_theta
+        a_mat[3:6, 3:6] = jsi @ d_omega
+        a_mat[3:6, 6:] = jsi @ d_speed
+        b_mat[3:6, 0:n] = -jsi @ w.axes
+        b_mat[3:6, n : n + 3] = -jsi @ skew(b_b)
+        b_mat[3:6, n + 3 :] = jsi
+        # Ω̇ = I_w⁻¹ (τ_m − f) − Aᵀ ω̇
+        iw_inv = np.diag(1.0 / w.inertias)
+        a_mat[6:, :] = -w.axes.T @ a_mat[3:6, :]
+        a_mat[6:, 6:] += -iw_inv @ np.diag(fprime)
+        b_mat[6:, :] = -w.axes.T @ b_mat[3:6, :]
+        b_mat[6:, 0:n] += iw_inv
+        del tm, te
+        return a_mat, b_mat
+
+
+def _rotation_matrix(q: Array) -> Array:
+    w, x, y, z = q / np.linalg.norm(q)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
