@@ -241,3 +241,18 @@ def test_tanh_is_exactly_one_where_the_kernel_skips_it() -> None:
         assert _tanh(v) == 1.0 and _tanh(-v) == -1.0
     b = np.linspace(-TANH_ONE, TANH_ONE, 2001)[1:-1]
     assert all(_tanh(v) == math.tanh(v) for v in b)
+
+
+def test_batch_patches_the_nominal_pack_per_draw() -> None:
+    """The metrics kernel on patched packs equals each run recorded on its own."""
+    twin = DigitalTwin()
+    prm = twin.preset.params
+    plants = [dataclasses.replace(prm, body_inertia=f * prm.body_inertia) for f in (0.85, 1.15)]
+    arms = (0.9 * twin.sensor_spec.d1, 1.1 * twin.sensor_spec.d2)
+    sc = recovery(2.0, 0.6, tap_impulse=1e-3, tap_time=0.3, hold=0.1)
+    params = [RunParams(plants[0], arms), None, RunParams(plants[1])]
+    fast = run_batch(twin, sc, [5, 5, 5], params=params)
+    for r, p in enumerate(params):
+        one = run_batch(twin, sc, [5], params=[p], trajectories=True)
+        np.testing.assert_allclose(fast.metrics[r], one.metrics[0], rtol=1e-12, equal_nan=True)
+    assert not np.allclose(fast.metrics[0], fast.metrics[2], equal_nan=True)

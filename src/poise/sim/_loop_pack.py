@@ -11,7 +11,7 @@ Public names are re-exported by :mod:`poise.sim.compiled`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -175,6 +175,41 @@ def _pack(
     params: RunParams | None = None,
     settle_band: float = DEFAULT_SETTLE_BAND,
 ) -> _Packed:
+    """Pack one run: the nominal twin, then the true twin's differences patched in."""
+    base = _pack_nominal(twin, scenario, ctrl, est, settle_band)
+    return base if params is None else _patch(base, scenario, params)
+
+
+def _patch(base: _Packed, scenario: Scenario, params: RunParams) -> _Packed:
+    """``base`` (the nominal pack of ``scenario``) with the true plant and IMU arms of ``params``.
+
+    Only the plant vector, the tap's rate step (it uses the true inertia) and the arms differ
+    from the nominal pack, so a study packs the nominal twin once and patches each draw.
+    """
+    pp, P, events = base.pp, base.P.copy(), base.events.copy()
+    if params.plant is not None:
+        plant = ReactionWheelPendulum(params.plant)
+        if plant.n_states != 3:
+            raise NotCompiledError(
+                "a true plant with armature inductance (4 states) is not compiled"
+            )
+        pp = plant._p.copy()
+        if scenario.tap_impulse != 0.0:
+            dv = scenario.tap_impulse / plant.params.pivot_inertia
+            events[0, 1], events[0, 2] = dv, -dv
+    if params.imu_arms is not None and P[K._SENS] == 1.0:
+        P[K._D1], P[K._D2] = params.imu_arms
+    return replace(base, pp=pp, P=P, events=events)
+
+
+def _pack_nominal(
+    twin: DigitalTwin,
+    scenario: Scenario,
+    ctrl: str,
+    est: str,
+    settle_band: float = DEFAULT_SETTLE_BAND,
+) -> _Packed:
+    params = None
     if not isinstance(scenario, Scenario):
         raise ParameterError(f"scenario must be a Scenario; got {type(scenario).__name__}")
     c = twin.make_controller(ctrl)

@@ -53,6 +53,7 @@ from poise.sim._loop_pack import (
     _noise_for,
     _pack,
     _Packed,
+    _patch,
     compiled_coverage,
     draw_sensor_noise,
 )
@@ -278,14 +279,15 @@ def run_batch(
         raise ParameterError(f"settle_band must be > 0 rad; got {settle_band!r}")
     metrics = np.empty((n, L.N_METRICS))
     trajs: list[ClosedLoopTrajectory] | None = [] if trajectories else None
-    cache: dict[tuple[int, int], _Packed] = {}
+    nominal: dict[int, _Packed] = {}  # the nominal twin packed once per scenario, then patched
 
     def packed(r: int) -> _Packed:
-        key = (id(scen[r]), id(prm[r]))
-        if key not in cache:
-            cache.clear() if len(cache) > 64 else None
-            cache[key] = _pack(twin, scen[r], ctrl, est, prm[r], settle_band)
-        return cache[key]
+        key = id(scen[r])
+        if key not in nominal:
+            nominal.clear() if len(nominal) > 64 else None
+            nominal[key] = _pack(twin, scen[r], ctrl, est, None, settle_band)
+        base = nominal[key]
+        return base if prm[r] is None else _patch(base, scen[r], prm[r])  # type: ignore[arg-type]
 
     pool = ThreadPoolExecutor(max(1, numba.get_num_threads()))  # numpy draws without the GIL
     for lo in range(0, n, chunk):
