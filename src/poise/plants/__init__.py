@@ -9,11 +9,15 @@
 - :mod:`~poise.plants.air_bearing` — a rigid body on a spherical air bearing with reaction
   wheels (3-D); :mod:`~poise.plants.wheel_array` — wheel geometries and drive limits;
   :mod:`~poise.plants.platform_presets` — a CubeSat-class platform;
+  :mod:`~poise.plants.actuators3d` — magnetorquers and on/off cold-gas thrusters (couples,
+  pulse-width modulation, fuel);
 - :mod:`~poise.plants.integrate` — fixed-step RK4 with a sampled controller, and DOP853.
 """
 
 from __future__ import annotations
 
+from poise.plants.actuators3d import *  # noqa: F403
+from poise.plants.actuators3d import __all__ as _act_all
 from poise.plants.air_bearing import *  # noqa: F403
 from poise.plants.air_bearing import __all__ as _ab_all
 from poise.plants.base import *  # noqa: F403
@@ -37,6 +41,7 @@ from poise.plants.wheel_array import __all__ as _wa_all
 
 __all__ = [
     *_ab_all,
+    *_act_all,
     *_pp_all,
     *_wa_all,
     *_base_all,

@@ -26,7 +26,9 @@ swap in their own:
 - air-film drag ``2e-5 N·m·s/rad``.
 
 Thrusters and magnetorquers are described with the actuator models in
-:mod:`poise.plants.actuators3d`.
+:mod:`poise.plants.actuators3d`: :func:`~poise.plants.actuators3d.cubesat_magnetorquers`
+(0.2 A·m² per axis) and :func:`~poise.plants.actuators3d.cubesat_thrusters` (twelve 50 mN
+cold-gas thrusters in six couples at 0.15 m arms, 10 ms minimum on-time, I_sp 60 s).
 """
 
 from __future__ import annotations
