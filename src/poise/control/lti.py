@@ -303,7 +303,7 @@ def state_transition_matrix(A: ArrayLike, t: ArrayLike) -> NDArray[np.float64]:
     ts = np.asarray(t, dtype=np.float64)
     if not np.all(np.isfinite(ts)):
         raise InputShapeError("t must be finite")
-    out = np.array([scipy.linalg.expm(Am * ti) for ti in ts.reshape(-1)])
+    out = scipy.linalg.expm(Am[None, :, :] * ts.reshape(-1)[:, None, None])  # one stacked call
     return out[0] if ts.ndim == 0 else out
 
 
