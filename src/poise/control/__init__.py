@@ -10,7 +10,9 @@ feedback, step metrics, capture regions, gain export and the chapter's demonstra
 - :mod:`~poise.control.metrics` — step and effort metrics (= ``control.step_info``);
 - :mod:`~poise.control.capture` — capture region and the physical limit;
 - :mod:`~poise.control.export` — gains as JSON and as a C header;
-- :mod:`~poise.control.demonstrations` — Figs 11–13 and 17–19 as data.
+- :mod:`~poise.control.demonstrations` — Figs 11–13 and 17–19 as data;
+- :mod:`~poise.control.attitude3d` — three-axis quaternion PD and LQR for the air-bearing
+  platform; :mod:`~poise.control.slew` — eigen-axis and thruster slews.
 
 Sign convention: state feedback is ``u = −K x`` (python-control's); the thesis writes
 ``u = K x``.
@@ -18,6 +20,8 @@ Sign convention: state feedback is ``u = −K x`` (python-control's); the thesis
 
 from __future__ import annotations
 
+from poise.control.attitude3d import *  # noqa: F403
+from poise.control.attitude3d import __all__ as _att3d_all
 from poise.control.capture import *  # noqa: F403
 from poise.control.capture import __all__ as _capture_all
 from poise.control.demonstrations import *  # noqa: F403
@@ -36,6 +40,8 @@ from poise.control.observer import *  # noqa: F403
 from poise.control.observer import __all__ as _observer_all
 from poise.control.pid import *  # noqa: F403
 from poise.control.pid import __all__ as _pid_all
+from poise.control.slew import *  # noqa: F403
+from poise.control.slew import __all__ as _slew_all
 from poise.control.state_feedback import *  # noqa: F403
 from poise.control.state_feedback import __all__ as _sf_all
 from poise.control.structure import *  # noqa: F403
@@ -53,4 +59,6 @@ __all__ = [
     *_capture_all,
     *_export_all,
     *_demo_all,
+    *_att3d_all,
+    *_slew_all,
 ]
