@@ -9,6 +9,8 @@
 - :mod:`~poise.calibrate.sharpness` — noise against motion sharpness (5.2–5.3).
 - :mod:`~poise.calibrate.alignment` — two IMUs' frames from gravity or from motion.
 - :mod:`~poise.calibrate.calibfile` — the versioned JSON calibration file.
+- :mod:`~poise.calibrate.mass_properties` — an air-bearing platform's inertia tensor and
+  centre-of-mass offset from a motion, with confidence intervals, and the balancing moves.
 - :mod:`~poise.calibrate.figures` — PNG figures (imported on demand, not here).
 """
 
@@ -24,6 +26,8 @@ from poise.calibrate.ellipsoid import *  # noqa: F403
 from poise.calibrate.ellipsoid import __all__ as _ell
 from poise.calibrate.gyro import *  # noqa: F403
 from poise.calibrate.gyro import __all__ as _gyro
+from poise.calibrate.mass_properties import *  # noqa: F403
+from poise.calibrate.mass_properties import __all__ as _mp
 from poise.calibrate.minmax import *  # noqa: F403
 from poise.calibrate.minmax import __all__ as _mm
 from poise.calibrate.noise import *  # noqa: F403
@@ -33,4 +37,4 @@ from poise.calibrate.sharpness import __all__ as _sh
 from poise.calibrate.static import *  # noqa: F403
 from poise.calibrate.static import __all__ as _st
 
-__all__ = [*_st, *_gyro, *_mm, *_ell, *_noise, *_allan, *_sh, *_al, *_cf]
+__all__ = [*_st, *_gyro, *_mm, *_ell, *_noise, *_allan, *_sh, *_al, *_cf, *_mp]
