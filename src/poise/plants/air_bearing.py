@@ -39,9 +39,21 @@ the energy
     E = \tfrac12 \omega^T J \omega + \omega^T A I_w \Omega + \tfrac12 \Omega^T I_w \Omega
         + g\, e_z^T R(q)\, (M r)
 
-obeys ``Ė = τ_mᵀ Ω − f(Ω)ᵀ Ω − c_b |ω|² + ωᵀ τ_e`` (without a dipole) and the Earth-frame
+obeys ``Ė = τ_mᵀ Ω − f(Ω)ᵀ Ω − c_b |ω|² + ωᵀ (τ_e + m × B_B)`` (the dipole's torque does
+work like any external torque; a dipole held constant in the body frame has the potential
+``−mᵀ B_B``) and the Earth-frame
 momentum ``H_E = R(q) H`` obeys ``Ḣ_E = R(q)(τ_g + m × B_B + τ_e − c_b ω)``: its vertical
 component is conserved under gravity, and all of it when the body is balanced.
+
+Unpowered, frictionless wheels keep their *absolute* axial momentum ``h_a,i = I_w,i (a_iᵀ ω +
+Ω_i)``, so ``H = J_s ω + A h_a`` with ``A h_a`` constant in the body: the body is a gyrostat of
+inertia ``J_s`` (a rigid body of inertia ``J_s`` when ``h_a = 0``). About a spin ``s`` on a
+principal axis ``k`` of ``J_s`` with wheel momentum ``h`` along it, the other axes ``a, b`` obey
+``δω̈_a = −P δω_a``, ``P = (s (I_k − I_a) + h)(s (I_k − I_b) + h) / (I_a I_b)``: stable for
+``P > 0``; for ``h = 0`` the intermediate axis is the unstable one, with rate
+``s √((I_2 − I_1)(I_3 − I_2) / (I_1 I_3))`` (tests/plants/test_air_bearing_dynamics.py). A
+pendulous platform (``r`` straight below the centre, diagonal ``J``) swings about x and y at
+``√(M g |r_z| / (J_ii − I_w))`` with free wheels.
 
 The analytic linearisation (:meth:`AirBearingPlatform.linearize`) is in the error state
 ``[δθ, ω, Ω]`` with ``q = q₀ ⊗ exp(δθ/2)`` (a body-frame rotation vector), about any attitude,
@@ -430,7 +442,10 @@ class AirBearingPlatform:
         g_b = r.T @ np.array([0.0, 0.0, -p.gravity])
         b_b = r.T @ p.lab_field
         h = self._jt @ om + w.axes @ (w.inertias * sp)
-        fprime = w.viscous + w.coulomb / w.coulomb_speed / np.cosh(sp / w.coulomb_speed) ** 2
+        # d/dΩ of F tanh(Ω/ω_c) = (F/ω_c) sech²(Ω/ω_c), sech² = 4 e^{-2|u|} / (1 + e^{-2|u|})²
+        # (cosh overflows past |u| ≈ 710; this form goes smoothly to 0)
+        ex = np.exp(-2.0 * np.abs(sp / w.coulomb_speed))
+        fprime = w.viscous + w.coulomb / w.coulomb_speed * 4.0 * ex / (1.0 + ex) ** 2
         jsi = self._js_inv
         a_mat = np.zeros((6 + n, 6 + n))
         b_mat = np.zeros((6 + n, n + 6))
