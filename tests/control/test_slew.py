@@ -10,7 +10,11 @@ from scipy.integrate import cumulative_trapezoid
 from scipy.spatial.transform import Rotation
 
 from poise.control._attitude_kernels import quat_error_impl
-from poise.control.slew import EigenAxisSlew, bang_bang_time, trapezoid_time
+from poise.control.attitude3d import QuaternionPD
+from poise.control.slew import EigenAxisSlew, bang_bang_time, simulate_slew, trapezoid_time
+from poise.control.thruster_slew import ThrusterSlew
+from poise.plants import AirBearingPlatform, cubesat_platform, cubesat_platform_params
+from poise.plants.actuators3d import cubesat_thrusters
 from poise.plants.base import ParameterError
 
 Q0 = np.array([1.0, 0.0, 0.0, 0.0])
@@ -80,3 +84,63 @@ def test_slew_arguments_are_checked() -> None:
         EigenAxisSlew(Q0, Q90Z, acc_max=-1.0)
     with pytest.raises(ParameterError):
         EigenAxisSlew(Q0, Q90Z, acc_max=1.0, torque_max=1.0, inertia=np.eye(3))
+
+
+def test_closed_loop_90_degree_slew_of_the_preset_against_the_bounds() -> None:
+    """The must-show: a 90° eigen-axis slew about z of ``cubesat_platform`` at 100 Hz."""
+    pl = cubesat_platform()
+    slew = EigenAxisSlew.for_platform(pl, Q0, Q90Z)
+    # limits: 0.8 × the wheel envelopes along J_s ê (torque) and J ê (momentum)
+    je = pl.params.inertia @ slew.axis
+    rate_env = 628.3185307179587 * 2e-5 / je[2] * (1.0 - 1e-6)  # the z wheel binds
+    assert slew.envelope_rate == pytest.approx(rate_env, rel=1e-3)
+    # the bound for the unmargined limits: trapezoid, since ω_max²/a < θ
+    bound = slew.time_optimal_bound()
+    assert bound == pytest.approx(
+        trapezoid_time(math.pi / 2, slew.envelope_acc, slew.envelope_rate), rel=1e-12
+    )
+    assert bound > bang_bang_time(math.pi / 2, slew.envelope_acc)
+    # margins 0.8/0.8: T = θ/(0.8 ω) + 0.8 ω/(0.8 a) — 21 % over the bound here
+    assert slew.duration / bound == pytest.approx(1.212, abs=0.01)
+    pd = QuaternionPD.from_bandwidth(pl, 1.0, 1.0, gravity_compensation=True)
+    run = simulate_slew(pl, pd, slew, dt=0.01, t_end=slew.duration + 10.0)
+    m = run.metrics
+    assert m.settling_time <= slew.duration + 0.5  # 0.1° band
+    assert m.overshoot_deg < 0.05
+    # peak wheel speed: the z wheel holds H = 0, Ω_z = −(Jê)_z ω_p / I_w, within 2 %
+    omega_z = je[2] * slew.peak_rate / 2e-5
+    assert m.peak_wheel_speed == pytest.approx(omega_z, rel=0.02)
+    assert m.peak_wheel_speed < 628.0
+    # within the band at the end; not 0: the level gravity torque of the 5 µm / −3 µm offset
+    # (3.4e-4 N·m) has by then filled the x/y wheels to ~90 % (test_momentum), and the drives'
+    # back-EMF limit takes the compensation's edge off
+    assert m.final_error_deg < 0.1
+    # without gravity compensation the level torque of the x/y offset and the friction of the
+    # spun-up wheels leave the static error K_p δθ = τ_g + A f(Ω)
+    pd_plain = QuaternionPD.from_bandwidth(pl, 1.0, 1.0)
+    plain = simulate_slew(pl, pd_plain, slew, dt=0.01, t_end=slew.duration + 10.0)
+    xf = plain.x[-1]
+    w = pl.params.wheels
+    fric = w.viscous * xf[7:] + w.coulomb * np.tanh(xf[7:] / w.coulomb_speed)
+    tau = pl.gravity_torque(xf[:4]) + w.axes @ fric
+    expect = math.degrees(np.linalg.norm(tau[:2] / pd_plain.kp[:2]))
+    assert plain.metrics.final_error_deg == pytest.approx(expect, rel=0.03)
+
+
+def test_thruster_slew_fuel_against_gamma_2_i_omega() -> None:
+    pl = AirBearingPlatform(cubesat_platform_params(com_offset=(0.0, 0.0, -20e-6)))
+    th = cubesat_thrusters()
+    ts = ThrusterSlew(pl, th, Q0, Q90Z, rate_max=math.radians(5.0))
+    i_n = pl.params.inertia[2, 2]
+    assert ts.ideal_fuel == pytest.approx(th.gamma * 2 * i_n * math.radians(5.0), rel=1e-12)
+    assert ts.impulsive_time == pytest.approx(18.0, rel=1e-12)  # α / ω_max
+    assert ts.slew.duration == pytest.approx(18.0 + ts.burn_time, rel=1e-12)
+    run = ts.run(t_end=ts.slew.duration + 10.0)
+    # the two burns spend the thesis's γ ΔL each, to the quantisation of their last pulses
+    bit_fuel = th.gamma * 2 * 0.05 * 0.15 * th.min_on_time
+    assert abs(run.fuel_burns - run.ideal_fuel) < 4 * bit_fuel
+    # and the least fuel of body-axis couples is the L1 bound, never beaten
+    assert run.fuel_slew >= run.l1_fuel * (1 - 1e-9)
+    assert run.fuel_ratio < 1.2
+    assert run.settling_time <= ts.slew.duration + 1.0
+    assert run.final_error_deg < 0.1

@@ -12,7 +12,8 @@ feedback, step metrics, capture regions, gain export and the chapter's demonstra
 - :mod:`~poise.control.export` — gains as JSON and as a C header;
 - :mod:`~poise.control.demonstrations` — Figs 11–13 and 17–19 as data;
 - :mod:`~poise.control.attitude3d` — three-axis quaternion PD and LQR for the air-bearing
-  platform; :mod:`~poise.control.slew` — eigen-axis and thruster slews.
+  platform; :mod:`~poise.control.slew` — eigen-axis slews and their metrics;
+  :mod:`~poise.control.thruster_slew` — the thesis's bang–coast–bang thruster slew.
 
 Sign convention: state feedback is ``u = −K x`` (python-control's); the thesis writes
 ``u = K x``.
@@ -46,6 +47,8 @@ from poise.control.state_feedback import *  # noqa: F403
 from poise.control.state_feedback import __all__ as _sf_all
 from poise.control.structure import *  # noqa: F403
 from poise.control.structure import __all__ as _structure_all
+from poise.control.thruster_slew import *  # noqa: F403
+from poise.control.thruster_slew import __all__ as _thr_all
 
 __all__ = [
     *_errors_all,
@@ -61,4 +64,5 @@ __all__ = [
     *_demo_all,
     *_att3d_all,
     *_slew_all,
+    *_thr_all,
 ]

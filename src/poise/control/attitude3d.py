@@ -368,6 +368,7 @@ class AttitudeLqr(_WheelController):
         #: Full-state gain (n, 6 + n) on ``[δθ, ω − ω_r, Ω − Ω_ref]``.
         self.K = np.ascontiguousarray(self.design.K @ red.P)
         self.A_full, self.B_full = a_full, b_full
+        self._jt = np.ascontiguousarray(platform.params.inertia)
         self.reduction = red
 
     @property
@@ -393,14 +394,30 @@ class AttitudeLqr(_WheelController):
         return out
 
     def command(
-        self, x: ArrayLike, q_ref: ArrayLike | None = None, w_ref: ArrayLike | None = None
+        self,
+        x: ArrayLike,
+        q_ref: ArrayLike | None = None,
+        w_ref: ArrayLike | None = None,
+        wdot_ref: ArrayLike | None = None,
     ) -> AttitudeCommand:
-        """Wheel commands ``−K x_err``, the body torque ``−A τ_m`` they make, the applied
-        torques. The reference defaults to ``q0`` at rest."""
+        """Wheel commands ``−K x_err`` plus, for tracking, ``distribute(J ω̇_r + ω × H)``
+        (the PD's compensation and feedforward); the body torque ``−A τ_m`` they make and the
+        applied torques. The reference defaults to ``q0`` at rest."""
         xs = self._state(x)
         err = self.error_state(xs, q_ref, w_ref)
         cmd = np.empty(self.n_wheels)
         lqr_apply_impl(self.K, err, cmd)
+        if w_ref is not None or wdot_ref is not None:
+            qr = self.q0 if q_ref is None else _quat(q_ref, "q_ref")
+            ff = np.empty(3)
+            h = self._axes @ (self._iw * xs[7:])
+            wr = _vec(w_ref, 3, "w_ref", "rad/s")
+            ar = _vec(wdot_ref, 3, "wdot_ref", "rad/s²")
+            zero = np.zeros(3)
+            pd_torque_impl(xs[:4], xs[4:7], qr, wr, ar, h, self._jt, zero, zero, ff)
+            extra = np.empty(self.n_wheels)
+            distribute_impl(ff, self.alloc, extra)
+            cmd += extra
         return self._finish(-self._axes @ cmd, cmd, xs[7:])
 
 

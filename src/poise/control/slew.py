@@ -25,13 +25,7 @@ the wheel array's torque envelope along ``J_s ê`` over ``|J_s ê|``, and the wh
 ``A I_w Ω = −J ê θ̇``, so the rate limit is the momentum envelope along ``J ê`` over ``|J ê|``.
 A margin (default 0.8 on torque, 0.8 on momentum) leaves the feedback room to act.
 
-**Thruster slew** (:class:`ThrusterSlew`, thesis ch. 4): accelerate, coast, stop. With
-impulsive firings the fuel is ``m_f = γ ΔL = γ I_n ω_max`` per impulse, ``γ · 2 I_n ω_max`` in
-all, and the time ``α / ω_max``. Real thrusters have a finite torque ``τ_T``: bang–coast–bang
-with burns of ``t_b = I_n ω_max / τ_T`` (the same angular impulse, hence the same fuel) and the
-time ``α/ω_max + t_b``. Each burn is commanded through pulse-width modulation
-(``Thrusters.pulse_width_modulate``): the mean torque of each PWM period, quantised by the
-thrusters' minimum on-time.
+**Thruster slew**: :mod:`poise.control.thruster_slew` (the thesis's bang–coast–bang slew).
 """
 
 from __future__ import annotations
@@ -42,12 +36,25 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from poise.control._attitude_kernels import slew_profile_impl, slew_reference_impl
+from poise.control._attitude_kernels import (
+    quat_error_impl,
+    slew_profile_impl,
+    slew_reference_impl,
+)
 from poise.errors import InputShapeError
 from poise.plants.air_bearing import AirBearingPlatform
 from poise.plants.base import ParameterError
 
-__all__ = ["SlewReference", "EigenAxisSlew", "bang_bang_time", "trapezoid_time"]
+__all__ = [
+    "SlewReference",
+    "EigenAxisSlew",
+    "bang_bang_time",
+    "trapezoid_time",
+    "SlewMetrics",
+    "SlewRun",
+    "slew_metrics",
+    "simulate_slew",
+]
 
 Array = NDArray[np.float64]
 
@@ -248,3 +255,134 @@ class EigenAxisSlew:
     def kernel_args(self) -> tuple[Array, Array, float, float, float]:
         """``(q0, axis, angle, acc_max, rate_max)`` for ``slew_reference_impl``."""
         return self.q0, self.axis, self.angle, self.acc_max, self.rate_max
+
+
+# ---------------------------------------------------------------------- closed-loop metrics
+
+
+@dataclass(frozen=True)
+class SlewMetrics:
+    """Figures of a closed-loop slew (SI; ``_deg`` fields in degrees).
+
+    Attributes
+    ----------
+    settling_time : float
+        s from the start until the error to ``q1`` stays within ``band`` (``inf`` if never).
+    settling_time_2pct : float
+        The same for a band of 2 % of the turn (1.8° for 90°: loose for pointing; shown for
+        comparison with step-response conventions).
+    band_deg : float
+        The settling band in degrees (default 0.1°).
+    overshoot_deg : float
+        Largest turn past the target about the eigen-axis, ≥ 0.
+    overshoot_pct : float
+        ``overshoot_deg`` in % of the turn.
+    peak_wheel_speed : float
+        Largest ``|Ω_i|`` over the run in rad/s.
+    final_error_deg : float
+        Error to ``q1`` at the end of the run.
+    """
+
+    settling_time: float
+    settling_time_2pct: float
+    band_deg: float
+    overshoot_deg: float
+    overshoot_pct: float
+    peak_wheel_speed: float
+    final_error_deg: float
+
+
+def _settling(t: Array, err: Array, band: float) -> float:
+    out = np.nonzero(err > band)[0]
+    if out.size == 0:
+        return float(t[0])
+    if out[-1] == err.size - 1:
+        return math.inf
+    return float(t[out[-1] + 1])
+
+
+def slew_metrics(
+    t: ArrayLike,
+    q: ArrayLike,
+    wheel_speed: ArrayLike,
+    slew: EigenAxisSlew,
+    band: float = math.radians(0.1),
+) -> SlewMetrics:
+    """Settling, overshoot and peak wheel speed of a recorded slew.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Times in s from the slew's start.
+    q : array_like, shape (N, 4)
+        Attitudes.
+    wheel_speed : array_like, shape (N, n)
+        Wheel speeds in rad/s.
+    slew : EigenAxisSlew
+        The commanded slew (its ``q0``, ``q1``, axis and angle).
+    band : float
+        Settling band in rad. Default 0.1°.
+    """
+    ts = np.asarray(t, dtype=np.float64)
+    qs = np.asarray(q, dtype=np.float64)
+    sp = np.asarray(wheel_speed, dtype=np.float64)
+    if qs.shape != (ts.size, 4) or sp.shape[0] != ts.size:
+        raise InputShapeError(f"q must be ({ts.size}, 4) and wheel_speed ({ts.size}, n)")
+    err = np.array([np.linalg.norm(quat_error_impl(qi, slew.q1)) for qi in qs])
+    turned = np.array([quat_error_impl(qi, slew.q0) @ slew.axis for qi in qs])
+    over = max(0.0, float(np.max(turned)) - slew.angle)
+    turn = max(slew.angle, 1e-300)
+    return SlewMetrics(
+        settling_time=_settling(ts, err, band),
+        settling_time_2pct=_settling(ts, err, 0.02 * slew.angle),
+        band_deg=math.degrees(band),
+        overshoot_deg=math.degrees(over),
+        overshoot_pct=100.0 * over / turn,
+        peak_wheel_speed=float(np.max(np.abs(sp))),
+        final_error_deg=math.degrees(float(err[-1])),
+    )
+
+
+@dataclass(frozen=True)
+class SlewRun:
+    """A simulated slew: ``t`` (N,) s, states ``x`` (N, 7 + n), applied wheel torques
+    ``tau_m`` (N, n) N·m, and its :class:`SlewMetrics`."""
+
+    t: Array
+    x: Array
+    tau_m: Array
+    metrics: SlewMetrics
+
+
+def simulate_slew(
+    platform: AirBearingPlatform,
+    controller: object,
+    slew: EigenAxisSlew,
+    dt: float = 0.01,
+    t_end: float | None = None,
+    substeps: int = 1,
+    x0: ArrayLike | None = None,
+) -> SlewRun:
+    """Close ``controller`` round the nonlinear plant along ``slew`` (plain Python loop).
+
+    ``controller.command(x, q_ref, w_ref, wdot_ref)`` (a :class:`~poise.control.attitude3d.
+    QuaternionPD` or :class:`~poise.control.attitude3d.AttitudeLqr`) runs every ``dt`` s with
+    the true state (the compiled twin in :mod:`poise.sim` closes it through the IMU and the
+    MEKF); the wheel torques are held between samples. ``t_end`` defaults to the slew's
+    duration + 15 s.
+    """
+    dt = _positive(dt, "dt", "s")
+    t_end = slew.duration + 15.0 if t_end is None else _positive(t_end, "t_end", "s")
+    n_steps = int(math.ceil(t_end / dt))
+    x = platform.initial_state(slew.q0) if x0 is None else np.asarray(x0, dtype=np.float64)
+    xs = np.empty((n_steps + 1, x.size))
+    taus = np.zeros((n_steps + 1, platform.n_wheels))
+    xs[0] = x
+    for k in range(n_steps):
+        q_ref, w_ref, a_ref = slew.reference(k * dt)
+        cmd = controller.command(x, q_ref, w_ref, a_ref)  # type: ignore[attr-defined]
+        x = platform.step(x, dt, cmd.wheel_torque, substeps=substeps)
+        xs[k + 1] = x
+        taus[k] = cmd.wheel_torque
+    t = np.arange(n_steps + 1) * dt
+    return SlewRun(t, xs, taus, slew_metrics(t, xs[:, :4], xs[:, 7:], slew))
