@@ -80,6 +80,13 @@ def test_the_plant_applies_the_dipole_torque_in_the_lab_field() -> None:
     np.testing.assert_allclose(js @ (f_m - f_0), mt.torque(m, b_b), rtol=1e-10, atol=1e-20)
 
 
+def test_magnetorquers_are_importable_from_actuators3d_as_agreed() -> None:
+    from poise.plants import actuators3d
+
+    assert actuators3d.Magnetorquers is Magnetorquers
+    assert actuators3d.cubesat_magnetorquers is cubesat_magnetorquers
+
+
 def test_magnetorquer_parameter_checks() -> None:
     with pytest.raises(ParameterError, match="> 0"):
         Magnetorquers([0.2, 0.0, 0.2])
@@ -236,6 +243,12 @@ def test_kernels_run_inside_numba_and_integrate_to_the_impulse() -> None:
     assert fuel == pytest.approx(th.fuel(on), rel=1e-14)
     # what was asked, to within the quantisation: on-times above t_min are exact
     np.testing.assert_allclose(th.impulse(on), cmd * period, rtol=1e-12)
+    # segments of constant torque: durations sum to the period, torques integrate exactly
+    dur, tq = th.segments(on, period)
+    assert dur.sum() == pytest.approx(period, rel=1e-15) and np.all(dur > 0)
+    np.testing.assert_allclose(dur @ tq, th.impulse(on), rtol=1e-13)
+    for d_end, tau in zip(np.cumsum(dur), tq, strict=True):  # the torque just before each end
+        np.testing.assert_array_equal(tau, th.torque_matrix @ (on > d_end - 1e-9))
 
 
 def test_thruster_parameter_checks() -> None:

@@ -9,8 +9,8 @@
 - :mod:`~poise.plants.air_bearing` — a rigid body on a spherical air bearing with reaction
   wheels (3-D); :mod:`~poise.plants.wheel_array` — wheel geometries and drive limits;
   :mod:`~poise.plants.platform_presets` — a CubeSat-class platform;
-  :mod:`~poise.plants.actuators3d` — magnetorquers and on/off cold-gas thrusters (couples,
-  pulse-width modulation, fuel);
+  :mod:`~poise.plants.actuators3d` — on/off cold-gas thrusters (couples, pulse-width
+  modulation, fuel); :mod:`~poise.plants.magnetorquers` — dipole saturation and ``m × B``;
 - :mod:`~poise.plants.integrate` — fixed-step RK4 with a sampled controller, and DOP853.
 """
 
@@ -26,6 +26,8 @@ from poise.plants.integrate import *  # noqa: F403
 from poise.plants.integrate import __all__ as _integrate_all
 from poise.plants.inverted_pendulum import *  # noqa: F403
 from poise.plants.inverted_pendulum import __all__ as _ip_all
+from poise.plants.magnetorquers import *  # noqa: F403
+from poise.plants.magnetorquers import __all__ as _mag_all
 from poise.plants.mass_spring_damper import *  # noqa: F403
 from poise.plants.mass_spring_damper import __all__ as _msd_all
 from poise.plants.motor import *  # noqa: F403
@@ -42,6 +44,7 @@ from poise.plants.wheel_array import __all__ as _wa_all
 __all__ = [
     *_ab_all,
     *_act_all,
+    *_mag_all,
     *_pp_all,
     *_wa_all,
     *_base_all,

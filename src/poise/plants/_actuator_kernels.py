@@ -264,3 +264,40 @@ def thruster_fuel_impl(on_time: Array, mass_flow: Array) -> float:
     for j in range(on_time.shape[0]):
         acc += mass_flow[j] * on_time[j]
     return acc
+
+
+@numba.njit(cache=True)
+def thruster_segments_impl(
+    on_time: Array, period: float, torque_matrix: Array, seg_end: Array, seg_torque: Array
+) -> int:
+    """Split a period into the intervals where the set of firing thrusters is constant.
+
+    Returns the number ``s`` of segments (1 … k + 1); segment ``i`` ends at ``seg_end[i]`` s
+    from the start of the period (the last at ``period``) and holds the constant body torque
+    ``seg_torque[:, i]`` (N·m), so a plant integrated segment by segment sees the PWM torque
+    exactly. ``seg_end`` needs shape (k + 1,) and ``seg_torque`` (3, k + 1).
+    """
+    k = on_time.shape[0]
+    ends = np.empty(k + 1)
+    m = 0
+    for j in range(k):
+        if 0.0 < on_time[j] < period:
+            ends[m] = on_time[j]
+            m += 1
+    ends[m] = period
+    m += 1
+    ends_sorted = np.sort(ends[:m])
+    s = 0
+    start = 0.0
+    tau = np.empty(3)
+    for i in range(m):
+        e = ends_sorted[i]
+        if e <= start:
+            continue
+        thruster_torque_at_impl(on_time, 0.5 * (start + e), torque_matrix, tau)
+        seg_end[s] = e
+        for r in range(3):
+            seg_torque[r, s] = tau[r]
+        s += 1
+        start = e
+    return s

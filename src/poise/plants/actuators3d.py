@@ -1,20 +1,8 @@
-r"""Magnetorquers and on/off cold-gas thrusters for the air-bearing platform (3-D, body frame).
+r"""On/off cold-gas thrusters (and magnetorquers) for the air-bearing platform (3-D, body frame).
 
-Magnetorquers
--------------
-Three coils (one per body axis) make a dipole ``m`` (A·m²) limited per axis to
-``|m_i| ≤ m_max,i``. In the lab field ``B_B = Rᵀ(q) B_E`` (T, body frame) it feels
-
-.. math::
-
-    \tau = m \times B_B \quad (\text{N·m}),
-
-never along ``B_B``: a magnetorquer can only make torque perpendicular to the field, which is
-why momentum dumping by magnetorquers takes several field geometries (or a slow rotation).
-:class:`AirBearingPlatform <poise.plants.air_bearing.AirBearingPlatform>` takes the dipole as
-its ``dipole`` input and applies ``m × B_B`` itself; :meth:`Magnetorquers.saturate` gives the
-dipole the coils can make: per axis (clip each axis) or, by default, direction-preserving
-(scale the whole vector so the largest axis sits at its limit; the torque keeps its direction).
+Magnetorquers (:class:`~poise.plants.magnetorquers.Magnetorquers`,
+:func:`~poise.plants.magnetorquers.cubesat_magnetorquers`) live in
+:mod:`poise.plants.magnetorquers` and are importable from here too.
 
 Thrusters
 ---------
@@ -56,189 +44,41 @@ realised torque keeps its direction); then each on-time is quantised to the mini
 bit ``t_min``: below ``t_min / 2`` the group stays off, between ``t_min / 2`` and ``t_min`` it
 fires for ``t_min``. The thrusters fire from the start of the period. The kernels in
 :mod:`poise.plants._actuator_kernels` (``pwm_on_times_impl(τ_c, P, *thrusters.kernel_args,
-out)``, ``thruster_torque_at_impl``, ``thruster_impulse_impl``, ``thruster_fuel_impl``) do the
-same inside compiled loops.
+out)``, ``thruster_torque_at_impl``, ``thruster_segments_impl``, ``thruster_impulse_impl``,
+``thruster_fuel_impl``) do the same inside compiled loops; :meth:`Thrusters.segments` splits a
+period into the intervals of constant torque, so a plant integrated per segment sees the PWM
+torque exactly.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from poise.errors import InputShapeError, NonFiniteInputError, ParameterError
+from poise.errors import ParameterError
 from poise.plants._actuator_kernels import (
-    SAT_DIRECTION,
-    SAT_PER_AXIS,
     allocate_groups_impl,
-    magnetic_torque_impl,
     pwm_on_times_impl,
-    saturate_dipole_impl,
     thruster_fuel_impl,
     thruster_impulse_impl,
+    thruster_segments_impl,
 )
+from poise.plants._checks import param_array as _param_array
+from poise.plants._checks import positive_scalar as _positive_scalar
+from poise.plants._checks import vec as _vec
 
-__all__ = [
-    "STANDARD_GRAVITY",
-    "Magnetorquers",
-    "Thrusters",
-    "cubesat_magnetorquers",
-    "cubesat_thrusters",
-]
+# re-exported (documented in poise.plants.magnetorquers; not in __all__, so the docs hold
+# them once)
+from poise.plants.magnetorquers import Magnetorquers, cubesat_magnetorquers  # noqa: F401
+
+__all__ = ["STANDARD_GRAVITY", "Thrusters", "cubesat_thrusters"]
 
 Array = NDArray[np.float64]
 
 STANDARD_GRAVITY = 9.80665
 """``g₀`` in m/s², the standard gravity in the definition of the specific impulse."""
-
-
-def _vec(value: ArrayLike, shape: tuple[int, ...], name: str, unit: str) -> Array:
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InputShapeError(
-            f"{name} must be numeric ({unit}); got {type(value).__name__}"
-        ) from exc
-    if arr.shape != shape:
-        raise InputShapeError(f"{name} must have shape {shape} ({unit}); got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise NonFiniteInputError(f"{name} holds NaN or Inf: {arr}")
-    return np.ascontiguousarray(arr)
-
-
-def _param_array(value: ArrayLike, name: str, unit: str) -> Array:
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(
-            f"{name} must be numeric ({unit}); got {type(value).__name__}"
-        ) from exc
-    if not np.all(np.isfinite(arr)):
-        raise ParameterError(f"{name} holds NaN or Inf ({unit}): {arr}")
-    return arr
-
-
-def _positive_scalar(value: float, name: str, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ParameterError(f"{name} must be a number in {unit}; got {value!r}")
-    v = float(value)
-    if not (math.isfinite(v) and v > 0.0):
-        raise ParameterError(f"{name} must be a finite positive number in {unit}; got {value!r}")
-    return v
-
-
-# ---------------------------------------------------------------------------------- magnetorquers
-
-
-@dataclass(frozen=True, init=False, eq=False)
-class Magnetorquers:
-    """Three magnetorquer coils along the body axes.
-
-    Parameters
-    ----------
-    max_dipole : array_like, shape (3,) or float
-        Largest dipole per body axis in A·m² (> 0; a float means the same on every axis).
-    preserve_direction : bool
-        The default saturation: True scales the whole dipole (direction kept), False clips
-        each axis. Default True.
-
-    Attributes
-    ----------
-    max_dipole : ndarray, shape (3,)
-        A·m².
-    preserve_direction : bool
-    """
-
-    max_dipole: Array
-    preserve_direction: bool
-
-    def __init__(self, max_dipole: ArrayLike, preserve_direction: bool = True) -> None:
-        m = _param_array(max_dipole, "Magnetorquers.max_dipole", "A·m²")
-        if m.shape == ():
-            m = np.full(3, float(m))
-        if m.shape != (3,):
-            raise ParameterError(
-                f"Magnetorquers.max_dipole must have shape (3,) or be a float (A·m²); got {m.shape}"
-            )
-        if np.any(m <= 0.0):
-            raise ParameterError(f"Magnetorquers.max_dipole must be > 0 A·m² per axis; got {m}")
-        if np.any(m > 1e3):
-            raise ParameterError(
-                f"Magnetorquers.max_dipole {m} A·m² is beyond any torquer of a lab platform "
-                "(a CubeSat's is about 0.2 A·m²): the unit is A·m²"
-            )
-        object.__setattr__(self, "max_dipole", np.ascontiguousarray(m))
-        object.__setattr__(self, "preserve_direction", bool(preserve_direction))
-
-    def saturate(self, dipole: ArrayLike, preserve_direction: bool | None = None) -> Array:
-        """The dipole the coils make for a commanded ``dipole`` (A·m², shape (3,)).
-
-        Parameters
-        ----------
-        dipole : array_like, shape (3,)
-            Commanded dipole in A·m², body frame.
-        preserve_direction : bool, optional
-            Override :attr:`preserve_direction` for this call.
-
-        Returns
-        -------
-        ndarray, shape (3,)
-            ``|m_i| ≤ m_max,i`` on every axis.
-        """
-        d = _vec(dipole, (3,), "dipole", "A·m²")
-        keep = self.preserve_direction if preserve_direction is None else preserve_direction
-        out = np.empty(3)
-        saturate_dipole_impl(d, self.max_dipole, SAT_DIRECTION if keep else SAT_PER_AXIS, out)
-        return out
-
-    @property
-    def saturation_mode(self) -> int:
-        """The mode flag of ``_actuator_kernels.saturate_dipole_impl`` (1 keeps the direction)."""
-        return SAT_DIRECTION if self.preserve_direction else SAT_PER_AXIS
-
-    def torque(self, dipole: ArrayLike, field_body: ArrayLike, saturate: bool = True) -> Array:
-        """``τ = m × B_B`` in N·m for a dipole (A·m²) in the body-frame field ``B_B`` (T).
-
-        Parameters
-        ----------
-        dipole : array_like, shape (3,)
-            Commanded dipole (A·m²).
-        field_body : array_like, shape (3,)
-            The magnetic field in the body frame (T); ``Rᵀ(q) B_E``.
-        saturate : bool
-            Apply :meth:`saturate` first. Default True.
-        """
-        m = self.saturate(dipole) if saturate else _vec(dipole, (3,), "dipole", "A·m²")
-        b = _vec(field_body, (3,), "field_body", "T")
-        out = np.empty(3)
-        magnetic_torque_impl(m, b, out)
-        return out
-
-    @staticmethod
-    def dipole_for_torque(torque: ArrayLike, field_body: ArrayLike) -> Array:
-        r"""The smallest dipole whose torque is the part of ``torque`` normal to the field.
-
-        ``m = B × τ / |B|²`` (A·m²) gives ``m × B = τ − (τ·B̂) B̂``: the component along the
-        field cannot be made. The field must be non-zero.
-        """
-        t = _vec(torque, (3,), "torque", "N·m")
-        b = _vec(field_body, (3,), "field_body", "T")
-        b2 = float(b @ b)
-        if b2 == 0.0:
-            raise ParameterError("field_body is zero: a magnetorquer needs a field")
-        return np.cross(b, t) / b2
-
-
-def cubesat_magnetorquers() -> Magnetorquers:
-    """CubeSat-class torquer rods/coils: 0.2 A·m² on every axis, direction-preserving.
-
-    0.2 A·m² is the usual class of a 1U–3U CubeSat torquer (air-core coils or small rods,
-    ~0.2–0.4 W). In the lab field ``(0, 20, −44) µT`` (about 48 µT) the largest torque is about
-    ``0.2 · 48e-6 ≈ 1e-5 N·m`` — a hundredth of a wheel's, enough to dump momentum over minutes.
-    """
-    return Magnetorquers(np.full(3, 0.2))
 
 
 # ---------------------------------------------------------------------------------- thrusters
@@ -488,6 +328,30 @@ class Thrusters:
         out = np.empty(self.n)
         pwm_on_times_impl(tc, p, *self.kernel_args, out)
         return out
+
+    def segments(self, on_time: ArrayLike, period: float) -> tuple[Array, Array]:
+        """The intervals of a period over which the firing set, and so the torque, is constant.
+
+        Parameters
+        ----------
+        on_time : array_like, shape (k,)
+            On-times in s from the start of the period (e.g. :meth:`pulse_width_modulate`).
+        period : float
+            The period in s.
+
+        Returns
+        -------
+        durations : ndarray, shape (s,)
+            Segment lengths in s (summing to ``period``).
+        torques : ndarray, shape (s, 3)
+            The body torque over each segment, N·m.
+        """
+        t = self._on(on_time, "on_time", "s")
+        p = _positive_scalar(period, "period", "s")
+        ends = np.empty(self.n + 1)
+        tq = np.empty((3, self.n + 1))
+        s = thruster_segments_impl(t, p, self._kernel[0], ends, tq)
+        return np.diff(np.concatenate([[0.0], ends[:s]])), tq[:, :s].T.copy()
 
     def max_torque(self, direction: ArrayLike) -> float:
         """The largest mean torque (N·m) along ``direction`` with every group on at most 100 %."""
