@@ -14,8 +14,9 @@ quadrature encoders on the wheels (speed = count difference over a sample period
 attitude from :class:`poise.fusion.Mekf` on the IMU.
 
 The start attitude is the platform's gravity equilibrium when it is pendulous (the centre of
-mass straight below the bearing's centre: a platform left alone settles there) and level
-otherwise. The amplitude is scaled down until the tilt from the vertical stays within
+mass straight below the bearing's centre: a platform left alone settles there) and that is
+within 60 % of the tilt limit; level otherwise (a balanced, nearly neutral platform), where the
+hold keeps it. The amplitude is scaled down until the tilt from the vertical stays within
 ``max_tilt`` (the bearing's limit, default 30°).
 """
 
@@ -336,11 +337,8 @@ def simulate_excitation(
     rate = float(imu.rate_hz)
     q0 = equilibrium_attitude(params)
     tilt0 = float(_tilt(q0[None])[0])
-    if tilt0 >= max_tilt:
-        raise ParameterError(
-            f"the platform hangs {math.degrees(tilt0):.1f}° from level at rest, beyond the "
-            f"tilt limit {math.degrees(max_tilt):.1f}°: balance it roughly first"
-        )
+    if tilt0 > 0.6 * max_tilt:  # nearly neutral or sideways-heavy: start level, held there
+        q0, tilt0 = np.array([1.0, 0.0, 0.0, 0.0]), 0.0
     amp = float(torque_amplitude)
     for _ in range(6):
         t, tb = design_excitation(duration, rate, amp, f_min, f_max, rest_s)

@@ -1,4 +1,4 @@
-"""``poise calibrate gyro|accel|mag|align INPUT -o calib.json``.
+"""``poise calibrate gyro|accel|mag|align INPUT -o calib.json`` (and ``platform RUN``).
 
 INPUT is anything :func:`poise.io.read_imu` reads (``docs/formats.md``): a CSV IMU log
 (``docs/imu-csv.md``), a BROAD trial, a ROS bag, a Parquet table, a ``poise record`` run file,
@@ -6,7 +6,9 @@ or any delimited file through ``--columns``. Each command
 prints its table (stdout) and writes PNG figures next to the output file (or into
 ``--figures DIR``), unless ``--no-figures``. An existing output file is updated: only the
 calibrated sensor's section is replaced (a file there that is not a calibration is an error,
-not overwritten). The output may not be INPUT. ``poise noise`` is in :mod:`poise.cli.noise`.
+not overwritten). The output may not be INPUT. ``poise noise`` is in :mod:`poise.cli.noise`;
+``poise calibrate platform`` (an air-bearing platform's mass properties) in
+:mod:`poise.cli.calibrate_platform`.
 """
 
 from __future__ import annotations
@@ -458,3 +460,12 @@ def align_cmd(
             what="static pose" if source == "gravity" else "moving sample",
         )
         wrote(p)
+
+
+def _register_platform() -> None:
+    from poise.cli.calibrate_platform import platform_cmd
+
+    calibrate.add_command(platform_cmd)
+
+
+_register_platform()
