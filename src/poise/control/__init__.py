@@ -13,7 +13,8 @@ feedback, step metrics, capture regions, gain export and the chapter's demonstra
 - :mod:`~poise.control.demonstrations` — Figs 11–13 and 17–19 as data;
 - :mod:`~poise.control.attitude3d` — three-axis quaternion PD and LQR for the air-bearing
   platform; :mod:`~poise.control.slew` — eigen-axis slews and their metrics;
-  :mod:`~poise.control.thruster_slew` — the thesis's bang–coast–bang thruster slew.
+  :mod:`~poise.control.thruster_slew` — the thesis's bang–coast–bang thruster slew;
+  :mod:`~poise.control.momentum` — wheel-momentum unloading by magnetorquers or thrusters.
 
 Sign convention: state feedback is ``u = −K x`` (python-control's); the thesis writes
 ``u = K x``.
@@ -37,6 +38,8 @@ from poise.control.lti import *  # noqa: F403
 from poise.control.lti import __all__ as _lti_all
 from poise.control.metrics import *  # noqa: F403
 from poise.control.metrics import __all__ as _metrics_all
+from poise.control.momentum import *  # noqa: F403
+from poise.control.momentum import __all__ as _momentum_all
 from poise.control.observer import *  # noqa: F403
 from poise.control.observer import __all__ as _observer_all
 from poise.control.pid import *  # noqa: F403
@@ -65,4 +68,5 @@ __all__ = [
     *_att3d_all,
     *_slew_all,
     *_thr_all,
+    *_momentum_all,
 ]
