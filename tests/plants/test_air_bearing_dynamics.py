@@ -396,7 +396,7 @@ def test_energy_balance_with_wheel_torque_friction_drag_dipole_and_external_torq
     de = pl.energy(x) - e0
     scale = dt * np.abs(power).sum()
     assert abs(de) > 1e-3 * abs(e0)  # something happened
-    assert abs(de - work) <= 1e-8 * scale
+    assert abs(de - work) <= 1e-11 * scale  # measured 5e-15
 
 
 # ------------------------------------------------------------------ drive limits and arrays
