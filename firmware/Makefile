@@ -8,6 +8,9 @@
 #   make flash PORT=/dev/ttyACM0   upload with avrdude (real hardware; not used in CI)
 #
 # BUILD=dir puts the outputs elsewhere (the tests build into a temporary directory).
+# CALIB_DIR=dir takes calib.h from dir (poise firmware build --calib writes one there) instead
+# of generated/calib.h (the identity); LOOP_HZ=500 sets the default loop rate (config.h);
+# BOOT_STANDALONE=1 starts in standalone mode (a board without a host).
 
 MCU     ?= atmega328p
 F_CPU   ?= 16000000UL
@@ -20,29 +23,37 @@ AVR_SIZE    ?= avr-size
 HOST_CC     ?= cc
 PKG_CONFIG  ?= pkg-config
 
+CALIB_DIR ?= generated
 SRCS    := $(wildcard src/*.c)
-HDRS    := $(wildcard src/*.h) generated/gains.h
+HDRS    := $(wildcard src/*.h) generated/gains.h $(CALIB_DIR)/calib.h
 WERROR  ?= -Werror
-CFLAGS  := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -std=gnu11 -Wall -Wextra $(WERROR) \
-           -ffunction-sections -fdata-sections -Isrc -Igenerated
+DEFS    := $(if $(LOOP_HZ),-DPOISE_LOOP_HZ=$(LOOP_HZ)) \
+           $(if $(BOOT_STANDALONE),-DPOISE_BOOT_STANDALONE=$(BOOT_STANDALONE))
+CFLAGS  := -mmcu=$(MCU) -DF_CPU=$(F_CPU) $(DEFS) -Os -std=gnu11 -Wall -Wextra $(WERROR) \
+           -ffunction-sections -fdata-sections -Isrc -I$(CALIB_DIR) -Igenerated
 LDFLAGS := -mmcu=$(MCU) -Wl,--gc-sections
 LDLIBS  := -lm
 
 SIMAVR_CFLAGS := $(shell $(PKG_CONFIG) --cflags simavr 2>/dev/null || echo -I/usr/include/simavr)
 SIMAVR_LIBS   := $(shell $(PKG_CONFIG) --libs simavr 2>/dev/null || echo -lsimavr) -lelf
 
-.PHONY: all firmware harness gains size flash clean
+.PHONY: all firmware harness gains size flash clean FORCE
 
 all: firmware harness
 
 firmware: $(BUILD)/poise.elf $(BUILD)/poise.hex
 
-harness: $(BUILD)/poise-simavr
+harness: $(BUILD)/poise-simavr $(BUILD)/libpoise-fil.so
 
 $(BUILD):
 	mkdir -p $(BUILD)
 
-$(BUILD)/poise.elf: $(SRCS) $(HDRS) | $(BUILD)
+# the build options, rewritten only when they change: switching calibration or rate rebuilds
+OPTS := CALIB_DIR=$(CALIB_DIR) LOOP_HZ=$(LOOP_HZ) BOOT_STANDALONE=$(BOOT_STANDALONE)
+$(BUILD)/options: FORCE | $(BUILD)
+	@echo '$(OPTS)' | cmp -s - $@ || echo '$(OPTS)' > $@
+
+$(BUILD)/poise.elf: $(SRCS) $(HDRS) $(BUILD)/options | $(BUILD)
 	$(AVR_CC) $(CFLAGS) $(LDFLAGS) -o $@ $(SRCS) $(LDLIBS)
 
 $(BUILD)/poise.hex: $(BUILD)/poise.elf
@@ -50,6 +61,12 @@ $(BUILD)/poise.hex: $(BUILD)/poise.elf
 
 $(BUILD)/poise-simavr: sim/harness.c | $(BUILD)
 	$(HOST_CC) -O2 -std=gnu11 -Wall -Wextra $(SIMAVR_CFLAGS) -o $@ $< $(SIMAVR_LIBS)
+
+# Firmware in the loop: the ELF on simavr with I2C models of the two IMUs, encoder edges and
+# the PWM read back, driven in lock step by poise.hardware.fil (ctypes).
+$(BUILD)/libpoise-fil.so: sim/fil.c sim/peripherals.c sim/peripherals.h | $(BUILD)
+	$(HOST_CC) -O2 -std=gnu11 -Wall -Wextra -fPIC -shared $(SIMAVR_CFLAGS) -o $@ sim/fil.c \
+		sim/peripherals.c $(SIMAVR_LIBS)
 
 # The committed generated/gains.h was written by exactly this command (poise design lqr,
 # thesis preset, Bryson's rule, discrete LQR at the preset's 10 ms).

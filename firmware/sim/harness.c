@@ -26,6 +26,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "avr_ioport.h"
 #include "avr_uart.h"
 #include "sim_avr.h"
 #include "sim_elf.h"
@@ -209,6 +210,11 @@ int main(int argc, char **argv)
     avr_load_firmware(avr, &fw);
     avr->frequency = (uint32_t)freq;
     avr->sleep = no_sleep;
+
+    /* the I2C lines idle high (the pull-ups of a board with an empty bus: an IMU access gets
+     * a NACK; firmware-in-the-loop with IMU models is libpoise-fil, sim/fil.c) */
+    avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('C'), 4), 1);
+    avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('C'), 5), 1);
 
     avr_uart_t *uart = find_uart(avr, '0');
     if (!uart)

@@ -16,8 +16,15 @@
 /* UART: 1 Mbaud (U2X, UBRR = 1: exact at 16 MHz; the UNO's 16U2 bridge supports it). */
 #define POISE_UART_UBRR 1
 
-/* Sample period: the controller's (from the generated LQR header). */
-#define POISE_DEFAULT_DT POISE_LQR_DT_S
+/*
+ * Control-loop rate of the standalone mode in Hz, and the default sample period of both modes
+ * (SET_PARAMS dt changes it at run time). Default: the LQR design's rate (generated/gains.h);
+ * `make LOOP_HZ=500` overrides it.
+ */
+#ifndef POISE_LOOP_HZ
+#define POISE_LOOP_HZ (1.0f / POISE_LQR_DT_S)
+#endif
+#define POISE_DEFAULT_DT (1.0f / (POISE_LOOP_HZ))
 
 /* Thesis (5.1): gyro noise variance 0.1166 (deg/s)^2 in (rad/s)^2. */
 #define POISE_THESIS_GYRO_VAR (0.1166f * 3.04617419786709e-4f)
@@ -77,5 +84,32 @@
 #define POISE_GYRO_MAX 100.0f         /* rad/s: 3x an MPU-6050's 2000 deg/s range */
 #define POISE_ACC_MAX 1000.0f         /* m/s^2: 6x a 16 g range */
 #define POISE_WHEEL_MAX 10000.0f      /* rad/s: 95 000 rpm */
+
+/*
+ * Standalone mode (SET_SOURCE, PROTOCOL.md): the firmware reads its own IMUs and encoder on a
+ * timer-driven loop. POISE_BOOT_STANDALONE 1 starts in it (a board without a host);
+ * the default 0 starts in host-sensor mode (SENSOR frames).
+ */
+#ifndef POISE_BOOT_STANDALONE
+#define POISE_BOOT_STANDALONE 0
+#endif
+#define POISE_STANDALONE_DT_MIN 1e-3f /* s: the standalone loop runs at 1 kHz at most */
+#define POISE_TELEMETRY_DIV 10        /* TELEMETRY frame every 10 loop steps (boot default) */
+
+/* TWI: 400 kHz; every wait on the bus ends after 0.5 ms (8000 cycles: 20 byte times). */
+#define POISE_TWI_HZ 400000UL
+#define POISE_TWI_TIMEOUT_CYCLES 8000U
+
+/*
+ * MPU-6050/9250 set-up: DLPF_CFG 3 (accelerometer 44 Hz, gyro 42 Hz, 1 kHz internal rate),
+ * gyro range FS_SEL 1 (+-500 deg/s, 65.5 LSB per deg/s), accelerometer AFS_SEL 1 (+-4 g,
+ * 8192 LSB per g).
+ */
+#define POISE_MPU_DLPF 3
+#define POISE_MPU_GYRO_FS 1
+#define POISE_MPU_ACC_FS 1
+
+/* Wheel encoder counts per wheel turn after 4x decoding (a 512-line encoder). */
+#define POISE_ENCODER_CPR 2048
 
 #endif /* POISE_CONFIG_H */

@@ -4,9 +4,13 @@
  * Each SENSOR frame from the host (gyro rate, two accelerometers' x/z, wheel speed) runs one
  * cycle: dual-accelerometer tilt (5.5) -> Kalman [theta, bias] (5.6-5.9) or complementary
  * filter (3.39) -> LQR u = -K x, saturated -> motor (only when armed) -> STATE frame back,
- * with the Timer1 cycle count of each of the three steps. See PROTOCOL.md.
+ * with the Timer1 cycle count of each of the three steps (host-sensor mode). In standalone
+ * mode (SET_SOURCE) the same cycle runs on a timer tick (looptimer.c) from the firmware's own
+ * sensors: both IMUs over TWI (mpu6050.c), the wheel encoder (encoder.c); the host watches
+ * TELEMETRY frames and configures. See PROTOCOL.md.
  */
 #include <avr/interrupt.h>
+#include <avr/sleep.h>
 #include <avr/wdt.h>
 #include <math.h>
 #include <stdint.h>
@@ -16,9 +20,12 @@
 #include "config.h"
 #include "cycles.h"
 #include "dual_accel.h"
+#include "encoder.h"
 #include "kalman.h"
+#include "looptimer.h"
 #include "lqr.h"
 #include "motor.h"
+#include "mpu6050.h"
 #include "protocol.h"
 #include "uart.h"
 
@@ -31,6 +38,11 @@
 #define FLAG_SATURATED 0x04
 #define FLAG_ACC_INVALID 0x08
 #define FLAG_TIMEOUT 0x10
+#define FLAG_SENSOR_FAULT 0x20 /* standalone: an IMU read failed (kept until ARM) */
+#define FLAG_STANDALONE 0x40   /* standalone mode: own sensors, timer-driven loop */
+
+#define SOURCE_HOST 0
+#define SOURCE_STANDALONE 1
 
 typedef struct {
     float dt, q_theta, q_bias, r, comp_gain, mu, fall_limit;
@@ -52,6 +64,16 @@ static float theta, bias, rate, theta_acc;
 static uint16_t cyc_angle, cyc_filter, cyc_control;
 static proto_parser_t parser;
 
+/* standalone mode */
+static uint8_t source = SOURCE_HOST;
+static uint8_t telemetry_div = POISE_TELEMETRY_DIV, telemetry_k;
+static uint8_t sensor_ok, last_error;
+static uint16_t ticks, overruns_seen;
+static int32_t enc_prev;
+static float enc_scale; /* rad/s per count per period */
+static float wheel_speed;
+static uint16_t cyc_imu, cyc_loop, cyc_loop_max;
+
 static void put_f32(uint8_t *b, float v) { memcpy(b, &v, 4); }
 static float get_f32(const uint8_t *b)
 {
@@ -67,7 +89,10 @@ static void derive_params(void)
     kfp.r = prm.r;
     inv_one_minus_mu = 1.0f / (1.0f - prm.mu);
     one_minus_c = 1.0f - prm.comp_gain;
+    enc_scale = 6.2831853f / ((float)POISE_ENCODER_CPR * prm.dt);
 }
+
+static uint32_t period_cycles(void) { return (uint32_t)((float)F_CPU * prm.dt + 0.5f); }
 
 static void reset_estimator(void)
 {
@@ -210,8 +235,26 @@ static uint8_t initialized(void)
     return mode == MODE_COMPLEMENTARY ? cf.initialized : kf.initialized;
 }
 
+/* After the three steps: flags, the fall cut-out, the motor. */
+static void finish_cycle(void)
+{
+    flags = (uint8_t)((flags & (FLAG_FELL | FLAG_TIMEOUT | FLAG_SENSOR_FAULT | FLAG_STANDALONE)) |
+                      (initialized() ? FLAG_INITIALIZED : 0) | (acc_valid ? 0 : FLAG_ACC_INVALID) |
+                      (u_sat ? FLAG_SATURATED : 0));
+    if (armed && !(fabsf(theta) <= prm.fall_limit)) {
+        disarm();
+        flags |= FLAG_FELL;
+    }
+    u_out = armed ? u_cmd : 0.0f;
+    motor_set(u_out, POISE_LQR_U_MAX);
+}
+
 static void handle_sensor(const uint8_t *b)
 {
+    if (source != SOURCE_HOST) {
+        send_error(ERR_WRONG_SOURCE, MSG_SENSOR); /* the firmware reads its own sensors */
+        return;
+    }
     static const float limit[6] = {POISE_GYRO_MAX, POISE_ACC_MAX, POISE_ACC_MAX,
                                    POISE_ACC_MAX, POISE_ACC_MAX, POISE_WHEEL_MAX};
     float v[6];
@@ -234,15 +277,182 @@ static void handle_sensor(const uint8_t *b)
     CYCLES_MEASURE(cyc_angle, step_angle());
     CYCLES_MEASURE(cyc_filter, step_filter());
     CYCLES_MEASURE(cyc_control, step_control());
-    flags = (uint8_t)((flags & (FLAG_FELL | FLAG_TIMEOUT)) | (initialized() ? FLAG_INITIALIZED : 0) |
-                      (acc_valid ? 0 : FLAG_ACC_INVALID) | (u_sat ? FLAG_SATURATED : 0));
-    if (armed && !(fabsf(theta) <= prm.fall_limit)) {
-        disarm();
-        flags |= FLAG_FELL;
-    }
-    u_out = armed ? u_cmd : 0.0f;
-    motor_set(u_out, POISE_LQR_U_MAX);
+    finish_cycle();
     send_state();
+}
+
+
+/* ---- standalone mode: own sensors on a timer-driven loop ---- */
+
+static void put_u16(uint8_t *b, uint16_t v) { memcpy(b, &v, 2); }
+
+static void send_telemetry(void)
+{
+    uint8_t b[TELEMETRY_LEN];
+    int32_t count = encoder_count();
+    put_u16(b, ticks);
+    put_f32(b + 2, theta);
+    put_f32(b + 6, bias);
+    put_f32(b + 10, rate);
+    put_f32(b + 14, theta_acc);
+    put_f32(b + 18, u_out);
+    put_f32(b + 22, wheel_speed);
+    memcpy(b + 26, &count, 4);
+    b[30] = armed;
+    b[31] = mode;
+    b[32] = flags;
+    b[33] = last_error;
+    put_u16(b + 34, loop_overruns);
+    put_u16(b + 36, cyc_imu);
+    put_u16(b + 38, cyc_filter);
+    put_u16(b + 40, cyc_control);
+    put_u16(b + 42, cyc_loop);
+    put_u16(b + 44, cyc_loop_max);
+    put_u16(b + 46, encoder_errors());
+    put_u16(b + 48, cyc_angle);
+    proto_send(MSG_TELEMETRY, 0, b, TELEMETRY_LEN);
+}
+
+/* An unsolicited ERROR (tag 0): a fault found by the loop, not an answer to a frame. */
+static void report_fault(uint8_t code, uint8_t detail)
+{
+    uint8_t tag = reply_tag;
+    reply_tag = 0;
+    send_error(code, detail);
+    reply_tag = tag;
+}
+
+/*
+ * An IMU transfer failed: disarm at once, tell the host (once per fault: the loop retries
+ * every period and reports again only when the fault changes), free the bus if SDA is held.
+ */
+static void sensor_fault(uint8_t e, uint8_t addr)
+{
+    disarm();
+    if (e != MPU_ERR_WHO_AM_I && e != MPU_ERR_STUCK && !twi_sda_high())
+        e = twi_recover() == TWI_OK ? e : MPU_ERR_STUCK;
+    uint8_t code = (uint8_t)(ERR_BAD_VALUE + e); /* NACK 7, TIMEOUT 8, BUS 9, STUCK 10, WHO 11 */
+    flags |= FLAG_SENSOR_FAULT;
+    if (sensor_ok || code != last_error)
+        report_fault(code, addr);
+    sensor_ok = 0;
+    last_error = code;
+}
+
+static mpu_raw_t raw1, raw2;
+static uint8_t read_status, read_addr;
+
+__attribute__((noinline)) static void step_read_imus(void)
+{
+    read_addr = MPU_ADDR_1;
+    read_status = mpu_read(MPU_ADDR_1, &raw1);
+    if (read_status == MPU_OK) {
+        read_addr = MPU_ADDR_2;
+        read_status = mpu_read(MPU_ADDR_2, &raw2);
+    }
+}
+
+__attribute__((noinline)) static void step_convert_angle(void)
+{
+    mpu_sample_t s1, s2;
+    mpu_convert(0, &raw1, &s1);
+    mpu_convert(1, &raw2, &s2);
+    in_w = s1.gyr_y;
+    in_a1x = s1.acc_x;
+    in_a1z = s1.acc_z;
+    in_a2x = s2.acc_x;
+    in_a2z = s2.acc_z;
+    step_angle();
+}
+
+/* One period of the standalone loop: read, estimate, control, drive; telemetry. */
+static void standalone_step(void)
+{
+    wdt_reset(); /* the loop is alive (the watchdog guards the loop here, not the link) */
+    uint8_t c0 = TCNT0;
+    uint16_t t0 = TCNT1;
+    int32_t count = encoder_count();
+    in_wheel = (float)(count - enc_prev) * enc_scale;
+    enc_prev = count;
+    wheel_speed = in_wheel;
+    CYCLES_MEASURE(cyc_imu, step_read_imus());
+    if (read_status != MPU_OK) {
+        sensor_fault(read_status, read_addr);
+    } else {
+        sensor_ok = 1;
+        seq++;
+        ticks++;
+        CYCLES_MEASURE(cyc_angle, step_convert_angle());
+        CYCLES_MEASURE(cyc_filter, step_filter());
+        CYCLES_MEASURE(cyc_control, step_control());
+        finish_cycle();
+    }
+    uint16_t n = loop_overruns;
+    if (n != overruns_seen) { /* a period ended while a step still ran: timing broken */
+        overruns_seen = n;
+        if (armed) {
+            disarm();
+            report_fault(ERR_LOOP_OVERRUN, 0);
+        }
+        last_error = ERR_LOOP_OVERRUN;
+    }
+    uint16_t t1 = TCNT1;
+    uint8_t c1 = TCNT0;
+    cyc_loop = cycles_finish(t0, c0, t1, c1);
+    if (cyc_loop > cyc_loop_max)
+        cyc_loop_max = cyc_loop;
+    if (telemetry_div && ++telemetry_k >= telemetry_div) {
+        telemetry_k = 0;
+        send_telemetry();
+    }
+}
+
+static void leave_standalone(void)
+{
+    disarm();
+    loop_timer_stop();
+    encoder_stop();
+    source = SOURCE_HOST;
+    flags &= (uint8_t)~(FLAG_STANDALONE | FLAG_SENSOR_FAULT);
+    uart_set_buffered(0);
+}
+
+/* Start the IMUs, the encoder and the loop; 0 (and an ERROR sent) if an IMU fails. */
+static uint8_t enter_standalone(void)
+{
+    static const uint8_t addr[2] = {MPU_ADDR_1, MPU_ADDR_2};
+    twi_init();
+    if (!twi_sda_high() && twi_recover() != TWI_OK) {
+        last_error = ERR_I2C_STUCK;
+        send_error(ERR_I2C_STUCK, addr[0]);
+        return 0;
+    }
+    for (uint8_t i = 0; i < 2; i++) {
+        uint8_t who;
+        mpu_status_t e = mpu_init(addr[i], &who);
+        if (e != MPU_OK) {
+            last_error = (uint8_t)(ERR_BAD_VALUE + e);
+            send_error(last_error, addr[i]);
+            return 0;
+        }
+    }
+    mpu_calib_init();
+    disarm();
+    reset_estimator();
+    source = SOURCE_STANDALONE;
+    flags = (uint8_t)((flags & ~FLAG_SENSOR_FAULT) | FLAG_STANDALONE);
+    sensor_ok = 1;
+    last_error = 0;
+    ticks = 0;
+    cyc_loop_max = 0;
+    telemetry_k = 0;
+    encoder_init();
+    enc_prev = encoder_count();
+    wheel_speed = 0.0f;
+    uart_set_buffered(1);
+    loop_timer_start(period_cycles());
+    overruns_seen = 0;
+    return 1;
 }
 
 static uint8_t params_valid(const params_t *p)
@@ -256,7 +466,8 @@ static uint8_t params_valid(const params_t *p)
            p->r > 0.0f && p->r <= POISE_R_MAX && p->comp_gain >= 0.0f && p->comp_gain < 1.0f &&
            p->mu >= POISE_MU_MIN && p->mu <= POISE_MU_MAX &&
            fabsf(1.0f - p->mu) >= POISE_MU_GAP && p->fall_limit > 0.0f &&
-           p->fall_limit <= POISE_FALL_LIMIT_MAX;
+           p->fall_limit <= POISE_FALL_LIMIT_MAX &&
+           (source == SOURCE_HOST || p->dt >= POISE_STANDALONE_DT_MIN);
 }
 
 static void handle_frame(uint8_t type, uint8_t len, const uint8_t *b)
@@ -266,8 +477,9 @@ static void handle_frame(uint8_t type, uint8_t len, const uint8_t *b)
         [MSG_SET_MODE] = 1,        [MSG_SET_PARAMS] = PARAMS_LEN, [MSG_GET_STATE] = 0,
         [MSG_RESET] = 0,           [MSG_GET_PARAMS] = 0,        [MSG_SET_GAINS] = GAINS_LEN,
         [MSG_GET_GAINS] = 0,       [MSG_SET_KF_GAIN] = KF_GAIN_LEN, [MSG_GET_KF_GAIN] = 0,
+        [MSG_SET_SOURCE] = SOURCE_LEN,
     };
-    if (type < MSG_SENSOR || type > MSG_GET_KF_GAIN) {
+    if (type < MSG_SENSOR || type > MSG_SET_SOURCE) {
         send_error(ERR_UNKNOWN_TYPE, type);
         return;
     }
@@ -280,7 +492,8 @@ static void handle_frame(uint8_t type, uint8_t len, const uint8_t *b)
         handle_sensor(b);
         return;
     case MSG_ARM:
-        if (!initialized() || !(fabsf(theta) <= prm.fall_limit)) {
+        if (!initialized() || !(fabsf(theta) <= prm.fall_limit) ||
+            (source == SOURCE_STANDALONE && !sensor_ok)) {
             send_error(ERR_ARM_REFUSED, type);
             return;
         }
@@ -319,6 +532,11 @@ static void handle_frame(uint8_t type, uint8_t len, const uint8_t *b)
         prm = p;
         derive_params();
         reset_estimator();
+        if (source == SOURCE_STANDALONE) {
+            loop_timer_start(period_cycles());
+            overruns_seen = 0;
+            cyc_loop_max = 0;
+        }
         send_params();
         return;
     }
@@ -364,11 +582,32 @@ static void handle_frame(uint8_t type, uint8_t len, const uint8_t *b)
     case MSG_GET_KF_GAIN:
         send_kf_gain();
         return;
+    case MSG_SET_SOURCE:
+        if (armed) {
+            send_error(ERR_ARMED, type);
+            return;
+        }
+        if (b[0] > SOURCE_STANDALONE ||
+            (b[0] == SOURCE_STANDALONE && prm.dt < POISE_STANDALONE_DT_MIN)) {
+            send_error(ERR_BAD_VALUE, type);
+            return;
+        }
+        telemetry_div = b[1];
+        if (b[0] == SOURCE_HOST) {
+            if (source != SOURCE_HOST)
+                leave_standalone();
+            reset_estimator();
+        } else if (!enter_standalone()) {
+            return; /* the ERROR is the reply */
+        }
+        break;
     case MSG_RESET:
         disarm();
         reset_estimator();
-        flags = 0;
+        flags &= FLAG_STANDALONE;
         seq = 0;
+        ticks = 0;
+        cyc_loop_max = 0;
         break;
     case MSG_GET_STATE:
     default:
@@ -397,8 +636,31 @@ int main(void)
     uart_init();
     proto_reset(&parser);
     sei();
+#if POISE_BOOT_STANDALONE
+    reply_tag = 0;
+    (void)enter_standalone();
+#endif
     for (;;) {
-        uart_wait_rx();
+        if (source == SOURCE_STANDALONE) {
+            /* sleep until the tick or a byte (both are interrupts in this mode) */
+            cli();
+            if (!loop_tick && !uart_rx_ready()) {
+                set_sleep_mode(SLEEP_MODE_IDLE);
+                sleep_enable();
+                sei();
+                sleep_cpu();
+                sleep_disable();
+            }
+            sei();
+            if (loop_tick) {
+                loop_tick = 0;
+                loop_in_step = 1;
+                standalone_step();
+                loop_in_step = 0;
+            }
+        } else {
+            uart_wait_rx();
+        }
         while (uart_rx_ready()) {
             proto_status_t st = proto_feed(&parser, uart_getc());
             reply_tag = st == PROTO_FRAME ? parser.tag : 0;

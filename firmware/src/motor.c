@@ -6,9 +6,9 @@ void motor_init(void)
 {
     PORTB &= (uint8_t)~(_BV(PB3) | _BV(PB4));
     DDRB |= _BV(PB3) | _BV(PB4);
-    TCCR2A = _BV(COM2A1) | _BV(WGM21) | _BV(WGM20); /* fast PWM, non-inverting on OC2A */
-    TCCR2B = _BV(CS21);                             /* clk/8: 7.8 kHz PWM */
     OCR2A = 0;
+    TCCR2A = _BV(COM2A1) | _BV(WGM20); /* phase-correct PWM, TOP 0xFF, non-inverting OC2A */
+    TCCR2B = _BV(CS20);                /* clk/1: 16 MHz / 510 = 31.4 kHz */
 }
 
 void motor_set(float u, float u_max)
@@ -25,3 +25,5 @@ void motor_set(float u, float u_max)
         PORTB &= (uint8_t)~_BV(PB4);
     OCR2A = duty;
 }
+
+uint8_t motor_duty(void) { return OCR2A; }

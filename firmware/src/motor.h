@@ -1,11 +1,17 @@
 /*
- * Motor drive: H-bridge with 8-bit PWM on OC2A (PB3, Arduino D11) and the direction on PB4
- * (D12); PWM duty = |u| / u_max. motor_set(0, .) stops it.
+ * Motor drive: an H-bridge with PWM on OC2A (PB3, Arduino D11) and the direction on PB4 (D12).
+ * Timer2 in phase-correct 8-bit PWM at F_CPU / 510 = 31.4 kHz (no prescaler: above hearing,
+ * and within what common H-bridges switch). Duty = |u| / u_max (0 ... 255/255), direction
+ * high for u < 0. motor_init leaves it stopped (duty 0): the firmware starts disarmed.
  */
 #ifndef POISE_MOTOR_H
 #define POISE_MOTOR_H
 
+#include <stdint.h>
+
 void motor_init(void);
 void motor_set(float u, float u_max);
+/* The duty now written to OCR2A (0 ... 255). */
+uint8_t motor_duty(void);
 
 #endif

@@ -25,12 +25,14 @@
 #define MSG_GET_GAINS 0x0A
 #define MSG_SET_KF_GAIN 0x0B
 #define MSG_GET_KF_GAIN 0x0C
+#define MSG_SET_SOURCE 0x0D
 /* device -> host */
 #define MSG_STATE 0x81
 #define MSG_ERROR 0x82
 #define MSG_PARAMS 0x83
 #define MSG_GAINS 0x84
 #define MSG_KF_GAIN 0x85
+#define MSG_TELEMETRY 0x86 /* unsolicited (tag 0), standalone mode */
 
 /* ERROR codes */
 #define ERR_BAD_CRC 1
@@ -39,12 +41,22 @@
 #define ERR_ARM_REFUSED 4
 #define ERR_ARMED 5
 #define ERR_BAD_VALUE 6
+/* standalone mode: sensor and loop faults (unsolicited, tag 0; detail: the I2C address) */
+#define ERR_I2C_NACK 7
+#define ERR_I2C_TIMEOUT 8
+#define ERR_I2C_BUS 9
+#define ERR_I2C_STUCK 10
+#define ERR_IMU_MISSING 11
+#define ERR_LOOP_OVERRUN 12
+#define ERR_WRONG_SOURCE 13
 
 #define SENSOR_LEN 24
 #define STATE_LEN 31
 #define PARAMS_LEN 28
 #define GAINS_LEN 16
 #define KF_GAIN_LEN 8
+#define SOURCE_LEN 2
+#define TELEMETRY_LEN 50
 
 typedef enum { PROTO_NONE = 0, PROTO_FRAME, PROTO_ERR_CRC, PROTO_ERR_LENGTH } proto_status_t;
 

@@ -6,12 +6,43 @@
 
 #include "config.h"
 
+#define RX_SIZE 64 /* powers of two */
+#define TX_SIZE 128
+
+static volatile uint8_t buffered;
+static volatile uint8_t rx_buf[RX_SIZE], tx_buf[TX_SIZE];
+static volatile uint8_t rx_head, rx_tail, tx_head, tx_tail, rx_lost;
+
 /*
- * The receive interrupt is enabled only while sleeping, to wake the CPU; it disables itself.
- * So no interrupt ever runs during an estimator or control step, and the Timer1 cycle counts
- * of those steps are exact.
+ * Polled mode: the receive interrupt is enabled only while sleeping, to wake the CPU; it
+ * disables itself. So no interrupt ever runs during an estimator or control step, and the
+ * Timer1 cycle counts of those steps are exact. Buffered mode: it stores the byte.
  */
-ISR(USART_RX_vect) { UCSR0B &= (uint8_t)~_BV(RXCIE0); }
+ISR(USART_RX_vect)
+{
+    if (!buffered) {
+        UCSR0B &= (uint8_t)~_BV(RXCIE0);
+        return;
+    }
+    uint8_t c = UDR0, next = (uint8_t)((rx_head + 1) & (RX_SIZE - 1));
+    if (next == rx_tail) {
+        if (rx_lost != 0xFF)
+            rx_lost++;
+        return;
+    }
+    rx_buf[rx_head] = c;
+    rx_head = next;
+}
+
+ISR(USART_UDRE_vect)
+{
+    if (tx_head == tx_tail) {
+        UCSR0B &= (uint8_t)~_BV(UDRIE0);
+        return;
+    }
+    UDR0 = tx_buf[tx_tail];
+    tx_tail = (uint8_t)((tx_tail + 1) & (TX_SIZE - 1));
+}
 
 void uart_init(void)
 {
@@ -22,7 +53,12 @@ void uart_init(void)
     UBRR0L = (uint8_t)POISE_UART_UBRR;
 }
 
-uint8_t uart_rx_ready(void) { return (UCSR0A & _BV(RXC0)) != 0; }
+uint8_t uart_rx_ready(void)
+{
+    if (buffered || rx_head != rx_tail) /* the ring first: bytes left from buffered mode */
+        return rx_head != rx_tail;
+    return (UCSR0A & _BV(RXC0)) != 0;
+}
 
 void uart_wait_rx(void)
 {
@@ -40,6 +76,13 @@ void uart_wait_rx(void)
 
 uint8_t uart_getc(void)
 {
+    if (buffered || rx_head != rx_tail) {
+        while (rx_head == rx_tail) {
+        }
+        uint8_t c = rx_buf[rx_tail];
+        rx_tail = (uint8_t)((rx_tail + 1) & (RX_SIZE - 1));
+        return c;
+    }
     while (!(UCSR0A & _BV(RXC0))) {
     }
     return UDR0;
@@ -47,7 +90,38 @@ uint8_t uart_getc(void)
 
 void uart_putc(uint8_t c)
 {
+    if (buffered) {
+        uint8_t next = (uint8_t)((tx_head + 1) & (TX_SIZE - 1));
+        while (next == tx_tail) { /* full: wait for the interrupt to make room */
+        }
+        tx_buf[tx_head] = c;
+        tx_head = next;
+        UCSR0B |= _BV(UDRIE0);
+        return;
+    }
     while (!(UCSR0A & _BV(UDRE0))) {
     }
     UDR0 = c;
 }
+
+void uart_set_buffered(uint8_t on)
+{
+    if (on == buffered)
+        return;
+    if (on) {
+        cli();
+        rx_head = rx_tail = tx_head = tx_tail = 0;
+        buffered = 1;
+        UCSR0B |= _BV(RXCIE0);
+        sei();
+        return;
+    }
+    while (tx_head != tx_tail) { /* let the transmit ring drain */
+    }
+    cli();
+    buffered = 0; /* bytes still in the receive ring are read first (uart_getc) */
+    UCSR0B &= (uint8_t)~(_BV(RXCIE0) | _BV(UDRIE0));
+    sei();
+}
+
+uint8_t uart_rx_overflows(void) { return rx_lost; }

@@ -16,6 +16,9 @@
 - :mod:`~poise.hardware.sil`: software (or hardware) in the loop, the twin's plant with the
   firmware; estimation only (device never armed) for a real board without ``--arm``.
 - :mod:`~poise.hardware.cycles`: the firmware's cycle cost per step from its Timer1 counts.
+- :mod:`~poise.hardware.fil`: firmware in the loop: the firmware in standalone mode on
+  simavr, reading simulated IMUs over I²C and an encoder, driving the twin's plant by PWM.
+- :mod:`~poise.hardware.calib_header`: a calibration file as the firmware's ``calib.h``.
 
 Command line: ``poise firmware build | bench | sil | monitor``.
 """
@@ -48,7 +51,9 @@ from poise.hardware.protocol import (
     Mode,
     MsgType,
     SensorSample,
+    Source,
     StateFlag,
+    Telemetry,
     crc16,
     decode_frame,
     encode_frame,
@@ -65,5 +70,6 @@ __all__ = [
     "read_lqr_header", "toolchain_problem", "DeviceErrorReport", "DeviceGains", "DeviceParams",
     "DeviceState", "KalmanGain",
     "ErrorCode", "Frame", "FrameDecoder", "FrameError", "Mode", "MsgType", "SensorSample",
-    "StateFlag", "crc16", "decode_frame", "encode_frame", "FirmwareModel", "default_params",
+    "StateFlag", "Source", "Telemetry", "crc16", "decode_frame", "encode_frame",
+    "FirmwareModel", "default_params",
 ]  # fmt: skip

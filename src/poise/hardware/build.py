@@ -42,6 +42,11 @@ class FirmwareBuild:
     harness: Path
     header: Path
 
+    @property
+    def fil_library(self) -> Path:
+        """The firmware-in-the-loop library ``libpoise-fil.so`` beside the harness."""
+        return self.harness.parent / "libpoise-fil.so"
+
 
 def firmware_dir() -> Path:
     """The ``firmware/`` directory: ``$POISE_FIRMWARE_DIR``, the source tree's, or ``./firmware``.
@@ -107,9 +112,13 @@ def toolchain_problem(fw_dir: Path | None = None) -> str | None:
 
 
 def build_firmware(
-    build_dir: str | Path | None = None, fw_dir: str | Path | None = None
+    build_dir: str | Path | None = None,
+    fw_dir: str | Path | None = None,
+    *,
+    calib_dir: str | Path | None = None,
+    loop_hz: float | None = None,
 ) -> FirmwareBuild:
-    """Build the firmware ELF and the simavr harness with ``make`` (incremental).
+    """Build the firmware ELF and the simavr harnesses with ``make`` (incremental).
 
     Parameters
     ----------
@@ -117,6 +126,11 @@ def build_firmware(
         Output directory (default ``firmware/build``).
     fw_dir : str or Path, optional
         Firmware directory (default :func:`firmware_dir`).
+    calib_dir : str or Path, optional
+        Directory holding a ``calib.h`` (:func:`poise.hardware.calib_header.write_calib_header`)
+        to build with, instead of the committed identity ``firmware/generated/calib.h``.
+    loop_hz : float, optional
+        Default loop rate in Hz (``POISE_LOOP_HZ``; default the LQR header's rate), 10 … 1000.
 
     Returns
     -------
@@ -132,10 +146,17 @@ def build_firmware(
     if problem:
         raise ToolchainMissingError(f"cannot build the firmware: {problem}")
     out = (fw / "build") if build_dir is None else Path(build_dir)
-    res = subprocess.run(
-        ["make", "-C", str(fw), f"BUILD={out.resolve()}", "all"],
-        capture_output=True, text=True, check=False,
-    )  # fmt: skip
+    args = ["make", "-C", str(fw), f"BUILD={out.resolve()}"]
+    if calib_dir is not None:
+        cdir = Path(calib_dir).resolve()
+        if not (cdir / "calib.h").is_file():
+            raise PoiseError(f"no calib.h in {cdir} (poise firmware build --calib writes one)")
+        args.append(f"CALIB_DIR={cdir}")
+    if loop_hz is not None:
+        if not (isinstance(loop_hz, int | float) and 10.0 <= loop_hz <= 1000.0):
+            raise PoiseError(f"loop_hz must be a rate in Hz within 10 ... 1000; got {loop_hz!r}")
+        args.append(f"LOOP_HZ={float(loop_hz)!r}f")
+    res = subprocess.run([*args, "all"], capture_output=True, text=True, check=False)
     if res.returncode != 0:
         raise ToolchainMissingError(f"make failed ({res.returncode}):\n{res.stdout}\n{res.stderr}")
     return FirmwareBuild(out / "poise.elf", out / "poise-simavr", fw / "generated" / "gains.h")

@@ -20,6 +20,7 @@ from poise.hardware.protocol import (
     KalmanGain,
     Mode,
     MsgType,
+    Source,
 )
 
 __all__ = ["DeviceCommands"]
@@ -105,6 +106,36 @@ class DeviceCommands:
         """
         f = self._ask(MsgType.SET_PARAMS, params.payload(), MsgType.PARAMS)
         return self._params(f)
+
+    def set_source(self, source: Source | str, telemetry_div: int = 10) -> DeviceState:
+        """Select where the sensor samples come from: the host or the firmware's own sensors.
+
+        Parameters
+        ----------
+        source : Source or {"host", "standalone"}
+            ``standalone``: the firmware starts its IMUs (WHO_AM_I, ranges), its encoder and
+            its timer-driven loop at the period ``dt`` of its parameters; ``host``: SENSOR
+            frames, one cycle each (the default at power-up).
+        telemetry_div : int, default 10
+            Standalone: a TELEMETRY frame every ``telemetry_div`` loop steps (0: none), 0 … 255.
+
+        Returns
+        -------
+        DeviceState
+
+        Raises
+        ------
+        DeviceError
+            ARMED while armed; BAD_VALUE for a ``dt`` below 1 ms in standalone mode; an I²C
+            code (I2C_NACK, I2C_STUCK, IMU_MISSING …) if an IMU does not start.
+        ValueError
+            ``telemetry_div`` outside 0 … 255, or an unknown source name.
+        """
+        s = Source[source.upper()] if isinstance(source, str) else Source(source)
+        if not (isinstance(telemetry_div, int) and 0 <= telemetry_div <= 255):
+            raise ValueError(f"telemetry_div must be an integer 0 ... 255; got {telemetry_div!r}")
+        payload = bytes([int(s), telemetry_div])
+        return self._state_of(self._ask(MsgType.SET_SOURCE, payload, MsgType.STATE))
 
     def get_params(self) -> DeviceParams:
         """The run-time parameters."""

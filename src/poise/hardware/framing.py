@@ -14,7 +14,7 @@ from poise.errors import PoiseError
 
 __all__ = [
     "PROTOCOL_VERSION", "START", "HEADER_SIZE", "FRAME_OVERHEAD", "MAX_PAYLOAD", "MsgType",
-    "ErrorCode", "Mode", "StateFlag", "FrameError", "Frame", "crc16", "encode_frame",
+    "ErrorCode", "Mode", "Source", "StateFlag", "FrameError", "Frame", "crc16", "encode_frame",
     "decode_frame", "FrameDecoder", "type_name",
 ]  # fmt: skip
 
@@ -46,11 +46,13 @@ class MsgType(IntEnum):
     GET_GAINS = 0x0A
     SET_KF_GAIN = 0x0B
     GET_KF_GAIN = 0x0C
+    SET_SOURCE = 0x0D
     STATE = 0x81
     ERROR = 0x82
     PARAMS = 0x83
     GAINS = 0x84
     KF_GAIN = 0x85
+    TELEMETRY = 0x86  # unsolicited (tag 0): the standalone loop's state
 
 
 class ErrorCode(IntEnum):
@@ -62,6 +64,14 @@ class ErrorCode(IntEnum):
     ARM_REFUSED = 4
     ARMED = 5
     BAD_VALUE = 6
+    # standalone mode (unsolicited, tag 0; the detail byte is the IMU's I2C address)
+    I2C_NACK = 7  # an IMU did not acknowledge its address or a byte
+    I2C_TIMEOUT = 8  # a TWI transfer did not complete within 0.5 ms
+    I2C_BUS = 9  # an unexpected TWI status (bus error, arbitration lost)
+    I2C_STUCK = 10  # SDA held low after 9 SCL clocks: the bus cannot be freed
+    IMU_MISSING = 11  # WHO_AM_I not an MPU-6050/9250, or a range did not stick
+    LOOP_OVERRUN = 12  # a loop period ended while the step still ran (armed: disarms)
+    WRONG_SOURCE = 13  # a SENSOR frame in standalone mode
 
 
 class Mode(IntEnum):
@@ -72,6 +82,13 @@ class Mode(IntEnum):
     KALMAN_SS = 2  # the Kalman filter with its steady-state gain (SET_KF_GAIN)
 
 
+class Source(IntEnum):
+    """Where the firmware's sensor samples come from (SET_SOURCE)."""
+
+    HOST = 0  # SENSOR frames from the host, one cycle per frame
+    STANDALONE = 1  # its own IMUs (TWI) and encoder, on its timer-driven loop
+
+
 class StateFlag(IntFlag):
     """Bits of a STATE frame's ``flags`` byte."""
 
@@ -80,6 +97,8 @@ class StateFlag(IntFlag):
     SATURATED = 0x04  # the control law was clipped at ±u_max
     ACC_INVALID = 0x08  # the gravity estimate was zero: no accelerometer correction
     TIMEOUT = 0x10  # disarmed by the link watchdog: no SENSOR frame for ~64 ms while armed
+    SENSOR_FAULT = 0x20  # standalone: an IMU transfer failed (kept until the next ARM)
+    STANDALONE = 0x40  # standalone mode: own sensors, timer-driven loop
 
 
 class FrameError(PoiseError):

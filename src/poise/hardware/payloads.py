@@ -18,7 +18,7 @@ __all__ = [
     "MU_GAP",
     "SENSOR_FMT", "PARAMS_FMT", "GAINS_FMT", "STATE_FMT", "ERROR_FMT", "SensorSample",
     "DeviceParams", "DeviceGains", "DeviceState", "DeviceErrorReport", "KalmanGain",
-    "KF_GAIN_FMT",
+    "KF_GAIN_FMT", "STANDALONE_DT_MIN", "TELEMETRY_FMT", "Telemetry",
 ]  # fmt: skip
 
 #: What SET_PARAMS accepts, ``(low, high)`` inclusive, as ``firmware/src/config.h`` (float32
@@ -37,6 +37,9 @@ PARAM_LIMITS = {
 SENSOR_LIMITS = (100.0, 1000.0, 1000.0, 1000.0, 1000.0, 10000.0)
 #: ``|1 − μ|`` at least (the dual-accelerometer angle (5.5) divides by it).
 MU_GAP = 1e-3
+#: Shortest ``dt`` in s the standalone loop accepts (``POISE_STANDALONE_DT_MIN``: 1 kHz), on
+#: top of :data:`PARAM_LIMITS` (SET_PARAMS and SET_SOURCE refuse a shorter one there).
+STANDALONE_DT_MIN = 1e-3
 
 SENSOR_FMT = "<6f"
 PARAMS_FMT = "<7f"
@@ -44,6 +47,7 @@ GAINS_FMT = "<4f"
 KF_GAIN_FMT = "<2f"
 STATE_FMT = "<H5fBBBHHH"
 ERROR_FMT = "<BB"
+TELEMETRY_FMT = "<H6fiBBBB8H"
 
 
 def _unpack(fmt: str, payload: bytes, what: str) -> tuple[Any, ...]:
@@ -371,3 +375,75 @@ class DeviceErrorReport:
     def payload(self) -> bytes:
         """The 2-byte payload."""
         return struct.pack(ERROR_FMT, int(self.code), self.detail)
+
+
+@dataclass(frozen=True)
+class Telemetry:
+    """A TELEMETRY frame (standalone mode, unsolicited): the loop's state after a step.
+
+    Attributes
+    ----------
+    tick : int
+        Loop steps with good IMU data since SET_SOURCE (mod 2¹⁶).
+    theta, bias, rate, theta_acc : float
+        Estimates as in :class:`DeviceState` (rad, rad/s, rad/s, rad).
+    u : float
+        Motor command applied in V (0 when disarmed).
+    wheel_speed : float
+        Wheel speed from the encoder, count difference over the period, rad/s.
+    encoder_count : int
+        The encoder's signed count (4× decoding).
+    armed : bool
+    mode : Mode
+    flags : StateFlag
+    last_error : int
+        The last fault's :class:`ErrorCode` value, 0 for none.
+    overruns : int
+        Loop periods that ended while a step still ran, since the loop started.
+    cycles_imu : int
+        CPU cycles of the two 14-byte burst reads (TWI, 400 kHz).
+    cycles_filter, cycles_control : int
+        Cycles of the filter step and of the LQR step.
+    cycles_loop, cycles_loop_max : int
+        Cycles of the whole step (encoder, IMUs, angle, filter, LQR, motor), last and
+        largest since the loop started (interrupts that came during it included).
+    encoder_errors : int
+        Invalid encoder transitions (both channels changed between two interrupts).
+    cycles_angle : int
+        Cycles of the SI conversion with the calibration and the dual-accelerometer angle.
+    """
+
+    tick: int
+    theta: float
+    bias: float
+    rate: float
+    theta_acc: float
+    u: float
+    wheel_speed: float
+    encoder_count: int
+    armed: bool
+    mode: Mode
+    flags: StateFlag
+    last_error: int
+    overruns: int
+    cycles_imu: int
+    cycles_filter: int
+    cycles_control: int
+    cycles_loop: int
+    cycles_loop_max: int
+    encoder_errors: int
+    cycles_angle: int
+
+    @classmethod
+    def from_payload(cls, payload: bytes) -> Telemetry:
+        """Decode a TELEMETRY payload (50 bytes).
+
+        Parameters
+        ----------
+        payload : bytes
+            The frame's payload.
+        """
+        v = _unpack(TELEMETRY_FMT, payload, "TELEMETRY")
+        if v[9] not in Mode._value2member_map_:
+            raise FrameError("bad value", f"TELEMETRY mode byte {v[9]} is not an estimator mode")
+        return cls(*v[:8], bool(v[8]), Mode(v[9]), StateFlag(v[10]), *v[11:])

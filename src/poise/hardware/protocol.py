@@ -30,6 +30,7 @@ from poise.hardware.framing import (
     FrameError,
     Mode,
     MsgType,
+    Source,
     StateFlag,
     crc16,
     decode_frame,
@@ -48,6 +49,7 @@ from poise.hardware.payloads import (
     DeviceState,
     KalmanGain,
     SensorSample,
+    Telemetry,
 )
 
 __all__ = [
@@ -59,6 +61,7 @@ __all__ = [
     "MsgType",
     "ErrorCode",
     "Mode",
+    "Source",
     "StateFlag",
     "FrameError",
     "Frame",
@@ -73,6 +76,7 @@ __all__ = [
     "KalmanGain",
     "DeviceState",
     "DeviceErrorReport",
+    "Telemetry",
     "crc16",
     "encode_frame",
     "type_name",

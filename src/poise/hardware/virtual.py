@@ -44,7 +44,11 @@ _EXPECTED_LEN = {
     MsgType.SENSOR: 24, MsgType.ARM: 0, MsgType.DISARM: 0, MsgType.SET_MODE: 1,
     MsgType.SET_PARAMS: 28, MsgType.GET_STATE: 0, MsgType.RESET: 0, MsgType.GET_PARAMS: 0,
     MsgType.SET_GAINS: 16, MsgType.GET_GAINS: 0, MsgType.SET_KF_GAIN: 8, MsgType.GET_KF_GAIN: 0,
+    MsgType.SET_SOURCE: 2,
 }  # fmt: skip
+#: The I²C address of IMU 1: the model has no bus, so standalone mode fails as on a board
+#: with no IMU (the firmware's ERROR I2C_NACK for address 0x68).
+_IMU1_ADDR = 0x68
 
 
 def default_params(dt: float = 0.01, mu: float = 0.1251 / 0.03) -> DeviceParams:
@@ -307,6 +311,14 @@ class FirmwareModel:
             return self._kf_gain_frame()
         elif t == MsgType.GET_KF_GAIN:
             return self._kf_gain_frame()
+        elif t == MsgType.SET_SOURCE:
+            if self.armed:
+                return self._error(ErrorCode.ARMED, t)
+            if payload[0] > 1 or (payload[0] == 1 and _f32(self.params.dt) < _f32(1e-3)):
+                return self._error(ErrorCode.BAD_VALUE, t)
+            if payload[0] == 1:  # no sensors here: as the firmware with an empty bus
+                return self._error(ErrorCode.I2C_NACK, _IMU1_ADDR)
+            self._reset_estimator()
         elif t == MsgType.RESET:
             self._disarm()
             self._reset_estimator()

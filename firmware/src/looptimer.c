@@ -1,0 +1,47 @@
+#include "looptimer.h"
+
+#include <avr/interrupt.h>
+#include <avr/io.h>
+#include <util/atomic.h>
+
+volatile uint8_t loop_tick, loop_in_step;
+volatile uint16_t loop_overruns;
+
+static uint16_t len_step, len_last;
+static uint8_t n_sub, k_sub;
+
+ISR(TIMER1_COMPA_vect)
+{
+    if (++k_sub >= n_sub) {
+        k_sub = 0;
+        if (loop_tick || loop_in_step) {
+            if (loop_overruns != 0xFFFF)
+                loop_overruns++;
+        }
+        loop_tick = 1;
+    }
+    OCR1A += k_sub == (uint8_t)(n_sub - 1) ? len_last : len_step;
+}
+
+void loop_timer_start(uint32_t period_cycles)
+{
+    uint8_t n = (uint8_t)((period_cycles + 59999UL) / 60000UL);
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
+    {
+        n_sub = n;
+        len_step = (uint16_t)(period_cycles / n);
+        len_last = (uint16_t)(period_cycles - (uint32_t)len_step * (n - 1));
+        k_sub = 0;
+        loop_tick = 0;
+        loop_overruns = 0;
+        OCR1A = TCNT1 + (n == 1 ? len_last : len_step);
+        TIFR1 = _BV(OCF1A);
+        TIMSK1 |= _BV(OCIE1A);
+    }
+}
+
+void loop_timer_stop(void)
+{
+    TIMSK1 &= (uint8_t)~_BV(OCIE1A);
+    loop_tick = 0;
+}

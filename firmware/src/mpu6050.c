@@ -1,0 +1,90 @@
+#include "mpu6050.h"
+
+#include "calib.h"
+#include "config.h"
+
+#define G0 9.80665f             /* the MPU's g: standard gravity, m/s^2 */
+#define DEG 0.017453292519943f /* rad per degree */
+
+mpu_status_t mpu_init(uint8_t addr, uint8_t *who)
+{
+    uint8_t v = 0;
+    *who = 0;
+    twi_status_t e = twi_read_regs(addr, MPU_REG_WHO_AM_I, &v, 1);
+    if (e != TWI_OK)
+        return (mpu_status_t)e;
+    *who = v;
+    if (v != 0x68 && v != 0x71 && v != 0x73)
+        return MPU_ERR_WHO_AM_I;
+    static const uint8_t setup[][2] = {
+        {MPU_REG_PWR_MGMT_1, 0x01},
+        {MPU_REG_CONFIG, POISE_MPU_DLPF},
+        {MPU_REG_SMPLRT_DIV, 0},
+        {MPU_REG_GYRO_CONFIG, POISE_MPU_GYRO_FS << 3},
+        {MPU_REG_ACCEL_CONFIG, POISE_MPU_ACC_FS << 3},
+    };
+    for (uint8_t i = 0; i < sizeof setup / sizeof setup[0]; i++) {
+        e = twi_write_reg(addr, setup[i][0], &setup[i][1], 1);
+        if (e != TWI_OK)
+            return (mpu_status_t)e;
+    }
+    uint8_t rb[2];
+    e = twi_read_regs(addr, MPU_REG_GYRO_CONFIG, rb, 2);
+    if (e != TWI_OK)
+        return (mpu_status_t)e;
+    if ((rb[0] & 0x18) != (POISE_MPU_GYRO_FS << 3) || (rb[1] & 0x18) != (POISE_MPU_ACC_FS << 3))
+        return MPU_ERR_WHO_AM_I;
+    return MPU_OK;
+}
+
+mpu_status_t mpu_read(uint8_t addr, mpu_raw_t *raw)
+{
+    uint8_t b[MPU_BURST_LEN];
+    twi_status_t e = twi_read_regs(addr, MPU_REG_ACCEL_XOUT_H, b, MPU_BURST_LEN);
+    if (e != TWI_OK)
+        return (mpu_status_t)e;
+    int16_t *w = raw->acc; /* acc[3], temp, gyr[3]: 7 big-endian words in a row */
+    for (uint8_t i = 0; i < 7; i++)
+        w[i] = (int16_t)(((uint16_t)b[2 * i] << 8) | b[2 * i + 1]);
+    return MPU_OK;
+}
+
+/* One calibrated component: a . raw_lsb - c (a = row of M times the LSB size, c = row . b). */
+typedef struct {
+    float a[3], c;
+} cal_row_t;
+
+static cal_row_t rows[5]; /* acc1 x, acc1 z, acc2 x, acc2 z, gyro y */
+
+static void make_row(cal_row_t *r, const float m[3], const float b[3], float lsb)
+{
+    r->c = 0.0f;
+    for (uint8_t j = 0; j < 3; j++) {
+        r->a[j] = m[j] * lsb;
+        r->c += m[j] * b[j];
+    }
+}
+
+void mpu_calib_init(void)
+{
+    const float acc_lsb = G0 / (float)(16384 >> POISE_MPU_ACC_FS);           /* m/s^2 */
+    const float gyr_lsb = DEG / (131.0f / (float)(1 << POISE_MPU_GYRO_FS)); /* rad/s */
+    make_row(&rows[0], POISE_CAL_ACC1_MATRIX[0], POISE_CAL_ACC1_BIAS, acc_lsb);
+    make_row(&rows[1], POISE_CAL_ACC1_MATRIX[2], POISE_CAL_ACC1_BIAS, acc_lsb);
+    make_row(&rows[2], POISE_CAL_ACC2_MATRIX[0], POISE_CAL_ACC2_BIAS, acc_lsb);
+    make_row(&rows[3], POISE_CAL_ACC2_MATRIX[2], POISE_CAL_ACC2_BIAS, acc_lsb);
+    make_row(&rows[4], POISE_CAL_GYR_MATRIX[1], POISE_CAL_GYR_BIAS, gyr_lsb);
+}
+
+static float apply(const cal_row_t *r, const int16_t v[3])
+{
+    return r->a[0] * (float)v[0] + r->a[1] * (float)v[1] + r->a[2] * (float)v[2] - r->c;
+}
+
+void mpu_convert(uint8_t imu, const mpu_raw_t *raw, mpu_sample_t *out)
+{
+    const cal_row_t *r = &rows[imu ? 2 : 0];
+    out->acc_x = apply(r, raw->acc);
+    out->acc_z = apply(r + 1, raw->acc);
+    out->gyr_y = imu ? 0.0f : apply(&rows[4], raw->gyr);
+}

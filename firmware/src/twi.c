@@ -1,0 +1,162 @@
+#include "twi.h"
+
+#include <avr/interrupt.h>
+#include <avr/io.h>
+#include <util/delay.h>
+#include <util/twi.h>
+
+#include "config.h"
+
+#define SDA_BIT PC4
+#define SCL_BIT PC5
+
+void twi_init(void)
+{
+    /* open-drain emulation for recovery: PORT bits 0, the pins driven through DDR only */
+    PORTC &= (uint8_t)~(_BV(SDA_BIT) | _BV(SCL_BIT));
+    DDRC &= (uint8_t)~(_BV(SDA_BIT) | _BV(SCL_BIT));
+    TWSR = 0; /* prescaler 1 */
+    TWBR = (uint8_t)((F_CPU / POISE_TWI_HZ - 16UL) / 2UL);
+    TWCR = _BV(TWEN);
+}
+
+/*
+ * TWINT is waited for through the TWI interrupt: it sets twi_done and masks itself (TWIE off,
+ * TWINT written 0, which leaves the flag alone). Polling TWINT itself would be simpler on the
+ * chip, but simavr (1.6) never clears TWINT once set (its TWI vector is "sticky"), so a polled
+ * driver would run ahead of the bus there; this way the same code is right on both.
+ */
+static volatile uint8_t twi_done;
+
+ISR(TWI_vect)
+{
+    TWCR = (uint8_t)(TWCR & ~(_BV(TWIE) | _BV(TWINT)));
+    twi_done = 1;
+}
+
+/* Start a bus action (TWINT cleared) and wait for it at most POISE_TWI_TIMEOUT_CYCLES. */
+static uint8_t act(uint8_t bits)
+{
+    twi_done = 0;
+    TWCR = (uint8_t)(bits | _BV(TWINT) | _BV(TWEN) | _BV(TWIE));
+    uint16_t t0 = TCNT1;
+    while (!twi_done) {
+        if ((uint16_t)(TCNT1 - t0) > POISE_TWI_TIMEOUT_CYCLES) {
+            TWCR = _BV(TWEN); /* no interrupt left armed */
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static void stop(void)
+{
+    TWCR = _BV(TWINT) | _BV(TWEN) | _BV(TWSTO);
+    uint16_t t0 = TCNT1; /* TWSTO clears itself when the STOP is out */
+    while ((TWCR & _BV(TWSTO)) && (uint16_t)(TCNT1 - t0) <= POISE_TWI_TIMEOUT_CYCLES) {
+    }
+}
+
+/* Send START (or repeated START) and SLA+R/W; the TWI status code or 0 on a timeout. */
+static twi_status_t start(uint8_t sla)
+{
+    if (!act(_BV(TWSTA)))
+        return TWI_ERR_TIMEOUT;
+    uint8_t st = TW_STATUS;
+    if (st != TW_START && st != TW_REP_START)
+        return TWI_ERR_BUS;
+    TWDR = sla;
+    if (!act(0))
+        return TWI_ERR_TIMEOUT;
+    st = TW_STATUS;
+    /* after SLA+W, simavr (1.6) reports the data-byte codes 0x28/0x30 where the chip reports
+     * 0x18/0x20; neither can mean anything else here, so both are taken */
+    if (st == TW_MT_SLA_ACK || st == TW_MR_SLA_ACK || (!(sla & 1) && st == TW_MT_DATA_ACK))
+        return TWI_OK;
+    if (st == TW_MT_SLA_NACK || st == TW_MR_SLA_NACK || (!(sla & 1) && st == TW_MT_DATA_NACK))
+        return TWI_ERR_NACK;
+    return TWI_ERR_BUS;
+}
+
+static twi_status_t send(uint8_t b)
+{
+    TWDR = b;
+    if (!act(0))
+        return TWI_ERR_TIMEOUT;
+    uint8_t st = TW_STATUS;
+    if (st == TW_MT_DATA_ACK)
+        return TWI_OK;
+    return st == TW_MT_DATA_NACK ? TWI_ERR_NACK : TWI_ERR_BUS;
+}
+
+twi_status_t twi_write_reg(uint8_t addr, uint8_t reg, const uint8_t *data, uint8_t len)
+{
+    twi_status_t e = start((uint8_t)(addr << 1) | TW_WRITE);
+    if (e == TWI_OK)
+        e = send(reg);
+    for (uint8_t i = 0; e == TWI_OK && i < len; i++)
+        e = send(data[i]);
+    stop();
+    return e;
+}
+
+twi_status_t twi_read_regs(uint8_t addr, uint8_t reg, uint8_t *data, uint8_t len)
+{
+    twi_status_t e = start((uint8_t)(addr << 1) | TW_WRITE);
+    if (e == TWI_OK)
+        e = send(reg);
+    if (e == TWI_OK)
+        e = start((uint8_t)(addr << 1) | TW_READ);
+    for (uint8_t i = 0; e == TWI_OK && i < len; i++) {
+        uint8_t last = i + 1 == len;
+        if (!act(last ? 0 : _BV(TWEA))) {
+            e = TWI_ERR_TIMEOUT;
+            break;
+        }
+        if (TW_STATUS != (last ? TW_MR_DATA_NACK : TW_MR_DATA_ACK)) {
+            e = TWI_ERR_BUS;
+            break;
+        }
+        data[i] = TWDR;
+    }
+    stop();
+    return e;
+}
+
+static uint8_t sda_pin(void) { return (PINC & _BV(SDA_BIT)) != 0; }
+
+uint8_t twi_sda_high(void)
+{
+    TWCR = 0;
+    DDRC &= (uint8_t)~(_BV(SDA_BIT) | _BV(SCL_BIT));
+    _delay_us(1);
+    uint8_t h = sda_pin();
+    TWCR = _BV(TWEN);
+    return h;
+}
+
+twi_status_t twi_recover(void)
+{
+    TWCR = 0; /* the pins are plain I/O now */
+    DDRC &= (uint8_t)~(_BV(SDA_BIT) | _BV(SCL_BIT));
+    for (uint8_t i = 0; i < 9 && !sda_pin(); i++) {
+        DDRC |= _BV(SCL_BIT); /* SCL low */
+        _delay_us(5);
+        DDRC &= (uint8_t)~_BV(SCL_BIT); /* released: high */
+        _delay_us(5);
+    }
+    uint8_t ok = sda_pin();
+    if (ok) { /* STOP by hand: SDA low, SCL high, then SDA released */
+        DDRC |= _BV(SCL_BIT);
+        _delay_us(5);
+        DDRC |= _BV(SDA_BIT);
+        _delay_us(5);
+        DDRC &= (uint8_t)~_BV(SCL_BIT);
+        _delay_us(5);
+        DDRC &= (uint8_t)~_BV(SDA_BIT);
+        _delay_us(5);
+        ok = sda_pin();
+    }
+    TWCR = _BV(TWEN);
+    return ok ? TWI_OK : TWI_ERR_STUCK;
+}
