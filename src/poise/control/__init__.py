@@ -14,7 +14,8 @@ feedback, step metrics, capture regions, gain export and the chapter's demonstra
 - :mod:`~poise.control.attitude3d` — three-axis quaternion PD and LQR for the air-bearing
   platform; :mod:`~poise.control.slew` — eigen-axis slews and their metrics;
   :mod:`~poise.control.thruster_slew` — the thesis's bang–coast–bang thruster slew;
-  :mod:`~poise.control.momentum` — wheel-momentum unloading by magnetorquers or thrusters.
+  :mod:`~poise.control.momentum` — wheel-momentum unloading by magnetorquers or thrusters;
+  :mod:`~poise.control.capture3d` — per-axis margins, gravity stiffness, capture tables.
 
 Sign convention: state feedback is ``u = −K x`` (python-control's); the thesis writes
 ``u = K x``.
@@ -26,6 +27,8 @@ from poise.control.attitude3d import *  # noqa: F403
 from poise.control.attitude3d import __all__ as _att3d_all
 from poise.control.capture import *  # noqa: F403
 from poise.control.capture import __all__ as _capture_all
+from poise.control.capture3d import *  # noqa: F403
+from poise.control.capture3d import __all__ as _capture3d_all
 from poise.control.demonstrations import *  # noqa: F403
 from poise.control.demonstrations import __all__ as _demo_all
 from poise.control.errors import *  # noqa: F403
@@ -69,4 +72,5 @@ __all__ = [
     *_slew_all,
     *_thr_all,
     *_momentum_all,
+    *_capture3d_all,
 ]

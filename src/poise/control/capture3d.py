@@ -1,0 +1,216 @@
+r"""Stability and capture analysis of the three-axis controllers (the 3-D :mod:`~.capture`).
+
+**Per-axis loops.** With the PD's gyroscopic compensation and small errors, body axis ``i``
+is ``J_s,ii δθ̈ = −K_p δθ − K_d δθ̇ + k_g,i δθ``, where ``k_g`` is the gravity stiffness of the
+centre-of-mass offset: the diagonal of ``[M r ×][g_B ×]`` (the ``δθ`` block of the plant's
+torque Jacobian, :meth:`~poise.plants.air_bearing.AirBearingPlatform.linearize`). For
+``r = (0, 0, r_z)`` at level it is ``k_g = M g r_z`` on x and y: negative (restoring) for a
+pendulous platform (``r_z < 0``), positive for a top-heavy one, and then the loop is stable
+only if ``K_p > M g r_z``. :func:`axis_loops` gives each axis's loop transfer
+``L_i(s) = (K_d s + K_p) / (J_s,ii s² − k_g,i)`` and its margins through python-control
+(``control.margin``), and :func:`closed_loop_eigenvalues` the MIMO closed loop on the
+linearised plant (the momentum-free reduced state of :mod:`~poise.control.attitude3d`).
+
+**Capture region.** :func:`capture_table`: for each body axis and sign, the largest initial
+rate (or attitude error) from which the *saturated* controller on the nonlinear plant brings
+the platform back within tolerance, found by bisection (which assumes success is monotone in
+the magnitude; a reported value was always simulated). Without gravity, the wheels must take
+all of an initial rate's momentum, so the captured rate is at most the momentum envelope
+over the inertia, ``h_max(Jê) / |Jê|``, reported alongside as the bound.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+import control
+from poise.control._attitude_kernels import quat_error_impl
+from poise.control.attitude3d import QuaternionPD, _reduction
+from poise.plants.air_bearing import AirBearingPlatform, skew
+from poise.plants.base import ParameterError
+
+__all__ = [
+    "AxisLoop",
+    "gravity_stiffness",
+    "axis_loops",
+    "closed_loop_eigenvalues",
+    "CaptureRow",
+    "capture_table",
+]
+
+Array = NDArray[np.float64]
+
+
+def gravity_stiffness(platform: AirBearingPlatform, q: ArrayLike = (1.0, 0.0, 0.0, 0.0)) -> Array:
+    """``k_g`` per body axis in N·m/rad at attitude ``q``: > 0 destabilises (top-heavy)."""
+    p = platform.params
+    x = platform.initial_state(q)
+    g_b = np.linalg.solve(_rot(x[:4]), np.array([0.0, 0.0, -p.gravity]))
+    return np.diag(skew(p.unbalance) @ skew(g_b)).copy()
+
+
+def _rot(q: Array) -> Array:
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+@dataclass(frozen=True)
+class AxisLoop:
+    """One body axis's loop (SI units).
+
+    Attributes
+    ----------
+    loop : control.TransferFunction
+        ``L(s) = (K_d s + K_p) / (J_s s² − k_g)``.
+    gain_margin : float
+        As ``control.margin`` gives it (``inf`` when the phase never crosses −180°; below 1
+        for a conditionally stable loop, e.g. top-heavy).
+    phase_margin_deg : float
+    crossover : float
+        Gain crossover in rad/s.
+    poles : ndarray
+        Closed-loop poles of the axis (1/s).
+    stiffness : float
+        ``K_p − k_g`` in N·m/rad: > 0 is needed for stability.
+    """
+
+    loop: control.TransferFunction
+    gain_margin: float
+    phase_margin_deg: float
+    crossover: float
+    poles: NDArray[np.complex128]
+    stiffness: float
+
+
+def axis_loops(
+    platform: AirBearingPlatform, pd: QuaternionPD, q: ArrayLike = (1.0, 0.0, 0.0, 0.0)
+) -> list[AxisLoop]:
+    """Per-axis loop transfers and margins of a :class:`QuaternionPD` (module notes)."""
+    js = np.diag(platform.params.reduced_inertia)
+    kg = gravity_stiffness(platform, q)
+    out = []
+    for i in range(3):
+        loop = control.tf([pd.kd[i], pd.kp[i]], [js[i], 0.0, -kg[i]])
+        gm, pm, _, wcp = control.margin(loop)
+        cl = control.feedback(loop, 1)
+        out.append(AxisLoop(loop, float(gm), float(pm), float(wcp), cl.poles(), pd.kp[i] - kg[i]))
+    return out
+
+
+def closed_loop_eigenvalues(
+    platform: AirBearingPlatform, pd: QuaternionPD, q: ArrayLike = (1.0, 0.0, 0.0, 0.0)
+) -> NDArray[np.complex128]:
+    """Eigenvalues (1/s) of the linearised MIMO closed loop with the PD, reduced state.
+
+    The PD acts as ``τ_b = −K_p δθ − K_d ω`` (the gyroscopic term vanishes at rest), made by
+    the wheels ``τ_m = −A⁺ τ_b``; the plant is ``linearize`` at ``q`` at rest, restricted to
+    the momentum-free states ``[δθ, ω, Nᵀ Ω]``.
+    """
+    n = platform.n_wheels
+    a, b = platform.linearize(platform.initial_state(q))
+    red = _reduction(platform)
+    a_z = red.P @ a @ red.E
+    b_z = red.P @ b[:, :n] @ pd.alloc  # body-torque input
+    k = np.zeros((3, a_z.shape[0]))
+    k[:, 0:3] = np.diag(pd.kp)
+    k[:, 3:6] = np.diag(pd.kd)
+    return control.ss(a_z - b_z @ k, b_z, np.eye(a_z.shape[0]), 0).poles()
+
+
+@dataclass(frozen=True)
+class CaptureRow:
+    """Largest captured initial ``kind`` (rate rad/s or angle rad) about ``axis`` × ``sign``."""
+
+    axis: int
+    sign: float
+    kind: str
+    captured: float
+    bound: float
+
+
+def _recovers(
+    platform: AirBearingPlatform,
+    controller: QuaternionPD,
+    x0: Array,
+    t_end: float,
+    dt: float,
+    angle_tol: float,
+    rate_tol: float,
+) -> bool:
+    x = x0
+    q_ref = np.array([1.0, 0.0, 0.0, 0.0])
+    for _ in range(int(math.ceil(t_end / dt))):
+        x = platform.step(x, dt, controller.command(x, q_ref).wheel_torque)
+    err = float(np.linalg.norm(quat_error_impl(x[:4], q_ref)))
+    return err < angle_tol and float(np.linalg.norm(x[4:7])) < rate_tol
+
+
+def capture_table(
+    platform: AirBearingPlatform,
+    controller: QuaternionPD,
+    kind: str = "rate",
+    search_max: float | None = None,
+    t_end: float = 60.0,
+    dt: float = 0.05,
+    angle_tol: float = math.radians(0.5),
+    rate_tol: float = 1e-3,
+    resolution: float = 0.02,
+) -> list[CaptureRow]:
+    """Largest captured initial rate or attitude error per body axis and sign (bisection).
+
+    Parameters
+    ----------
+    kind : {"rate", "angle"}
+        Initial body rate (rad/s) at the identity, or initial rotation (rad) at rest.
+    search_max : float, optional
+        Upper end of the search. Default: 2 × the momentum bound (rate) or π (angle).
+    t_end, dt : float
+        Simulated time and control period in s.
+    angle_tol, rate_tol : float
+        Success at ``t_end``: error below ``angle_tol`` rad and ``|ω|`` below ``rate_tol``.
+    resolution : float
+        Bisection stops at this fraction of ``search_max``.
+    """
+    if kind not in ("rate", "angle"):
+        raise ParameterError(f"kind must be 'rate' or 'angle'; got {kind!r}")
+    p = platform.params
+    rows = []
+    for i in range(3):
+        e = np.eye(3)[i]
+        je = p.inertia @ e
+        bound = p.wheels.momentum_envelope(je) / float(np.linalg.norm(je))
+        hi_max = (
+            search_max if search_max is not None else (2 * bound if kind == "rate" else math.pi)
+        )
+        for sign in (1.0, -1.0):
+
+            def trial(mag: float, e: Array = e, sign: float = sign) -> bool:
+                if kind == "rate":
+                    x0 = platform.initial_state(rate=sign * mag * e)
+                else:
+                    h = 0.5 * sign * mag
+                    x0 = platform.initial_state(q=np.concatenate([[math.cos(h)], math.sin(h) * e]))
+                return _recovers(platform, controller, x0, t_end, dt, angle_tol, rate_tol)
+
+            lo, hi = 0.0, hi_max
+            if trial(hi):
+                lo = hi
+            else:
+                while hi - lo > resolution * hi_max:
+                    mid = 0.5 * (lo + hi)
+                    if trial(mid):
+                        lo = mid
+                    else:
+                        hi = mid
+            rows.append(CaptureRow(i, sign, kind, lo, bound if kind == "rate" else math.nan))
+    return rows
