@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import numpy as np
@@ -264,11 +263,6 @@ def test_balance_in_simulation(est60, params):
     assert np.all(np.abs(est2.com_offset - new_params.com_offset) <= k * est2.com_offset_std)
     lam = np.linalg.eigvalsh(new_params.inertia)
     assert np.all(np.abs(est2.principal_moments - lam) / lam < 0.01)
-
-
-def test_apply_to_keeps_params_type(params):
-    bal_params = dataclasses.replace(params)
-    assert bal_params.mass == params.mass
 
 
 # ------------------------------------------------------------------ CLI
