@@ -15,9 +15,15 @@ swap in their own:
 
   (a frame of about 0.30 × 0.30 × 0.20 m; small products of inertia because no real build is
   perfectly aligned; principal moments 0.0899, 0.1098, 0.1403);
-- centre of mass 20 µm below the bearing's centre and 5 µm / −3 µm off in x / y: what a careful
-  manual balance leaves. The gravity torque at 1° of tilt is ``M g r_z sin 1° ≈ 2e-5 N·m`` and
-  the platform swings as a pendulum with period ``2π √(J/(M g r_z)) ≈ 55 s`` about x;
+- centre of mass 20 µm below the bearing's centre and 0.5 µm / −0.3 µm off in x / y: what a
+  balance with trim masses leaves (``poise calibrate platform`` and
+  :func:`poise.calibrate.balance_masses` get a platform there; a manual balance by eye leaves
+  about 5 µm, whose level gravity torque, ``M g · 5.8 µm ≈ 3.4e-4 N·m``, would fill the wheels
+  in 40 s). The horizontal part makes a level torque of ``M g · 0.58 µm ≈ 3.4e-5 N·m``, which
+  fills a wheel in about six minutes — the platform's momentum budget — and sets the
+  equilibrium tilt at ``atan(0.58/20) ≈ 1.7°``. The gravity torque at 1° of tilt is
+  ``M g r_z sin 1° ≈ 2e-5 N·m`` and the platform swings as a pendulum with period
+  ``2π √(J/(M g r_z)) ≈ 55 s`` about x;
 - reaction wheels (each): ``I_w = 2.0e-5 kg·m²`` (a 44 mm brass disc), torque limit
   ``4 mN·m``, speed limit ``6000 rpm = 628 rad/s`` (momentum capacity ``12.6 mN·m·s``),
   ``k_t = 6.7 mN·m/A``, current limit 0.6 A, winding 4 Ω, a 12 V supply, viscous friction
@@ -67,7 +73,7 @@ def cubesat_wheel() -> WheelSpec:
 
 
 def cubesat_platform_params(
-    wheels: str = "orthogonal", com_offset: tuple[float, float, float] = (5e-6, -3e-6, -20e-6)
+    wheels: str = "orthogonal", com_offset: tuple[float, float, float] = (0.5e-6, -0.3e-6, -20e-6)
 ) -> AirBearingParams:
     """Parameters of the CubeSat-class air-bearing platform.
 
