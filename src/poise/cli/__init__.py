@@ -24,6 +24,7 @@ _COMMANDS = {
     "replay": ("poise.cli.record", "replay"),
     "dashboard": ("poise.cli.dashboard", "dashboard"),
     "report": ("poise.cli.report", "report"),
+    "simulate": ("poise.cli.simulate", "simulate"),
 }
 
 

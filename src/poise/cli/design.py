@@ -31,6 +31,7 @@ from poise.cli._common import (
     note,
     wrote,
 )
+from poise.cli._platform_cli import platform_options as _platform_options  # noqa: E402
 
 __all__ = ["design"]
 
@@ -204,7 +205,8 @@ _TEND = click.option(
 
 @click.group(cls=PoiseGroup)
 def design() -> None:
-    """Design LQR and PID controllers for the reaction-wheel pendulum (thesis ch. 4)."""
+    """Design controllers: LQR and PID for the reaction-wheel pendulum (thesis ch. 4), PD
+    and LQR for the air-bearing platform."""
 
 
 @design.command("lqr")
@@ -329,3 +331,25 @@ def pid_cmd(
         )  # fmt: skip
         rep["t_end"] = t_end
         _plot(rep, pid_policy(params), plot, "pid")
+
+
+@design.command("platform")
+@_platform_options
+@json_option("the design (mass properties, wheel envelope, gains, poles, margins)")
+def platform_cmd(
+    wheels: str, com_offset_um: tuple[float, float, float] | None, bandwidth: float,
+    damping: float, json_path: Path | None,
+) -> None:  # fmt: skip
+    """The air-bearing platform: mass properties, wheel envelope, PD/LQR gains and poles.
+
+    The CubeSat-class preset (balanced), its quaternion PD (gyroscopic compensation) with the
+    per-axis margins of poise.control.capture3d and the closed-loop poles of the linearised
+    plant, and the LQR of poise.control.attitude3d.
+    """
+    from poise.cli._platform_cli import build_twin, design_report, echo_design
+
+    if json_path is not None and not json_to_stdout(json_path):
+        check_writable(json_path, create=True)
+    rep = design_report(build_twin(wheels, com_offset_um, bandwidth, damping))
+    echo_design(rep)
+    emit_json(json_path, rep)

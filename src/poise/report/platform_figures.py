@@ -1,0 +1,164 @@
+"""Figures of an air-bearing platform run (:class:`~poise.sim.platform_run.PlatformRun`).
+
+Four figures, each a function returning a matplotlib figure (``poise simulate platform``
+saves them as PNGs, the report embeds them): the attitude error (pointing against the
+reference, the estimate's error and the MEKF's own 1σ), the wheel speeds against their
+limit, the wheel and body torques, and the angular momentum about the bearing's centre.
+Degrees and rpm are display units only.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from poise.io._atomic import atomic_savefig  # noqa: E402
+
+__all__ = [
+    "FIGURES",
+    "attitude_error_figure",
+    "wheel_speed_figure",
+    "torque_figure",
+    "momentum_figure",
+    "save_platform_figures",
+]
+
+_RPM = 60.0 / (2.0 * math.pi)
+
+
+def _slew_marks(ax: plt.Axes, run: object) -> None:
+    info = run.info  # type: ignore[attr-defined]
+    for t in (info["slew_start"], info["slew_end"]):
+        ax.axvline(t, color="0.6", lw=0.8, ls=":")
+
+
+def _title(run: object, what: str) -> str:
+    i = run.info  # type: ignore[attr-defined]
+    ax = ",".join(f"{v:g}" for v in np.round(i["axis"], 3))
+    return (f"{what}: {math.degrees(i['angle']):g}° slew about ({ax}), {i['controller']}, "
+            f"{i['estimator']}")  # fmt: skip
+
+
+def attitude_error_figure(run: object) -> plt.Figure:
+    """Pointing error (true against reference), estimation error and the MEKF's 1σ, in °."""
+    fig, ax = plt.subplots(figsize=(8, 4.2), layout="constrained")
+    t = run.t  # type: ignore[attr-defined]
+    floor = 1e-4
+    ax.semilogy(t, np.maximum(np.degrees(run.attitude_error), floor), lw=1.0,  # type: ignore[attr-defined]
+                label="pointing error |q_true vs q_ref|")  # fmt: skip
+    if run.info["estimator"] == "mekf":  # type: ignore[attr-defined]
+        ax.semilogy(t, np.maximum(np.degrees(run.estimation_error), floor), lw=1.0,  # type: ignore[attr-defined]
+                    label="estimation error |q_est vs q_true|")  # fmt: skip
+        sig = run.att_sigma  # type: ignore[attr-defined]
+        ax.semilogy(t, np.degrees(np.hypot(sig[:, 0], sig[:, 1])), lw=0.9, ls="--",
+                    label="MEKF's own 1σ, tilt")  # fmt: skip
+        ax.semilogy(t, np.degrees(sig[:, 2]), lw=0.9, ls="--", label="MEKF's own 1σ, heading")
+    _slew_marks(ax, run)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("angle (°)")
+    ax.set_title(_title(run, "attitude error"), fontsize=10)
+    ax.legend(fontsize=8, loc="upper right")
+    ax.grid(True, which="both", alpha=0.3)
+    return fig
+
+
+def wheel_speed_figure(run: object) -> plt.Figure:
+    """True and encoder wheel speeds (rpm) with the speed limit."""
+    fig, ax = plt.subplots(figsize=(8, 4.2), layout="constrained")
+    t = run.t  # type: ignore[attr-defined]
+    ws, wm = run.wheel_speed, run.wheel_speed_meas  # type: ignore[attr-defined]
+    for i in range(ws.shape[1]):
+        (line,) = ax.plot(t, ws[:, i] * _RPM, lw=1.1, label=f"wheel {i + 1}")
+        ax.plot(t, wm[:, i] * _RPM, lw=0.5, alpha=0.5, color=line.get_color())
+    lim = run.info["speed_limit"] * _RPM  # type: ignore[attr-defined]
+    for s in (lim, -lim):
+        ax.axhline(s, color="k", lw=0.8, ls="--")
+    _slew_marks(ax, run)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("speed (rpm; thin: encoder)")
+    ax.set_title(_title(run, "wheel speeds"), fontsize=10)
+    ax.legend(fontsize=8, loc="upper right")
+    ax.grid(True, alpha=0.3)
+    return fig
+
+
+def torque_figure(run: object) -> plt.Figure:
+    """Applied wheel motor torques and the body torque they make, mN·m."""
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5.4), sharex=True, layout="constrained")
+    t = run.t  # type: ignore[attr-defined]
+    tau, tb = run.wheel_torque, run.body_torque  # type: ignore[attr-defined]
+    for i in range(tau.shape[1]):
+        a1.step(t, tau[:, i] * 1e3, where="post", lw=0.9, label=f"wheel {i + 1}")
+    for i, name in enumerate("xyz"):
+        a2.step(t, tb[:, i] * 1e3, where="post", lw=0.9, label=f"body {name}")
+    for a in (a1, a2):
+        _slew_marks(a, run)
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=8, loc="upper right")
+    a1.set_ylabel("motor torque (mN·m)")
+    a2.set_ylabel("on the body (mN·m)")
+    a2.set_xlabel("t (s)")
+    a1.set_title(_title(run, "torques"), fontsize=10)
+    return fig
+
+
+def momentum_figure(run: object) -> plt.Figure:
+    """Total angular momentum about the bearing's centre (Earth frame) and the wheels'."""
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5.4), sharex=True, layout="constrained")
+    t = run.t  # type: ignore[attr-defined]
+    h = run.momentum  # type: ignore[attr-defined]
+    hw = (run.wheel_speed * run.wheel_inertia) @ run.axes.T  # type: ignore[attr-defined]
+    for i, name in enumerate("ENU"):
+        a1.plot(t, h[:, i] * 1e3, lw=1.0, label=f"H {name}")
+    for i, name in enumerate("xyz"):
+        a2.plot(t, hw[:, i] * 1e3, lw=1.0, label=f"wheels {name} (body)")
+    for a in (a1, a2):
+        _slew_marks(a, run)
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=8, loc="upper right")
+    a1.set_ylabel("total, Earth (mN·m·s)")
+    a2.set_ylabel("wheels A I_w Ω (mN·m·s)")
+    a2.set_xlabel("t (s)")
+    a1.set_title(_title(run, "angular momentum about the bearing's centre"), fontsize=10)
+    return fig
+
+
+#: File stem → figure function, in the order they are written and shown.
+FIGURES = {
+    "platform_attitude_error": attitude_error_figure,
+    "platform_wheel_speeds": wheel_speed_figure,
+    "platform_torques": torque_figure,
+    "platform_momentum": momentum_figure,
+}
+
+
+def save_platform_figures(run: object, out_dir: str | Path, dpi: float = 100) -> list[Path]:
+    """Write the four figures as PNGs into ``out_dir`` (atomically); returns their paths.
+
+    Parameters
+    ----------
+    run : PlatformRun
+    out_dir : str or Path
+        Directory (created when missing).
+    dpi : float, default 100
+
+    Returns
+    -------
+    list of Path
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for stem, fn in FIGURES.items():
+        fig = fn(run)
+        try:
+            paths.append(atomic_savefig(fig, out / f"{stem}.png", dpi=dpi))
+        finally:
+            plt.close(fig)
+    return paths
