@@ -41,12 +41,13 @@ WITH_RESULTS = {
     ("bench", "broad"), ("bench", "synthetic"), ("tune", "broad"), ("tune", "loto"),
     ("firmware", "bench"), ("firmware", "sil"), ("firmware", "monitor"), ("record",),
     ("replay",), ("study", "pid-vs-lqr"), ("study", "capture"), ("study", "estimators"),
-    ("report",),
+    ("report",), ("design", "platform"), ("simulate", "platform"), ("calibrate", "platform"),
 }  # fmt: skip
 WITH_FIGURES = {
     ("demo",), ("noise",), ("bench", "broad"), ("bench", "synthetic"),
     *((("calibrate", c)) for c in ("gyro", "accel", "mag", "align")),
     ("study", "pid-vs-lqr"), ("study", "capture"), ("study", "estimators"),
+    ("simulate", "platform"),
 }  # fmt: skip
 
 
