@@ -10,7 +10,7 @@ import pytest
 
 from poise.report.html import render_html
 from poise.report.model import Comparison, Report, Section
-from poise.report.thesis import NOT_REPRODUCED, SECTIONS, build_report
+from poise.report.thesis import NOT_IN_QUICK, NOT_REPRODUCED, SECTIONS, build_report
 
 FIGURES = [f"Fig. {n}" for n in (11, 12, 13)] + ["Figs 14–15"]
 FIGURES += [f"Fig. {n}" for n in (16, 17, 18, 19, 21, 22, 23, 24, 25, 26, 28, 29)]
@@ -22,7 +22,7 @@ def _comparison(rep: Report, start: str) -> Comparison:
 
 def test_reproduces_every_data_figure_and_both_tables(quick_report: Report) -> None:
     assert quick_report.reproduced() == FIGURES + ["Table 1", "Table 2"]
-    assert [s.key for s in quick_report.sections] == list(SECTIONS)
+    assert [s.key for s in quick_report.sections] == [k for k in SECTIONS if k not in NOT_IN_QUICK]
     assert {a for a, _ in quick_report.not_reproduced} == {a for a, _ in NOT_REPRODUCED}
     for s in quick_report.sections:
         for f in s.figures:

@@ -28,7 +28,7 @@ from poise.cli._common import (
 
 __all__ = ["report", "make_report", "summary_lines"]
 
-_SECTIONS = ("theory", "calibration", "fusion", "timing", "control")
+_SECTIONS = ("theory", "calibration", "fusion", "timing", "control", "platform")
 
 
 def summary_lines(rep: Any) -> list[str]:

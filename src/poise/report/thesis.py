@@ -2,9 +2,10 @@
 
 :func:`build_report` computes the sections (:mod:`~poise.report.thesis_theory`,
 :mod:`~poise.report.thesis_sensors`, :mod:`~poise.report.thesis_fusion`,
-:mod:`~poise.report.thesis_control`) into a :class:`~poise.report.model.Report`;
-:func:`poise.report.html.write_html` writes it as one self-contained HTML file.
-``poise report`` and ``poise demo`` call these.
+:mod:`~poise.report.thesis_control`, :mod:`~poise.report.thesis_platform`) into a
+:class:`~poise.report.model.Report`; :func:`poise.report.html.write_html` writes it as one
+self-contained HTML file. ``poise report`` and ``poise demo`` call these; a quick report
+leaves out :data:`NOT_IN_QUICK` unless it is named.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from poise.report.model import Report, Section
 
 __all__ = [
     "SECTIONS",
+    "NOT_IN_QUICK",
     "NOT_REPRODUCED",
     "THESIS_TITLE",
     "default_seeds",
@@ -26,7 +28,12 @@ __all__ = [
 THESIS_TITLE = "Attitude measurement and control — the thesis reproduced by poise"
 
 #: Section keys in report order (``poise report --section``).
-SECTIONS = ("theory", "calibration", "fusion", "timing", "control")
+SECTIONS = ("theory", "calibration", "fusion", "timing", "control", "platform")
+
+#: Sections a quick report (``poise demo --quick``, ``poise report --quick``) leaves out
+#: unless asked for by name: the platform twin's compilation (about 12 s on a cold cache)
+#: would take most of the quick demo's time budget.
+NOT_IN_QUICK = ("platform",)
 
 #: Thesis figures the report does not redraw, and why.
 NOT_REPRODUCED = (
@@ -79,7 +86,8 @@ def build_report(
     seed : int, default 0
         Base seed of every simulation.
     sections : sequence of str, optional
-        Keys of :data:`SECTIONS` to compute (default all), in report order.
+        Keys of :data:`SECTIONS` to compute (default all, less :data:`NOT_IN_QUICK` with
+        ``quick``), in report order.
     firmware : bool, default True
         Measure the firmware's cycles on simavr when the AVR toolchain is present.
     client : distributed.Client, optional
@@ -98,7 +106,9 @@ def build_report(
     ValueError
         For an unknown section key or ``n_seeds < 1``.
     """
-    keys = list(SECTIONS if sections is None else dict.fromkeys(sections))
+    if sections is None:
+        sections = [k for k in SECTIONS if not (quick and k in NOT_IN_QUICK)]
+    keys = list(dict.fromkeys(sections))
     unknown = [k for k in keys if k not in SECTIONS]
     if unknown:
         raise ValueError(f"unknown report section(s) {unknown}; expected some of {SECTIONS}")
@@ -142,6 +152,10 @@ def build_report(
             from poise.report.thesis_fusion import timing_section
 
             out.append(timing_section(quick=quick, firmware=firmware, seed=seed))
+        elif key == "platform":
+            from poise.report.thesis_platform import platform_section
+
+            out.append(platform_section(seed))
         else:
             from poise.report.thesis_control import control_section
 
