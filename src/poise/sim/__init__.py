@@ -14,7 +14,11 @@ Modules:
 - :mod:`poise.sim.twin_sensors` — the twin's two IMUs at their lever arms and wheel encoder;
 - :mod:`poise.sim.twin_control` — the twin's estimator chain, controllers, gains and PWM;
 - :mod:`poise.sim.comparison` — PID against LQR and the estimators in the loop, on the twin;
-- :mod:`poise.sim.experiments` — the experiments behind ``poise demo``.
+- :mod:`poise.sim.experiments` — the experiments behind ``poise demo``;
+- :mod:`poise.sim.platform_twin` — the three-axis air-bearing platform's twin
+  (:class:`~poise.sim.platform_twin.PlatformTwin`, :class:`~poise.sim.platform_twin.
+  PlatformConfig`; plant, IMU, encoders, MEKF and controller compiled in one loop) and
+  :mod:`poise.sim.platform_run` (:class:`~poise.sim.platform_run.PlatformRun`, its result).
 
 Only the motion is imported here; import the twin from :mod:`poise.sim.twin` (importing it
 here would load the whole twin, plants and control with ``import poise.sim``).
