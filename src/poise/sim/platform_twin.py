@@ -60,15 +60,16 @@ CONTROLLERS = ("pd", "lqr")
 ESTIMATORS = ("mekf", "truth")
 
 
-#: Centre-of-mass offset of :func:`balanced_platform_params` in m (body frame): the preset's
-#: lateral offset (5, −3) µm reduced tenfold, its pendulous 20 µm kept.
+#: Centre-of-mass offset of :func:`balanced_platform_params` in m (body frame): lateral
+#: (0.5, −0.3) µm, pendulous 20 µm (now also the preset's own default).
 BALANCED_COM_OFFSET = (0.5e-6, -0.3e-6, -20e-6)
 
 
 def balanced_platform_params() -> AirBearingParams:
-    """The CubeSat-class preset after balancing: :data:`BALANCED_COM_OFFSET`.
+    """The CubeSat-class preset balanced: :data:`BALANCED_COM_OFFSET`, pinned here.
 
-    With the preset's own lateral offset of 5 µm the level gravity torque is
+    The twin's runs keep this offset whatever the preset's default becomes: with a lateral
+    offset of 5 µm (the preset's earlier default) the level gravity torque is
     ``M g r ≈ 2.9e-4 N·m``, which fills a wheel's 12.6 mN·m·s in about 43 s whatever the
     controller does (magnetorquers of 0.2 A·m² in a 48 µT field make at most 1e-5 N·m); a
     twin run of a minute needs the platform balanced first, as on the real bench. At a tenth
