@@ -225,7 +225,11 @@ void fil_encoder_to(fil_t *f, int32_t target, uint64_t span)
 {
     periph_encoder_to(&f->per, target, span);
 }
-void fil_encoder_glitch(fil_t *f, uint32_t n) { f->per.enc_glitches += n; }
+void fil_encoder_noise(fil_t *f, uint32_t pulses, uint64_t span)
+{
+    periph_encoder_noise(&f->per, pulses, span);
+}
+uint32_t fil_encoder_noise_pulses(const fil_t *f) { return f->per.noise_pulses; }
 int32_t fil_encoder_pos(const fil_t *f) { return f->per.enc_pos; }
 void fil_sda_stuck(fil_t *f, int stuck, uint32_t release_after)
 {

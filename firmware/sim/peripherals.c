@@ -98,11 +98,14 @@ static void ddrc_hook(struct avr_irq_t *irq, uint32_t value, void *param)
     uint8_t d = (uint8_t)value;
     if ((p->ddrc_prev & 0x20) && !(d & 0x20) && p->sda_stuck) { /* SCL released: a clock */
         p->scl_clocks++;
-        if (p->sda_release && p->scl_clocks >= p->sda_release) {
+        if (p->sda_release && p->scl_clocks >= p->sda_release)
             p->sda_stuck = 0;
-            avr_raise_irq(p->sda_pin, 1);
-        }
     }
+    /* a line the AVR releases is pulled up again (open drain), SDA unless a slave holds it */
+    if (!(d & 0x10))
+        avr_raise_irq(p->sda_pin, !p->sda_stuck);
+    if ((p->ddrc_prev & 0x20) && !(d & 0x20))
+        avr_raise_irq(p->scl_pin, 1);
     p->ddrc_prev = d;
 }
 
@@ -118,13 +121,6 @@ static avr_cycle_count_t enc_timer(avr_t *avr, avr_cycle_count_t when, void *par
 {
     (void)avr;
     periph_t *p = (periph_t *)param;
-    if (p->enc_glitches) { /* a pulse on A that is gone before the firmware can see a count */
-        p->enc_glitches--;
-        static const uint8_t gray[4] = {0, 1, 3, 2};
-        uint8_t s = gray[(uint32_t)p->enc_pos & 3];
-        avr_raise_irq(p->enc_a, !(s & 1));
-        avr_raise_irq(p->enc_a, s & 1);
-    }
     if (p->enc_pos == p->enc_target)
         return 0;
     p->enc_pos += p->enc_target > p->enc_pos ? 1 : -1;
@@ -166,6 +162,52 @@ void periph_twi_timing(periph_t *p)
     }
 }
 
+/*
+ * Encoder noise: pulses on channel A alone (even pulses) or on both channels at once (odd
+ * pulses: a spike coupled into both lines), then the lines return to the encoder's state.
+ * Two in four last NOISE_SHORT cycles (gone before the firmware's interrupt reads the pins),
+ * two NOISE_LONG (it reads them in the pulse).
+ */
+#define NOISE_SHORT 24
+#define NOISE_LONG 200
+#define NOISE_WIDTH NOISE_LONG
+
+static avr_cycle_count_t noise_end(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    (void)avr;
+    (void)when;
+    set_enc_pins((periph_t *)param);
+    return 0;
+}
+
+static avr_cycle_count_t noise_timer(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    periph_t *p = (periph_t *)param;
+    if (!p->noise_left)
+        return 0;
+    p->noise_left--;
+    p->noise_pulses++;
+    static const uint8_t gray[4] = {0, 1, 3, 2};
+    uint8_t s = gray[(uint32_t)p->enc_pos & 3];
+    avr_raise_irq(p->enc_a, !(s & 1));
+    if (p->noise_pulses & 1)
+        avr_raise_irq(p->enc_b, !((s >> 1) & 1));
+    avr_cycle_timer_register(avr, (p->noise_pulses & 2) ? NOISE_LONG : NOISE_SHORT, noise_end, p);
+    return p->noise_left ? when + p->noise_interval : 0;
+}
+
+void periph_encoder_noise(periph_t *p, uint32_t pulses, avr_cycle_count_t span)
+{
+    avr_cycle_timer_cancel(p->avr, noise_timer, p);
+    p->noise_left = pulses;
+    if (!pulses)
+        return;
+    p->noise_interval = span / (pulses + 1);
+    if (p->noise_interval <= NOISE_WIDTH)
+        p->noise_interval = NOISE_WIDTH + 1;
+    avr_cycle_timer_register(p->avr, p->noise_interval + p->noise_interval / 3, noise_timer, p);
+}
+
 void periph_init(periph_t *p, avr_t *avr)
 {
     memset(p, 0, sizeof *p);
@@ -184,7 +226,8 @@ void periph_init(periph_t *p, avr_t *avr)
                                 twi_status_dbg, p);
     p->sda_pin = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('C'), 4);
     avr_raise_irq(p->sda_pin, 1); /* the pull-ups: both lines idle high */
-    avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('C'), 5), 1);
+    p->scl_pin = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('C'), 5);
+    avr_raise_irq(p->scl_pin, 1);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('C'),
                                           IOPORT_IRQ_DIRECTION_ALL),
                             ddrc_hook, p);
@@ -205,7 +248,7 @@ void periph_encoder_to(periph_t *p, int32_t target, avr_cycle_count_t span)
     int64_t n = (int64_t)target - p->enc_pos;
     if (n < 0)
         n = -n;
-    if (n == 0 && !p->enc_glitches)
+    if (n == 0)
         return;
     p->enc_interval = span / (avr_cycle_count_t)(n + 1);
     if (p->enc_interval < 1)

@@ -32,14 +32,15 @@ typedef struct {
     int sda_stuck;
     uint32_t sda_release, scl_clocks;
     uint8_t ddrc_prev;
-    avr_irq_t *sda_pin;
+    avr_irq_t *sda_pin, *scl_pin;
     /* encoder: the pins follow enc_pos towards enc_target, one edge every enc_interval
-     * cycles (a cycle timer); glitches: pulses on A that come back before the next edge */
+     * cycles (a cycle timer); noise: short pulses on A, or on A and B (periph_encoder_noise) */
     avr_irq_t *enc_a, *enc_b;
     int32_t enc_pos, enc_target;
     avr_cycle_count_t enc_interval;
-    uint32_t enc_glitches;
     uint64_t enc_edges;
+    uint32_t noise_left, noise_pulses;
+    avr_cycle_count_t noise_interval;
     /* TWI bit timing: simavr 1.6 clocks the TWI at 16 CPU cycles per bit whatever TWBR says;
      * periph_twi_timing stretches each of its bus timers to the rate TWBR sets */
     void *twi_io;
@@ -52,6 +53,10 @@ void periph_init(periph_t *p, avr_t *avr);
 void periph_set_sample(periph_t *p, int i, const uint8_t regs14[14]);
 /* Move the encoder to count target over the next span cycles (edges evenly spread). */
 void periph_encoder_to(periph_t *p, int32_t target, avr_cycle_count_t span);
+/* pulses noise pulses spread over the next span cycles (encoder noise, peripherals.c) */
+void periph_encoder_noise(periph_t *p, uint32_t pulses, avr_cycle_count_t span);
+/* pulses noise pulses spread over the next span cycles (encoder noise, peripherals.c) */
+void periph_encoder_noise(periph_t *p, uint32_t pulses, avr_cycle_count_t span);
 /* SDA held low (1) or released (0); release after n SCL clocks (0: stays stuck). */
 void periph_sda_stuck(periph_t *p, int stuck, uint32_t release_after);
 /* Call after every instruction: rescale a TWI bus timer just registered (twi_real_timing). */

@@ -99,6 +99,8 @@
 /* TWI: 400 kHz; every wait on the bus ends after 0.5 ms (8000 cycles: 20 byte times). */
 #define POISE_TWI_HZ 400000UL
 #define POISE_TWI_TIMEOUT_CYCLES 8000U
+/* An IMU that NACKs this many loop periods in a row is reported IMU_MISSING. */
+#define POISE_IMU_DEAD_PERIODS 10
 
 /*
  * MPU-6050/9250 set-up: DLPF_CFG 3 (accelerometer 44 Hz, gyro 42 Hz, 1 kHz internal rate),

@@ -289,7 +289,7 @@ static void put_u16(uint8_t *b, uint16_t v) { memcpy(b, &v, 2); }
 static void send_telemetry(void)
 {
     uint8_t b[TELEMETRY_LEN];
-    int32_t count = encoder_count();
+    int32_t count = enc_prev; /* the count this step used */
     put_u16(b, ticks);
     put_f32(b + 2, theta);
     put_f32(b + 6, bias);
@@ -324,14 +324,24 @@ static void report_fault(uint8_t code, uint8_t detail)
 
 /*
  * An IMU transfer failed: disarm at once, tell the host (once per fault: the loop retries
- * every period and reports again only when the fault changes), free the bus if SDA is held.
+ * every period and reports again only when the fault changes), free the bus if SDA is held
+ * (I2C_STUCK, whether the 9 clocks freed it or not); an IMU that has not answered for
+ * POISE_IMU_DEAD_PERIODS periods is reported IMU_MISSING.
  */
+static uint8_t fail_run; /* periods in a row whose IMU read failed */
+
 static void sensor_fault(uint8_t e, uint8_t addr)
 {
     disarm();
-    if (e != MPU_ERR_WHO_AM_I && e != MPU_ERR_STUCK && !twi_sda_high())
-        e = twi_recover() == TWI_OK ? e : MPU_ERR_STUCK;
+    if (e != MPU_ERR_WHO_AM_I && !twi_sda_high()) {
+        (void)twi_recover(); /* SDA held low: clock it free (the next period tries again) */
+        e = MPU_ERR_STUCK;
+    }
     uint8_t code = (uint8_t)(ERR_BAD_VALUE + e); /* NACK 7, TIMEOUT 8, BUS 9, STUCK 10, WHO 11 */
+    if (fail_run < 255)
+        fail_run++;
+    if (fail_run >= POISE_IMU_DEAD_PERIODS && code == ERR_I2C_NACK)
+        code = ERR_IMU_MISSING; /* no answer for that long: the IMU is gone */
     flags |= FLAG_SENSOR_FAULT;
     if (sensor_ok || code != last_error)
         report_fault(code, addr);
@@ -380,6 +390,7 @@ static void standalone_step(void)
         sensor_fault(read_status, read_addr);
     } else {
         sensor_ok = 1;
+        fail_run = 0;
         seq++;
         ticks++;
         CYCLES_MEASURE(cyc_angle, step_convert_angle());

@@ -53,3 +53,14 @@ def twin_run():
     samples = np.column_stack([m[:, 7], m[:, 0], m[:, 2], m[:, 3], m[:, 5], m[:, 9]])
     assert np.all(np.isfinite(samples)) and math.isclose(twin.mu, 0.1251 / 0.03)
     return samples, traj, twin.mu
+
+
+@pytest.fixture(scope="session")
+def fil_build(tmp_path_factory: pytest.TempPathFactory):
+    """The firmware built with the digital twin's IMU calibration (``calib.h``), and
+    ``libpoise-fil.so``: firmware in the loop."""
+    if TOOLCHAIN_PROBLEM is not None:
+        pytest.skip(f"firmware toolchain unavailable: {TOOLCHAIN_PROBLEM}")
+    from poise.hardware.fil import build_fil_firmware
+
+    return build_fil_firmware(tmp_path_factory.mktemp("fil-build"))

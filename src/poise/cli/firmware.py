@@ -90,20 +90,47 @@ def firmware() -> None:
     "--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
     help="Build directory [default: firmware/build].",
 )  # fmt: skip
-def build_cmd(out: Path | None) -> None:
-    """Build the firmware (ELF, HEX) and the simavr harness; print their sizes.
+@click.option(
+    "--calib", "calib", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    default=None,
+    help="IMU 1's poise calibrate JSON (gyro, accelerometer, two-IMU alignment): written into "
+    "OUT/calib/calib.h, which the IMU driver applies to the raw samples.",
+)  # fmt: skip
+@click.option(
+    "--calib2", "calib2", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    default=None,
+    help="IMU 2's calibration JSON (its accelerometer); needs --calib.",
+)  # fmt: skip
+@click.option(
+    "--loop-hz", type=Number(ge=10.0, le=1000.0, what="a rate in Hz"), default=None,
+    help="Default control-loop rate of the standalone mode [default: the LQR header's].",
+)  # fmt: skip
+def build_cmd(
+    out: Path | None, calib: Path | None, calib2: Path | None, loop_hz: float | None
+) -> None:
+    """Build the firmware (ELF, HEX) and the simavr harnesses; print their sizes.
 
     Needs make, gcc-avr, avr-libc, binutils-avr, a host C compiler, libsimavr-dev,
     libelf-dev and pkg-config (Debian/Ubuntu package names).
     """
-    from poise.hardware.build import build_firmware, firmware_size
+    from poise.hardware.build import build_firmware, firmware_dir, firmware_size
+    from poise.hardware.calib_header import write_calib_header
 
+    if calib2 is not None and calib is None:
+        raise click.UsageError("--calib2 needs --calib (IMU 1's file, which holds the alignment)")
+    calib_dir = None
+    if calib is not None:
+        base = out if out is not None else firmware_dir() / "build"
+        header = write_calib_header(base / "calib", calib, calib2)
+        calib_dir = header.parent
+        echo_result(f"calibration:    {header} (from {calib}" + (f", {calib2})" if calib2 else ")"))
     progress("make ...")
-    b = build_firmware(out)
+    b = build_firmware(out, calib_dir=calib_dir, loop_hz=loop_hz)
     size = firmware_size(b.elf)
     echo_result(f"firmware ELF:   {b.elf}")
     echo_result(f"firmware HEX:   {b.elf.with_suffix('.hex')}")
     echo_result(f"simavr harness: {b.harness}")
+    echo_result(f"FIL library:    {b.fil_library}")
     echo_result(f"gain header:    {b.header}")
     echo_result(f"size: text {size.text} B, data {size.data} B, bss {size.bss} B")
     echo_result(size.summary())

@@ -96,7 +96,12 @@ class FilRun:
     imu_reads : tuple of int
         Burst reads of each IMU's sample registers over the run.
     encoder_edges : int
-        Edges driven onto the encoder pins.
+        The encoder's final count (edges net of direction).
+    noise_pulses : int
+        Encoder noise pulses driven.
+    encoder_at_tick : ndarray of int
+        The count the encoder's pins showed at each period's tick (hold included), to
+        compare with the firmware's :attr:`Telemetry.encoder_count`.
     """
 
     trajectory: object
@@ -105,6 +110,8 @@ class FilRun:
     pwm_hz: float = 0.0
     imu_reads: tuple[int, int] = (0, 0)
     encoder_edges: int = 0
+    noise_pulses: int = 0
+    encoder_at_tick: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
     @property
     def error_codes(self) -> list[ErrorCode]:
@@ -224,7 +231,7 @@ def run_fil(
     params = sil_params(tw.mu, dt)
     pending = sorted(faults, key=lambda f: f.at)
     noise = 0
-    rows: dict[str, list] = {k: [] for k in ("t", "x", "u", "armed", "est", "meas")}
+    rows: dict[str, list] = {k: [] for k in ("t", "x", "u", "armed", "est", "meas", "enc")}
     with FilDevice(build) as dev:
         for i in (0, 1):
             dev.set_imu(i, sensors.specific_force(x[0], 0.0, 0.0, i), np.zeros(3))
@@ -258,6 +265,7 @@ def run_fil(
             dev.set_imu(0, m[0:3], m[6:9])
             dev.set_imu(1, m[3:6], m[6:9])
             x_start = x.copy()
+            rows["enc"].append(dev.encoder_position)
             for cyc in sub:
                 u = dev.motor_voltage(u_max)
                 if not held:
@@ -265,7 +273,7 @@ def run_fil(
                     angle += 0.5 * dt * cyc / period * float(x[2] + x_new[2])
                     x = x_new
                 if noise:
-                    dev.encoder_glitch(max(1, noise // substeps))
+                    dev.encoder_noise(max(1, noise // substeps), cyc)
                 dev.encoder_to(math.floor((phase + angle) / q) - count0, cyc)
                 dev.advance(cyc)
             for fr in dev.drain():
@@ -289,8 +297,16 @@ def run_fil(
         _, _, pwm_hz = dev.motor()
         reads = (dev.imu_reads(0), dev.imu_reads(1))
         edges = dev.encoder_position
+        pulses = dev.encoder_noise_pulses
         frames = list(dev.frames)
-    run = FilRun(trajectory=None, pwm_hz=pwm_hz, imu_reads=reads, encoder_edges=abs(edges))
+    run = FilRun(
+        trajectory=None,
+        pwm_hz=pwm_hz,
+        imu_reads=reads,
+        encoder_edges=edges,
+        noise_pulses=pulses,
+        encoder_at_tick=np.array(rows["enc"]),
+    )
     for fr in frames:
         if fr.type == MsgType.TELEMETRY:
             run.telemetry.append(Telemetry.from_payload(fr.payload))

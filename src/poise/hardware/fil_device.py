@@ -143,7 +143,9 @@ _SIGNATURES = {
     "fil_imu_fault": ([_P, _INT, _INT, _U32], None),
     "fil_imu_reads": ([_P, _INT], _U32),
     "fil_encoder_to": ([_P, ctypes.c_int32, _U64], None),
-    "fil_encoder_glitch": ([_P, _U32], None),
+    "fil_encoder_noise": ([_P, _U32, _U64], None),
+    "fil_encoder_noise_pulses": ([_P], _U32),
+    "fil_twi_real_timing": ([_P, _INT], None),
     "fil_encoder_pos": ([_P], ctypes.c_int32),
     "fil_sda_stuck": ([_P, _INT, _U32], None),
     "fil_scl_clocks": ([_P], _U32),
@@ -313,9 +315,20 @@ class FilDevice(Device):
         """Move the encoder to ``count`` with its edges spread over the next ``span_cycles``."""
         self._lib.fil_encoder_to(self._handle, int(count), int(span_cycles))
 
-    def encoder_glitch(self, n: int) -> None:
-        """``n`` noise pulses on channel A (each gone before the next edge)."""
-        self._lib.fil_encoder_glitch(self._handle, int(n))
+    def encoder_noise(self, pulses: int, span_cycles: int) -> None:
+        """``pulses`` noise pulses of 24 cycles over the next ``span_cycles``: odd ones on
+        channels A and B at once, even ones on A alone."""
+        self._lib.fil_encoder_noise(self._handle, int(pulses), int(span_cycles))
+
+    @property
+    def encoder_noise_pulses(self) -> int:
+        """Noise pulses driven so far."""
+        return int(self._lib.fil_encoder_noise_pulses(self._handle))
+
+    def twi_real_timing(self, on: bool) -> None:
+        """TWI bit time as TWBR sets it (True, default: 40 cycles at 400 kHz) or simavr's own
+        16 cycles (False)."""
+        self._lib.fil_twi_real_timing(self._handle, int(on))
 
     @property
     def encoder_position(self) -> int:
