@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+import control
 from poise.control.attitude3d import QuaternionPD
 from poise.control.capture3d import (
     axis_loops,
@@ -14,7 +15,13 @@ from poise.control.capture3d import (
     closed_loop_eigenvalues,
     gravity_stiffness,
 )
-from poise.plants import AirBearingParams, AirBearingPlatform, WheelArray, WheelSpec
+from poise.plants import (
+    AirBearingParams,
+    AirBearingPlatform,
+    WheelArray,
+    WheelSpec,
+    cubesat_platform,
+)
 
 
 def _platform(rz: float) -> AirBearingPlatform:
@@ -78,3 +85,26 @@ def test_rate_capture_is_bounded_by_the_wheel_momentum() -> None:
         assert r.bound == pytest.approx(628.0 * 2e-5 / [0.09, 0.11, 0.14][r.axis], rel=1e-6)
         assert r.captured <= r.bound * 1.05  # past it the wheel saturates
         assert r.captured >= 0.6 * r.bound
+
+
+def test_gain_margin_is_the_closed_form_and_python_control_agrees_where_it_can() -> None:
+    pendulous = _platform(-20e-6)
+    pd = QuaternionPD.from_bandwidth(pendulous, 0.5, 0.7)
+    assert all(math.isinf(lp.gain_margin) for lp in axis_loops(pendulous, pd))
+    top = _platform(1e-4)
+    mgr = 6.0 * top.params.gravity * 1e-4
+    pd = QuaternionPD(top, np.full(3, 2.0 * mgr), np.full(3, 0.02))
+    for i, lp in enumerate(axis_loops(top, pd)[:2]):
+        assert lp.gain_margin == pytest.approx(0.5, rel=1e-9)
+        for k, stable in ((0.49, False), (0.51, True)):
+            cl = control.feedback(k * lp.loop, 1)
+            assert bool(np.all(cl.poles().real < 0)) is stable, (i, k)
+
+
+def test_mimo_poles_are_the_axis_poles_when_coulomb_smoothing_is_left_out() -> None:
+    pl = cubesat_platform()
+    pd = QuaternionPD.from_bandwidth(pl, 0.5, 0.7)
+    mimo = np.sort_complex(closed_loop_eigenvalues(pl, pd))
+    axes = np.sort_complex(np.concatenate([lp.poles for lp in axis_loops(pl, pd)]))
+    np.testing.assert_allclose(mimo.real, axes.real, rtol=0.05)
+    np.testing.assert_allclose(np.abs(mimo), np.abs(axes), rtol=0.05)

@@ -119,3 +119,18 @@ def test_parameter_checks_name_the_problem() -> None:
         AirBearingParams(inertia=p.inertia, mass=1.0, com_offset=[0, 0, -20.0], wheels=spec)
     with pytest.raises(ParameterError, match="positive definite"):
         AirBearingParams(inertia=-p.inertia, mass=1.0, com_offset=[0, 0, 0], wheels=spec)
+
+
+def test_linearize_without_the_coulomb_slope_keeps_only_viscous_wheel_friction() -> None:
+    pl = cubesat_platform()
+    x0 = pl.initial_state()
+    a_on, _ = pl.linearize(x0)
+    a_off, _ = pl.linearize(x0, coulomb_slope=False)
+    w = pl.params.wheels
+    # the wheel rows' own damping: −(1/I_w + a_iᵀ J_s⁻¹ a_i) × slope
+    assert a_on[6, 6] < 10 * a_off[6, 6]  # much stronger damping with the smoothing slope
+    np.testing.assert_allclose(
+        np.diag(a_off[6:, 6:])[0] * w.inertias[0],
+        -w.viscous[0] * (1 + w.inertias[0] * np.linalg.inv(pl.params.reduced_inertia)[0, 0]),
+        rtol=1e-9,
+    )

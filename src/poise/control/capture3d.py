@@ -73,8 +73,10 @@ class AxisLoop:
     loop : control.TransferFunction
         ``L(s) = (K_d s + K_p) / (J_s s² − k_g)``.
     gain_margin : float
-        As ``control.margin`` gives it (``inf`` when the phase never crosses −180°; below 1
-        for a conditionally stable loop, e.g. top-heavy).
+        Closed form: the factor by which the loop gain may drop before the axis goes unstable
+        (``inf`` for a pendulous or neutral axis, whose loop is stable at every positive gain;
+        ``k_g / K_p`` < 1 for a top-heavy axis, a conditionally stable loop). The gain may
+        rise without bound.
     phase_margin_deg : float
     crossover : float
         Gain crossover in rad/s.
@@ -101,9 +103,15 @@ def axis_loops(
     out = []
     for i in range(3):
         loop = control.tf([pd.kd[i], pd.kp[i]], [js[i], 0.0, -kg[i]])
-        gm, pm, _, wcp = control.margin(loop)
+        _, pm, _, wcp = control.margin(loop)
+        # The closed loop J s² + k K_d s + k K_p − k_g is stable for a loop gain k iff
+        # k K_p > k_g: every k > 0 when k_g ≤ 0 (pendulous or neutral: margin ∞), else down to
+        # k = k_g / K_p (< 1, the downward gain margin of a conditionally stable loop).
+        # python-control's margin() is unreliable here: the open-loop poles of a pendulous
+        # axis sit on the imaginary axis.
+        gm = math.inf if kg[i] <= 0.0 else float(kg[i] / pd.kp[i])
         cl = control.feedback(loop, 1)
-        out.append(AxisLoop(loop, float(gm), float(pm), float(wcp), cl.poles(), pd.kp[i] - kg[i]))
+        out.append(AxisLoop(loop, gm, float(pm), float(wcp), cl.poles(), pd.kp[i] - kg[i]))
     return out
 
 
@@ -114,10 +122,12 @@ def closed_loop_eigenvalues(
 
     The PD acts as ``τ_b = −K_p δθ − K_d ω`` (the gyroscopic term vanishes at rest), made by
     the wheels ``τ_m = −A⁺ τ_b``; the plant is ``linearize`` at ``q`` at rest, restricted to
-    the momentum-free states ``[δθ, ω, Nᵀ Ω]``.
+    the momentum-free states ``[δθ, ω, Nᵀ Ω]``. The wheels' friction is linearised without
+    the smoothed Coulomb term's slope (``coulomb_slope=False``): at rest that slope would act
+    as a strong artificial damper between wheel and body.
     """
     n = platform.n_wheels
-    a, b = platform.linearize(platform.initial_state(q))
+    a, b = platform.linearize(platform.initial_state(q), coulomb_slope=False)
     red = _reduction(platform)
     a_z = red.P @ a @ red.E
     b_z = red.P @ b[:, :n] @ pd.alloc  # body-torque input

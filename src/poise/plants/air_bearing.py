@@ -417,6 +417,7 @@ class AirBearingPlatform:
         tau_m: ArrayLike | None = None,
         dipole: ArrayLike | None = None,
         tau_e: ArrayLike | None = None,
+        coulomb_slope: bool = True,
     ) -> tuple[Array, Array]:
         """Analytic Jacobians in the error state ``[δθ (3), ω (3), Ω (n)]``.
 
@@ -426,6 +427,11 @@ class AirBearingPlatform:
             Operating point (any attitude, rates and wheel speeds).
         tau_m, dipole, tau_e : array_like, optional
             Inputs at the operating point (zero by default).
+        coulomb_slope : bool, default True
+            Keep the slope of the smoothed Coulomb friction ``F tanh(Ω/ω_c)``. Near ``Ω = 0``
+            that slope, ``F/ω_c``, is an artefact of the smoothing (real Coulomb friction has
+            no viscous part) and damps the wheels strongly; for stability analysis of wheels
+            that run through or away from zero, pass False to keep only the viscous friction.
 
         Returns
         -------
@@ -446,6 +452,8 @@ class AirBearingPlatform:
         # (cosh overflows past |u| ≈ 710; this form goes smoothly to 0)
         ex = np.exp(-2.0 * np.abs(sp / w.coulomb_speed))
         fprime = w.viscous + w.coulomb / w.coulomb_speed * 4.0 * ex / (1.0 + ex) ** 2
+        if not coulomb_slope:
+            fprime = w.viscous.copy()
         jsi = self._js_inv
         a_mat = np.zeros((6 + n, 6 + n))
         b_mat = np.zeros((6 + n, n + 6))
