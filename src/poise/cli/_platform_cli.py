@@ -201,8 +201,8 @@ def echo_design(rep: dict[str, Any]) -> None:
     echo_result(
         f"  closed-loop poles, MIMO linearised at rest (1/s): {_poles(pd['closed_loop_poles'])}"
     )
-    echo_result("    (wheels still: the smoothed Coulomb friction's slope damps them; spinning "
-                "wheels see the per-axis poles)")  # fmt: skip
+    echo_result("    (wheel friction linearised as its viscous part: the smoothed Coulomb "
+                "term's slope at rest is an artefact)")  # fmt: skip
     for m in pd["margins"]:
         gm = m["gain_margin"]
         gms = (
