@@ -73,6 +73,9 @@ class ReferenceMekf:
         self.avg_t = -1.0  # initial averaging phase: time in it (-1: over)
         self.avg_m = np.zeros(3)
         self.avg_c = np.zeros(2)
+        # bias protections (poise.fusion._mekf_bias) and the heading χ² state (_mekf_mag)
+        self.last_a, self.a_rep_t, self.dw2, self.dyn = np.zeros(3), 0.0, 0.0, 0.0
+        self.innov_lp, self.chi_t, self.ret_t = 0.0, 0.0, math.inf
 
     def _p0(self) -> np.ndarray:
         p = self.p
@@ -80,11 +83,13 @@ class ReferenceMekf:
         return np.diag([p.tilt_init**2, p.tilt_init**2, h2] + [p.bias_init**2] * 3)
 
     @staticmethod
-    def _update(P, dx, i, innov, r, first_row):  # noqa: ANN001, ANN205
+    def _update(P, dx, i, innov, r, first_row, schmidt=False):  # noqa: ANN001, ANN205
         h = np.zeros(6)
         h[i] = 1.0
         k = P @ h / (h @ P @ h + r)
         k[:first_row] = 0.0
+        if schmidt:  # the bias is a consider state: no gain on it
+            k[3:] = 0.0
         ikh = np.eye(6) - np.outer(k, h)
         return ikh @ P @ ikh.T + r * np.outer(k, k), dx + k * innov
 
@@ -97,6 +102,11 @@ class ReferenceMekf:
         flags = F_GAP if t_period > self.max_gap else 0
         t_full = min(t_period, MAX_NOISE_PERIOD)  # the process noise's period
         gyr_ok = _possible(gyr, MAX_GYR)
+        g_rep = False
+        if gyr_ok and p.stale_max > 0.0 and self.age == 0.0:
+            g_rep = bool(np.all(np.asarray(gyr) == self.last_g))
+            if not g_rep:
+                self.dw2 = float(np.sum((np.asarray(gyr) - self.last_g) ** 2))
         if gyr_ok:
             self.last_g, self.age = np.array(gyr, dtype=float), 0.0
             rate = self.last_g
@@ -112,6 +122,8 @@ class ReferenceMekf:
                 self.q /= np.linalg.norm(self.q)
                 qa += p.gyr_rate_noise**2 * t_full * (w @ w)
                 qa += (w @ w) * max(t_full - dt, 0.0) ** 2 / 3.0  # the rotation not integrated
+                if g_rep:
+                    qa += self.dw2 * dt * dt / 3.0  # the rate change a hold hides
                 f = np.eye(6)
                 f[:3, 3:] = -_rot(self.q) * dt
                 self.P = f @ self.P @ f.T
@@ -120,6 +132,7 @@ class ReferenceMekf:
             caps += [max(p.bias_init**2, p.bias_clip**2)] * 3
             scale = np.sqrt(np.minimum(1.0, np.array(caps) / np.diag(self.P)))
             self.P = self.P * np.outer(scale, scale)
+        pb_prior = np.diag(self.P)[3:].copy()
         # accelerometer validity, rest detection
         an = float(np.linalg.norm(acc))
         acc_ok = bool(
@@ -143,6 +156,15 @@ class ReferenceMekf:
             rest = self.rest_t >= p.rest_time
         else:
             self.rest_t = 0.0
+        a_rep = False
+        if acc_ok and p.stale_max > 0.0:
+            if np.all(np.asarray(acc) == self.last_a):
+                self.a_rep_t += dt
+                a_rep = self.a_rep_t <= p.stale_max
+                if not a_rep:
+                    self.a_rep_t = 0.0
+            else:
+                self.a_rep_t, self.last_a = 0.0, np.array(acc, dtype=float)
         dx = np.zeros(6)
         averaging = reset = False
         b0, b1, b2 = self.lp_b
@@ -156,6 +178,8 @@ class ReferenceMekf:
                 self.q = np.array([w, x, y, z]) * (1.0 if w >= 0 else -1.0)
                 self.init = True
                 self.P = self._p0()
+                pb_prior = np.diag(self.P)[3:].copy()
+                self.dyn = 0.0
                 x0 = np.array([0.0, 0.0, an])
                 self.s1 = (1.0 - b0) * x0  # steady state of the transposed direct form II
                 self.s2 = (b2 - a2) * x0
@@ -164,6 +188,9 @@ class ReferenceMekf:
             else:
                 x = _rot(self.q) @ acc
                 averaging = self.avg_t >= 0.0
+                if p.acc_dyn_th < math.inf:  # low-passed motion acceleration power
+                    kd = 1.0 - math.exp(-dt / p.acc_tau)
+                    self.dyn += kd * (np.sum((x - [0.0, 0.0, p.gravity]) ** 2) - self.dyn)
                 if averaging:  # mean of the Earth-frame specific force over acc_tau s
                     self.avg_t += dt
                     self.avg_m = self.avg_m + dt / self.avg_t * (x - self.avg_m)
@@ -194,14 +221,15 @@ class ReferenceMekf:
                     reset = False
             elif not just_init and abs(np.linalg.norm(y) - p.gravity) > p.acc_reject:
                 flags |= F_ACC_REJECTED  # sustained acceleration
-            elif not just_init:
+            elif not just_init and not a_rep:
+                sch = self.dyn > p.acc_dyn_th**2
                 u = y / np.linalg.norm(y)
                 axis = np.cross(u, [0.0, 0.0, 1.0])  # = (uy, −ux, 0)
                 sa = np.linalg.norm(axis)
                 z = axis * (math.atan2(sa, u[2]) / sa)
                 r = p.acc_noise**2 / dt
-                self.P, dx = self._update(self.P, dx, 0, z[0] - dx[0], r, 0)
-                self.P, dx = self._update(self.P, dx, 1, z[1] - dx[1], r, 0)
+                self.P, dx = self._update(self.P, dx, 0, z[0] - dx[0], r, 0, sch)
+                self.P, dx = self._update(self.P, dx, 1, z[1] - dx[1], r, 0, sch)
         if self.use_mag and not reset:
             mn = float(np.linalg.norm(mag))
             if not (_possible(mag, MAX_MAG) and mn > 0.0 and self.init):
@@ -214,6 +242,10 @@ class ReferenceMekf:
                 self.P, dx = self._update(
                     self.P, dx, 3 + i, gyr[i] - self.b[i] - dx[3 + i], p.rest_noise**2 / dt, 3
                 )
+        if p.bias_step_k < math.inf:  # the bias moves at most k σ of its correction
+            red = np.maximum(pb_prior - np.diag(self.P)[3:], p.bias_rw**2 * t_full)
+            lim = p.bias_step_k * np.sqrt(red)
+            dx[3:] = np.clip(dx[3:], -lim, lim)
         if np.any(dx != 0.0):
             c = _qexp(dx[:3])
             self.q = _qmul(c, self.q)
@@ -250,22 +282,40 @@ class ReferenceMekf:
             self.dist_t += dt
             if self.cand_t >= p.mag_new_time or self.dist_t >= p.mag_max_reject:
                 self.ref, self.ref_t, disturbed = self.cur.copy(), 0.0, False
-        if disturbed:
-            return flags | F_MAG_DISTURBED, dx
-        self.dist_t = 0.0
-        self.cand, self.cand_t = self.cur.copy(), 0.0
-        self.ref_t += dt
-        self.ref = self.ref + dt / min(self.ref_t, p.mag_ref_tau) * (self.cur - self.ref)
+        if not disturbed:
+            self.dist_t = 0.0
+            self.cand, self.cand_t = self.cur.copy(), 0.0
+            self.ref_t += dt
+            self.ref = self.ref + dt / min(self.ref_t, p.mag_ref_tau) * (self.cur - self.ref)
         if hh > 1e-9 * mn:
             zh = math.atan2(m_e[0], m_e[1]) - p.declination
             zh = math.atan2(math.sin(zh), math.cos(zh))
             if not self.head_init:
-                dx[2] = zh
-                self.head_init = True
+                if not disturbed:
+                    dx[2] = zh
+                    self.head_init = True
+                    self.innov_lp = 0.0
             else:
                 r = p.mag_noise**2 / dt * (mn / hh) ** 2
                 innov = zh - dx[2]
-                self.P, dx = self._update(self.P, dx, 2, innov, r, 2)
+                if p.mag_chi2 < math.inf:  # χ² of the low-passed heading innovation
+                    k = min(dt / p.mag_innov_tau, 1.0)
+                    self.innov_lp += k * (innov - self.innov_lp)
+                    if not disturbed:
+                        s = self.P[2, 2] + r * k / (2.0 - k)
+                        if self.innov_lp**2 > p.mag_chi2 * s and self.chi_t < p.mag_max_reject:
+                            self.chi_t += dt
+                            disturbed = True
+                        else:
+                            self.chi_t = 0.0
+                if not disturbed:
+                    self.ret_t += dt
+                    if self.ret_t < p.mag_return_time:  # gradual return after a rejection
+                        r *= p.mag_return_time / self.ret_t
+                    self.P, dx = self._update(self.P, dx, 2, innov, r, 2)
+        if disturbed:
+            self.ret_t = 0.0
+            flags |= F_MAG_DISTURBED
         return flags, dx
 
     def run(self, gyr, acc, mag=None, dt=None):  # noqa: ANN001, ANN201

@@ -11,7 +11,14 @@ import math
 from numba import njit
 
 from poise.fusion import _mag_calib_kernels as MC
-from poise.fusion._mekf_layout import A_GYR_AGE, BIAS_INIT, HEADING_INIT, N_AUX, TILT_INIT
+from poise.fusion._mekf_layout import (
+    A_GYR_AGE,
+    A_MRET_T,
+    BIAS_INIT,
+    HEADING_INIT,
+    N_AUX,
+    TILT_INIT,
+)
 
 #: Longest period in s over which the process noise accumulates (1e9 s ≈ 32 years): a longer
 #: one (a gap, or a corrupt timestamp) adds the noise of this one. The variances reach their
@@ -62,6 +69,7 @@ def reset_impl(prm, use_mag, p, aux, mc):  # noqa: ANN001, ANN201
     for i in range(N_AUX):
         aux[i] = 0.0
     aux[A_GYR_AGE] = math.inf
+    aux[A_MRET_T] = math.inf
     if not math.isfinite(mc[MC.C_OFF] + mc[MC.C_OFF + 1] + mc[MC.C_OFF + 2]):
         for i in range(mc.shape[0]):
             mc[i] = 0.0

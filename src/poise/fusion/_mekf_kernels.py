@@ -20,6 +20,7 @@ from numba import njit
 
 from poise.fusion import _mag_calib_kernels as MC
 from poise.fusion._ahrs_common import bounded3, held_quat, tilt_quat, unit_quat_ok
+from poise.fusion._mekf_bias import acc_repeated, bound_bias_step
 from poise.fusion._mekf_guard import (  # initial_covariance_impl: also used by mekf.py
     ATT_VAR_MAX,
     MAX_NOISE_PERIOD,
@@ -29,6 +30,7 @@ from poise.fusion._mekf_guard import (  # initial_covariance_impl: also used by 
 )
 from poise.fusion._mekf_init import average_add, average_start, average_tilt
 from poise.fusion._mekf_layout import *  # the layout, re-exported (pyproject: F403/F405)
+from poise.fusion._mekf_mag import mag_step
 from poise.fusion._mekf_math import (  # noqa: F401 - re-exported helpers
     _atan2,
     _m_row,
@@ -39,6 +41,7 @@ from poise.fusion._mekf_math import (  # noqa: F401 - re-exported helpers
     _rotate_aux,
     _rotq,
     _scalar_update,
+    _scalar_update_schmidt,
     butter2_coefficients,
 )
 from poise.fusion.base import MAX_GYR_RATE, MAX_MAG_FIELD, MAX_SPECIFIC_FORCE
@@ -134,12 +137,6 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
     want_pdiag = out_pdiag.shape[0] == n
     want_moff = out_moff.shape[0] == n
     want_poff = out_poff.shape[0] == n
-    calibrate = prm[MAG_CALIBRATION] != 0.0
-    cal_win = prm[MAG_CAL_WINDOW]
-    cal_fast_win = prm[MAG_CAL_FAST_WINDOW]
-    cal_th = prm[MAG_CAL_FIT_TH]
-    cal_spread = prm[MAG_CAL_MIN_SPREAD]
-    cal_gain = prm[MAG_CAL_MIN_GAIN]
     store = st_q_prior.shape[0] == n
     vary = dts.shape[0] > 1
     mwin = np.empty(MC.NW)
@@ -157,10 +154,12 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
     g0 = prm[GRAVITY]
     acc_min = prm[ACC_MIN_NORM]
     acc_range = prm[ACC_RANGE]
-    ref_tau = prm[MAG_REF_TAU]
     rg2 = prm[REST_GYR_TH] ** 2
     ra2 = prm[REST_ACC_TH] ** 2
-    new_gyr2 = prm[MAG_NEW_MIN_GYR] ** 2
+    bias_k2 = prm[BIAS_STEP_K] ** 2  # bias protections (_mekf_bias)
+    dyn_on = prm[ACC_DYN_TH] < math.inf
+    dyn_th2 = prm[ACC_DYN_TH] ** 2
+    stale_max = prm[STALE_MAX]
     vgx, vgy, vgz = aux[A_LAST_G], aux[A_LAST_G + 1], aux[A_LAST_G + 2]  # last valid gyro
     age = aux[A_GYR_AGE]
 
@@ -168,7 +167,7 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
     dt = dts[0]
     dt_c = -1.0
     q_att = kr2 = q_bias = gap_var = h = 0.0
-    r_acc = r_mag0 = r_rest = k_rest = k_cur = 0.0
+    r_acc = r_mag0 = r_rest = k_rest = k_cur = k_dyn = k_inn = 0.0
     # the Earth-frame low-pass keeps the nominal period's coefficients: its direct-form states
     # belong to one set of coefficients (changed per sample they would inject transients)
     lb0, lb1, la1, la2 = butter2_coefficients(prm[ACC_TAU], dt_nom)
@@ -193,13 +192,20 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
             r_rest = prm[REST_NOISE] ** 2 / h
             k_rest = 1.0 - math.exp(-h / prm[REST_TAU])
             k_cur = 1.0 - math.exp(-h / prm[MAG_CUR_TAU])
+            k_dyn = 1.0 - math.exp(-h / prm[ACC_TAU])
+            k_inn = min(h / prm[MAG_INNOV_TAU], 1.0)
         flags = 0
         if dt > max_gap:
             flags |= F_GAP
         gx, gy, gz = gyr[k, 0], gyr[k, 1], gyr[k, 2]
         ax, ay, az = acc[k, 0], acc[k, 1], acc[k, 2]
         gyr_ok = bounded3(gx, gy, gz, MAX_GYR_RATE)  # False for NaN/Inf too
+        g_rep = False  # a repeated gyro sample (stale_max > 0)
         if gyr_ok:
+            if stale_max > 0.0 and age == 0.0:
+                g_rep = gx == vgx and gy == vgy and gz == vgz
+                if not g_rep:
+                    aux[A_DW2] = (gx - vgx) ** 2 + (gy - vgy) ** 2 + (gz - vgz) ** 2
             vgx, vgy, vgz = gx, gy, gz
             age = 0.0
             use = True
@@ -223,6 +229,8 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                 qa += kr2 * w2
                 if gap_var > 0.0:
                     qa += gap_var * w2
+                if g_rep:  # the rate change the hold hides (_mekf_bias)
+                    qa += aux[A_DW2] * h * h / 3.0
                 r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(qt)
                 # A = R h;  M = P_θb − A P_bb (new P_θb);  P_θθ ← P_θθ − A P_bθ − M Aᵀ
                 # (A and M as tuples: registers, not reloaded after each store into P)
@@ -250,6 +258,7 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                 pf[21 + 7 * i] += q_bias
             for i in range(6):
                 cap_variance(pf, i, att_cap if i < 3 else bias_cap)
+        pb3, pb4, pb5 = pf[21], pf[28], pf[35]  # prior bias variances (the bias-step bound)
         if hk == 0.0:  # not propagated: R(q) still to compute (else done above)
             r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(qt)
         if store:
@@ -300,6 +309,7 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
             aux[A_REST_T] = 0.0
 
         # ---- accelerometer: tilt from the Earth-frame low-passed specific force -----------
+        a_rep = acc_ok and stale_max > 0.0 and acc_repeated(aux, ax, ay, az, h, stale_max)
         if acc_ok:
             if not initialised:
                 # the accelerometer's tilt with zero Z-Y-X yaw (as the other poise filters)
@@ -307,6 +317,8 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                 r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(qt)
                 aux[A_INIT] = 1.0
                 initial_covariance_impl(prm, use_mag, p)
+                pb3, pb4, pb5 = pf[21], pf[28], pf[35]
+                aux[A_DYN] = 0.0
                 s1 = (0.0, 0.0, (1.0 - lb0) * an)
                 s2 = (0.0, 0.0, (lb0 - la2) * an)
                 # averaging phase (_mekf_init): the first sample's tilt is only a start
@@ -316,6 +328,9 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                 ey_ = r10 * ax + r11 * ay + r12 * az
                 ez_ = r20 * ax + r21 * ay + r22 * az
                 averaging = aux[A_IT] >= 0.0
+                if dyn_on:  # motion acceleration power, low-passed (_mekf_bias)
+                    d2 = ex_ * ex_ + ey_ * ey_ + (ez_ - g0) * (ez_ - g0)
+                    aux[A_DYN] += k_dyn * (d2 - aux[A_DYN])
                 if averaging:
                     tilt_reset = average_add(aux, ex_, ey_, ez_, h, prm[ACC_TAU])
                 if flags & F_GAP:
@@ -340,7 +355,7 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
                         s2 = (aux[A_S2], aux[A_S2 + 1], aux[A_S2 + 2])
                 elif abs(ln - g0) > acc_reject:  # sustained acceleration the low-pass kept
                     flags |= F_ACC_REJECTED
-                elif ln > 0.0:
+                elif ln > 0.0 and not a_rep:  # (a repeated sample is no new measurement)
                     ux, uy, uz = lx / ln, ly / ln, lz / ln
                     # rotation vector taking u onto e_z: axis u × e_z = (uy, −ux, 0)
                     s = math.sqrt(ux * ux + uy * uy)
@@ -351,105 +366,28 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
 
                     zx = f * uy
                     zy = -f * ux
-                    dx = _scalar_update(pf, dx, 0, zx, r_acc, 0)
-                    dx = _scalar_update(pf, dx, 1, zy - dx[1], r_acc, 0)
+                    if dyn_on and aux[A_DYN] > dyn_th2:  # high dynamics: leave the bias alone
+                        dx = _scalar_update_schmidt(pf, dx, 0, zx, r_acc)
+                        dx = _scalar_update_schmidt(pf, dx, 1, zy - dx[1], r_acc)
+                    else:
+                        dx = _scalar_update(pf, dx, 0, zx, r_acc, 0)
+                        dx = _scalar_update(pf, dx, 1, zy - dx[1], r_acc, 0)
 
-        # ---- magnetometer: disturbance detection and heading-only update ------------------
+        # ---- magnetometer: disturbance detection and heading-only update (_mekf_mag) -----
         # (not on a tilt reset's sample: its field would be seen through the old tilt)
         if use_mag and not tilt_reset:
             mx, my, mz = mag[k, 0], mag[k, 1], mag[k, 2]
-            mn = math.sqrt(mx * mx + my * my + mz * mz)
-            mag_ok = bounded3(mx, my, mz, MAX_MAG_FIELD) and mn > 0.0 and aux[A_INIT] != 0.0
+            mag_ok = bounded3(mx, my, mz, MAX_MAG_FIELD) and aux[A_INIT] != 0.0
+            if mag_ok:
+                mag_ok = mx * mx + my * my + mz * mz > 0.0
             if not mag_ok:
                 flags |= F_INVALID_MAG
             else:
-                wb2 = (gx - bt[0]) ** 2 + (gy - bt[1]) ** 2 + (gz - bt[2]) ** 2
-                if calibrate and gyr_ok and wb2 > new_gyr2:
-                    # hard iron: sphere fit of the raw samples taken while turning (a still
-                    # sensor adds a point any sphere passes through), the offset removed
-                    MC.calib_step(
-                        mc, mx, my, mz, h, cal_win, cal_fast_win, cal_th, cal_spread,
-                        cal_gain, aux[A_MREF_N] if aux[A_MAG_INIT] != 0.0 else 0.0,
-                        prm[MAG_NORM_TH], mwin,
-                    )  # fmt: skip
-                    if mc[MC.C_CHANGED] != 0.0:
-                        # the field seen through the new offset: learn its statistics anew
-                        mc[MC.C_CHANGED] = 0.0
-                        aux[A_MAG_INIT] = 0.0
-                mx -= mc[MC.C_OFF]
-                my -= mc[MC.C_OFF + 1]
-                mz -= mc[MC.C_OFF + 2]
-                mn = math.sqrt(mx * mx + my * my + mz * mz)
-                ex_ = r00 * mx + r01 * my + r02 * mz
-                ey_ = r10 * mx + r11 * my + r12 * mz
-                ez_ = r20 * mx + r21 * my + r22 * mz
-                hh = math.sqrt(ex_ * ex_ + ey_ * ey_)
-                dip = _atan2(-ez_, hh)
-                if aux[A_MAG_INIT] == 0.0:
-                    aux[A_MCUR_N] = mn
-                    aux[A_MCUR_D] = dip
-                    aux[A_MREF_N] = mn
-                    aux[A_MREF_D] = dip
-                    aux[A_MCAND_N] = mn
-                    aux[A_MCAND_D] = dip
-                    aux[A_MCAND_T] = 0.0
-                    aux[A_MREF_T] = 0.0
-                    aux[A_MAG_INIT] = 1.0
-                aux[A_MCUR_N] += k_cur * (mn - aux[A_MCUR_N])
-                aux[A_MCUR_D] += k_cur * (dip - aux[A_MCUR_D])
-                cn = aux[A_MCUR_N]
-                cd = aux[A_MCUR_D]
-                disturbed = (
-                    abs(cn - aux[A_MREF_N]) > prm[MAG_NORM_TH] * aux[A_MREF_N]
-                    or abs(cd - aux[A_MREF_D]) > prm[MAG_DIP_TH]
-                )
-                if disturbed:
-                    # a new homogeneous field: stable norm and dip while the sensor turns
-                    if (
-                        abs(cn - aux[A_MCAND_N]) > prm[MAG_NORM_TH] * aux[A_MCAND_N]
-                        or abs(cd - aux[A_MCAND_D]) > prm[MAG_DIP_TH]
-                    ):
-                        aux[A_MCAND_N] = cn
-                        aux[A_MCAND_D] = cd
-                        aux[A_MCAND_T] = 0.0
-                    else:
-                        aux[A_MCAND_N] += k_cur * (cn - aux[A_MCAND_N])
-                        aux[A_MCAND_D] += k_cur * (cd - aux[A_MCAND_D])
-                        if gyr_ok and gx * gx + gy * gy + gz * gz > new_gyr2:
-                            aux[A_MCAND_T] += h
-                    aux[A_MDIST_T] += h
-                    if aux[A_MCAND_T] >= prm[MAG_NEW_TIME] or aux[A_MDIST_T] >= prm[MAG_MAX_REJECT]:
-                        # the disturbance has become the field: adopt it as the reference
-                        aux[A_MREF_N] = cn
-                        aux[A_MREF_D] = cd
-                        aux[A_MREF_T] = 0.0
-                        disturbed = False
-                if disturbed:
-                    flags |= F_MAG_DISTURBED
-                else:
-                    aux[A_MDIST_T] = 0.0
-                    aux[A_MCAND_N] = cn
-                    aux[A_MCAND_D] = cd
-                    aux[A_MCAND_T] = 0.0
-                    # reference: running mean at first, then an exponential one (ref_tau)
-                    aux[A_MREF_T] += h
-                    k_ref = h / min(aux[A_MREF_T], ref_tau)
-                    aux[A_MREF_N] += k_ref * (cn - aux[A_MREF_N])
-                    aux[A_MREF_D] += k_ref * (cd - aux[A_MREF_D])
-                    if hh > 1e-9 * mn:
-                        # rotation about Earth up taking the field's heading to the declination
-                        zh = _atan2(ex_, ey_) - prm[DECLINATION]
-                        if zh > math.pi:
-                            zh -= 2.0 * math.pi
-                        elif zh < -math.pi:
-                            zh += 2.0 * math.pi
-                        if aux[A_HEAD_INIT] == 0.0:
-                            dx = (dx[0], dx[1], zh, dx[3], dx[4], dx[5])
-                            aux[A_HEAD_INIT] = 1.0
-                        else:
-                            rat = mn / hh
-                            r = r_mag0 * rat * rat
-                            dx = _scalar_update(pf, dx, 2, zh - dx[2], r, 2)
+                rm = (r00, r01, r02, r10, r11, r12, r20, r21, r22)
+                dx, flags = mag_step(
+                    mx, my, mz, rm, gx, gy, gz, gyr_ok, bt, h, k_cur, k_inn, r_mag0, prm,
+                    pf, dx, aux, mc, mwin, flags,
+                )  # fmt: skip
 
         # ---- rest: zero-rate pseudo-measurement on the bias -------------------------------
         if rest:
@@ -459,6 +397,12 @@ def mekf_batch_impl(  # noqa: ANN201, PLR0912, PLR0913, PLR0915
             dx = _scalar_update(pf, dx, 5, gz - bt[2] - dx[5], r_rest, 3)
 
         d0, d1, d2, d3, d4, d5 = dx
+        if bias_k2 < math.inf and (d3 != 0.0 or d4 != 0.0 or d5 != 0.0):
+            # the bias moves at most k σ of its own correction per sample (_mekf_bias)
+            d3 = bound_bias_step(d3, pb3, pf[21], q_bias, bias_k2)
+            d4 = bound_bias_step(d4, pb4, pf[28], q_bias, bias_k2)
+            d5 = bound_bias_step(d5, pb5, pf[35], q_bias, bias_k2)
+            dx = (d0, d1, d2, d3, d4, d5)
         if d0 != 0.0 or d1 != 0.0 or d2 != 0.0 or d3 != 0.0 or d4 != 0.0 or d5 != 0.0:
             qt, bt, s1, s2 = _inject(qt, bt, dx, clip, s1, s2, aux)
             dx = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)

@@ -40,7 +40,13 @@ MAG_CAL_FIT_TH = 30
 MAG_CAL_MIN_SPREAD = 31
 MAG_CAL_MIN_GAIN = 32
 ACC_INIT_AVERAGE = 33
-N_PRM = 34
+BIAS_STEP_K = 34
+ACC_DYN_TH = 35
+STALE_MAX = 36
+MAG_CHI2 = 37
+MAG_INNOV_TAU = 38
+MAG_RETURN_TIME = 39
+N_PRM = 40
 
 # -- auxiliary state (index into aux) --------------------------------------------------------
 A_INIT = 0  # 1 once the tilt is initialised from an accelerometer sample
@@ -66,7 +72,14 @@ A_GYR_AGE = 29  # time since that sample, s (inf before the first)
 A_IM = 30  # 30..32 mean Earth-frame specific force of the averaging phase, m/s² (kept after)
 A_IT = 33  # time spent in that phase, s (-1: over, or not started)
 A_IC = 34  # 34..35 tilt corrections applied in that phase (sum of rotation vectors), rad
-N_AUX = 36
+A_DYN = 36  # low-passed ‖R a − g e_z‖² (motion acceleration power, acc_tau), m²/s⁴
+A_LAST_A = 37  # 37..39 previous raw accelerometer sample, m/s² (repeated-sample detection)
+A_ASTALE_T = 40  # time the accelerometer sample has repeated unchanged, s
+A_DW2 = 41  # |Δω|² between the last two distinct gyro samples, rad²/s²
+A_MINNOV = 42  # low-passed heading innovation (mag_innov_tau), rad
+A_MCHI_T = 43  # time the heading has been rejected by the χ² test without a break, s
+A_MRET_T = 44  # time since the magnetometer was last rejected, s (inf: never)
+N_AUX = 45
 
 # -- flag bits (out_flags) -------------------------------------------------------------------
 F_INVALID_GYR = 1

@@ -171,3 +171,29 @@ def _atan2(y, x):  # noqa: ANN001, ANN201
     if x < 0.0:
         a = math.pi - a
     return math.copysign(a, y)
+
+
+@njit(cache=True, inline="always")
+def _scalar_update_schmidt(p, dx, i, innov, r):  # noqa: ANN001, ANN201
+    """As :func:`_scalar_update` with ``first_row = 0`` but with the bias rows of the gain
+    zeroed (a Schmidt, "consider", update of the bias): the attitude ``δx[:3]`` and every entry
+    of ``p`` with a row or column < 3 are updated, the bias ``δx[3:]`` and the bias block
+    ``P_bb`` not. The Joseph form for that gain reduces exactly to
+    ``P'_jm = P_jm − p_j p_m / (P_ii + r)`` for ``j < 3`` or ``m < 3`` (and the mirror).
+    """
+    pc = (p[i], p[6 + i], p[12 + i], p[18 + i], p[24 + i], p[30 + i])
+    g = 1.0 / (pc[i] + r)
+    for j in range(3):
+        pj = pc[j] * g
+        for m in range(j, 6):
+            v = p[6 * j + m] - pj * pc[m]
+            p[6 * j + m] = v
+            p[6 * m + j] = v
+    return (
+        dx[0] + pc[0] * g * innov,
+        dx[1] + pc[1] * g * innov,
+        dx[2] + pc[2] * g * innov,
+        dx[3],
+        dx[4],
+        dx[5],
+    )

@@ -128,6 +128,65 @@ class MekfParams:
         disturbance rejection: indoor inhomogeneity fits offsets of a few % on a calibrated
         sensor (0.03 adopts a 2 µT offset on BROAD's tapping trial and costs 0.3° there; no
         shared trial without a magnet adopts one at 0.05).
+    bias_step_k : float
+        Bound on how fast the bias estimate may move, in standard deviations (default inf:
+        off; 5 is the value to use, see below). Per sample and axis the bias correction is
+        clipped to
+        :math:`k \max(\sigma_b\sqrt{\Delta t},\ \sqrt{P^-_{b,ii} - P^+_{b,ii}})`: the
+        standard deviation of the Kalman correction under the filter's own model (its variance
+        is the covariance reduction :math:`K S K^T`), which in steady state is the bias random
+        walk's step :math:`\sigma_b\sqrt{\Delta t}`. A correction beyond it is an innovation
+        larger than k σ: motion the model does not have (centripetal acceleration, stale
+        samples), not the bias. k = 5 from the Gaussian tail: a model-consistent correction
+        exceeds it with probability 5.7e-7 per sample and axis, about once an hour on three
+        axes at 285 Hz. Off by default because it has not won anything: at k = 5 it never
+        binds on the shared BROAD trials (LOTO held-out identical, 2.339° 9-D) nor on the
+        synthetic suite (5 seeds, every category identical).
+    acc_dyn_th : float
+        Motion-acceleration level in m/s² above which the accelerometer update leaves the bias
+        alone (default inf: off). The level is the rms of :math:`\|R(\hat q)\,a - g e_z\|`
+        (the non-gravitational specific force: centripetal and tangential acceleration on a
+        swing, hand motion) low-passed over ``acc_tau``; above the threshold the tilt update is
+        a Schmidt update — the attitude and its cross-covariance are corrected, the bias and
+        its covariance not. On a pendulum started mid-swing without the initial averaging the
+        gate at 2 m/s² keeps the bias within 0.7–0.9 °/s of the truth where it drifts
+        1.4–1.9 °/s off (4 of 6 seeds; one gets worse, 2.55 → 2.78). Off by default: LOTO on
+        BROAD over {inf, 1, 2} gives 2.336° held-out against 2.339° (9-D ``mekf``) but 2.401°
+        against 2.398° for ``mekf-smooth``, and the synthetic suite's geometric mean of the
+        ratio to VQF goes 0.761 → 0.762 (tapping 1.011 → 1.015°).
+    stale_max : float
+        Repeated samples (a logger that holds a sample for several periods): an accelerometer
+        sample bit-identical to the previous one is not a new measurement and gets no tilt
+        update, for at most ``stale_max`` s (then a constant reading counts as a measurement
+        again); a repeated gyro sample is integrated (the held rate is the best estimate) with
+        the attitude process noise raised by :math:`|\Delta\omega|^2\,\Delta t^2 / 3` per
+        axis, Δω the change between the last two distinct gyro samples. Default 0: off; 0.1 s
+        (2.5× the 40 ms hold of the loggers seen) is the value to use. It lowers the synthetic
+        ``pendulum_stale`` category from 1.465° to 1.431° (5 seeds; every other category
+        identical), but it never fires on the shared BROAD trials (no repeated samples: LOTO
+        identical), so it has not won held-out and stays off by the project's rule.
+    mag_chi2 : float
+        χ² test of the heading innovation (default inf: off). The innovation
+        :math:`\nu = z_h - \delta\theta_z`, low-passed over ``mag_innov_tau`` (k = h/τ), is
+        compared with its predicted variance :math:`S = P_{\theta_z} + r\,k/(2 - k)`
+        (the low-passed white measurement noise plus the heading uncertainty); the heading
+        update is skipped (flag ``mag_disturbed``) while :math:`\bar\nu^2 / S` exceeds this
+        threshold, for at most ``mag_max_reject`` s. 10.83 is the 0.999 quantile of χ² with
+        one degree of freedom. Off by default: with the model's heading noise (``mag_noise``,
+        a density that includes the field's correlated inhomogeneity) the predicted σ of the
+        low-passed innovation is 10–13°, so at 10.83 the test fires only on heading errors
+        above ≈ 35–45° that the norm and dip tests have not caught; on the synthetic suite
+        (5 seeds) nothing changes, and LOTO on BROAD gives 2.340° held-out against 2.339°.
+    mag_innov_tau : float
+        Time constant in s of that low-pass (default 1).
+    mag_return_time : float
+        Gradual return to the magnetometer after a rejection (norm, dip or χ²): for this long
+        (s) the heading measurement variance is scaled by ``mag_return_time / t``, t the time
+        since the rejection ended (default 0: off). LOTO on BROAD over {0, 1, 3} s: 2.341°
+        held-out against 2.339° (9-D ``mekf``), 2.396° against 2.398° (``mekf-smooth``); the
+        synthetic suite: 3 s lowers the geometric mean of the ratio to VQF from 0.761 to 0.759
+        (room_magnet 1.513 → 1.498°, attached_magnet 2.068 → 2.038°), 1 s raises it to 0.762.
+        Not a win on both, so off.
     """
 
     gyr_noise: float = 0.001
@@ -164,6 +223,12 @@ class MekfParams:
     mag_cal_min_spread: float = 0.1
     mag_cal_min_gain: float = 0.05
     acc_init_average: bool = True
+    bias_step_k: float = math.inf
+    acc_dyn_th: float = math.inf
+    stale_max: float = 0.0
+    mag_chi2: float = math.inf
+    mag_innov_tau: float = 1.0
+    mag_return_time: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -183,7 +248,7 @@ class MekfParams:
             elif f.name in ("mag_calibration", "acc_init_average"):
                 if not isinstance(v, bool) and v not in (0, 1):
                     raise ValueError(f"MekfParams.{f.name} must be a bool; got {v!r}")
-            elif f.name in ("gyr_rate_noise",):
+            elif f.name in ("gyr_rate_noise", "stale_max", "mag_return_time"):
                 if v < 0:
                     raise ValueError(f"MekfParams.{f.name} must be ≥ 0; got {v!r}")
             elif not v > 0:

@@ -148,9 +148,10 @@ class MekfState:
         Gyro bias estimate in rad/s, body frame.
     P : ndarray, shape (6, 6)
         Error covariance of ``[δθ_E (rad), δb (rad/s)]``.
-    aux : ndarray, shape (36,)
-        Low-pass, detector and initialisation state, and the last valid gyro sample with its
-        age (layout in :mod:`poise.fusion._mekf_kernels`).
+    aux : ndarray, shape (45,)
+        Low-pass, detector and initialisation state, the last valid gyro sample with its
+        age, the repeated-sample and dynamics detectors and the heading-innovation χ² state
+        (layout in :mod:`poise.fusion._mekf_layout`).
     mag_cal : ndarray, shape (1826,)
         Online hard-iron calibration: the offset in use (first three entries, in the
         magnetometer's units, body frame) and the sphere-fit windows (layout in
@@ -183,6 +184,7 @@ def _initial_mag_cal() -> Array:
 def _initial_aux() -> Array:
     aux = np.zeros(K.N_AUX)
     aux[K.A_GYR_AGE] = math.inf  # no valid gyro sample yet
+    aux[K.A_MRET_T] = math.inf  # no magnetometer rejection yet
     return aux
 
 
