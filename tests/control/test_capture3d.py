@@ -14,6 +14,7 @@ from poise.control.capture3d import (
     capture_table,
     closed_loop_eigenvalues,
     gravity_stiffness,
+    sphere_directions,
 )
 from poise.plants import (
     AirBearingParams,
@@ -22,6 +23,7 @@ from poise.plants import (
     WheelSpec,
     cubesat_platform,
 )
+from poise.plants.base import ParameterError
 
 
 def _platform(rz: float) -> AirBearingPlatform:
@@ -108,3 +110,29 @@ def test_mimo_poles_are_the_axis_poles_when_coulomb_smoothing_is_left_out() -> N
     axes = np.sort_complex(np.concatenate([lp.poles for lp in axis_loops(pl, pd)]))
     np.testing.assert_allclose(mimo.real, axes.real, rtol=0.05)
     np.testing.assert_allclose(np.abs(mimo), np.abs(axes), rtol=0.05)
+
+
+def test_off_axis_rate_capture_follows_the_momentum_envelope_along_its_direction() -> None:
+    pl = _platform(0.0)
+    pd = QuaternionPD.from_bandwidth(pl, 0.5, 1.0)
+    d = np.array([[1.0, 1.0, 1.0], [1.0, -2.0, 0.5]])
+    rows = capture_table(pl, pd, kind="rate", t_end=40.0, dt=0.1, resolution=0.05, directions=d)
+    for r, di in zip(rows, d, strict=True):
+        e = di / np.linalg.norm(di)
+        np.testing.assert_allclose(r.direction, e, atol=1e-15)
+        assert r.axis == -1 and math.isnan(r.sign)
+        je = pl.params.inertia @ e
+        # orthogonal wheels: the momentum envelope along u is h_max / max|u_i| (closed form)
+        u = je / np.linalg.norm(je)
+        assert r.bound == pytest.approx(628.0 * 2e-5 / np.max(np.abs(u)) / np.linalg.norm(je))
+        assert 0.6 * r.bound <= r.captured <= 1.05 * r.bound
+
+
+def test_sphere_directions_are_unit_and_spread() -> None:
+    d = sphere_directions(50)
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0, rtol=1e-12)
+    assert np.linalg.norm(d.mean(axis=0)) < 0.05
+    cos = d @ d.T - 2 * np.eye(50)
+    assert np.max(cos) < math.cos(math.radians(15))  # no two closer than 15°
+    with pytest.raises(ParameterError):
+        sphere_directions(0)

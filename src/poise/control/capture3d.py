@@ -40,6 +40,7 @@ __all__ = [
     "closed_loop_eigenvalues",
     "CaptureRow",
     "capture_table",
+    "sphere_directions",
 ]
 
 Array = NDArray[np.float64]
@@ -139,13 +140,55 @@ def closed_loop_eigenvalues(
 
 @dataclass(frozen=True)
 class CaptureRow:
-    """Largest captured initial ``kind`` (rate rad/s or angle rad) about ``axis`` × ``sign``."""
+    """Largest captured initial ``kind`` (rate rad/s or angle rad) along one direction.
 
-    axis: int
-    sign: float
+    Attributes
+    ----------
+    direction : tuple of float
+        Unit direction in the body frame of the initial rate or of the initial rotation's axis.
+    kind : str
+        ``"rate"`` or ``"angle"``.
+    captured : float
+        Largest magnitude captured (rad/s or rad).
+    bound : float
+        For rates, the wheels' momentum bound ``h_max(Jê) / |Jê|`` along the direction (rad/s);
+        NaN for angles.
+    """
+
+    direction: tuple[float, float, float]
     kind: str
     captured: float
     bound: float
+
+    @property
+    def axis(self) -> int:
+        """The body axis (0, 1, 2) when the direction is one, else −1."""
+        d = np.abs(np.asarray(self.direction))
+        i = int(np.argmax(d))
+        return i if d[i] > 1.0 - 1e-12 else -1
+
+    @property
+    def sign(self) -> float:
+        """The sign of the direction along its body axis (NaN off the axes)."""
+        i = self.axis
+        return math.nan if i < 0 else math.copysign(1.0, self.direction[i])
+
+
+def sphere_directions(n: int) -> Array:
+    """``n`` nearly evenly spread unit directions (a Fibonacci lattice), shape (n, 3).
+
+    Parameters
+    ----------
+    n : int
+        Number of directions (≥ 1).
+    """
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ParameterError(f"n must be an integer >= 1; got {n!r}")
+    k = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * k / n
+    phi = math.pi * (3.0 - math.sqrt(5.0)) * k
+    r = np.sqrt(1.0 - z * z)
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
 
 
 def _recovers(
@@ -175,11 +218,14 @@ def capture_table(
     angle_tol: float = math.radians(0.5),
     rate_tol: float = 1e-3,
     resolution: float = 0.02,
+    directions: ArrayLike | None = None,
 ) -> list[CaptureRow]:
-    """Largest captured initial rate or attitude error per body axis and sign (bisection).
+    """Largest captured initial rate or attitude error along each direction (bisection).
 
     Parameters
     ----------
+    platform : AirBearingPlatform
+    controller : QuaternionPD
     kind : {"rate", "angle"}
         Initial body rate (rad/s) at the identity, or initial rotation (rad) at rest.
     search_max : float, optional
@@ -190,37 +236,55 @@ def capture_table(
         Success at ``t_end``: error below ``angle_tol`` rad and ``|ω|`` below ``rate_tol``.
     resolution : float
         Bisection stops at this fraction of ``search_max``.
+    directions : array_like, shape (k, 3), optional
+        Body-frame directions to search along (normalised here); default the six body axis
+        directions ±x, ±y, ±z. :func:`sphere_directions` spreads ``k`` of them over the sphere
+        for the off-axis region.
+
+    Returns
+    -------
+    list of CaptureRow
+        One per direction, in order.
     """
     if kind not in ("rate", "angle"):
         raise ParameterError(f"kind must be 'rate' or 'angle'; got {kind!r}")
+    if directions is None:
+        dirs = np.array([s * e for e in np.eye(3) for s in (1.0, -1.0)])
+    else:
+        dirs = np.asarray(directions, dtype=np.float64)
+        if dirs.ndim != 2 or dirs.shape[1] != 3 or dirs.shape[0] < 1:
+            raise ParameterError(f"directions must have shape (k, 3); got {dirs.shape}")
+        norms = np.linalg.norm(dirs, axis=1)
+        if not np.all(np.isfinite(dirs)) or np.any(norms == 0.0):
+            raise ParameterError("directions must be finite and non-zero")
+        dirs = dirs / norms[:, None]
     p = platform.params
     rows = []
-    for i in range(3):
-        e = np.eye(3)[i]
+    for e in dirs:
         je = p.inertia @ e
         bound = p.wheels.momentum_envelope(je) / float(np.linalg.norm(je))
         hi_max = (
             search_max if search_max is not None else (2 * bound if kind == "rate" else math.pi)
         )
-        for sign in (1.0, -1.0):
 
-            def trial(mag: float, e: Array = e, sign: float = sign) -> bool:
-                if kind == "rate":
-                    x0 = platform.initial_state(rate=sign * mag * e)
-                else:
-                    h = 0.5 * sign * mag
-                    x0 = platform.initial_state(q=np.concatenate([[math.cos(h)], math.sin(h) * e]))
-                return _recovers(platform, controller, x0, t_end, dt, angle_tol, rate_tol)
-
-            lo, hi = 0.0, hi_max
-            if trial(hi):
-                lo = hi
+        def trial(mag: float, e: Array = e) -> bool:
+            if kind == "rate":
+                x0 = platform.initial_state(rate=mag * e)
             else:
-                while hi - lo > resolution * hi_max:
-                    mid = 0.5 * (lo + hi)
-                    if trial(mid):
-                        lo = mid
-                    else:
-                        hi = mid
-            rows.append(CaptureRow(i, sign, kind, lo, bound if kind == "rate" else math.nan))
+                h = 0.5 * mag
+                x0 = platform.initial_state(q=np.concatenate([[math.cos(h)], math.sin(h) * e]))
+            return _recovers(platform, controller, x0, t_end, dt, angle_tol, rate_tol)
+
+        lo, hi = 0.0, hi_max
+        if trial(hi):
+            lo = hi
+        else:
+            while hi - lo > resolution * hi_max:
+                mid = 0.5 * (lo + hi)
+                if trial(mid):
+                    lo = mid
+                else:
+                    hi = mid
+        direction = (float(e[0]), float(e[1]), float(e[2]))
+        rows.append(CaptureRow(direction, kind, lo, bound if kind == "rate" else math.nan))
     return rows
