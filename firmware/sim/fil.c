@@ -151,13 +151,14 @@ int fil_run(fil_t *f, uint64_t cycles, int stop_on_watch)
             avr_raise_irq(f->uart_in, f->in[f->in_pos++]);
         uint32_t pc = avr->pc;
         avr_cycle_count_t c0 = avr->cycle;
+        int asleep = avr->state == cpu_Sleeping;
         int st = avr_run(avr);
         if (st == cpu_Done || st == cpu_Crashed) {
             ret = -1;
             break;
         }
         periph_twi_timing(&f->per);
-        for (int i = 0; i < N_PROF; i++)
+        for (int i = 0; !asleep && i < N_PROF; i++) /* time asleep is nobody's */
             if (f->prof_hi[i] && pc >= f->prof_lo[i] && pc < f->prof_hi[i]) {
                 f->prof_cycles[i] += avr->cycle - c0;
                 if (pc == f->prof_lo[i])

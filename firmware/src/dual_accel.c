@@ -13,3 +13,11 @@ uint8_t dual_accel_tilt(float a1x, float a1z, float a2x, float a2z, float mu,
     *tilt = atan2f(-gx, gz);
     return 1;
 }
+
+uint8_t dual_accel_tilt_of(float gx, float gz, float *tilt)
+{
+    if (gx == 0.0f && gz == 0.0f)
+        return 0;
+    *tilt = atan2f(-gx, gz);
+    return 1;
+}

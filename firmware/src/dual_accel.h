@@ -23,4 +23,8 @@
 uint8_t dual_accel_tilt(float a1x, float a1z, float a2x, float a2z, float mu,
                         float inv_one_minus_mu, float *tilt);
 
+/* The last part of dual_accel_tilt: the tilt of a gravity estimate (gx, gz) already formed
+ * (the standalone driver folds (5.5) into its calibration, mpu6050.h). */
+uint8_t dual_accel_tilt_of(float gx, float gz, float *tilt);
+
 #endif

@@ -106,7 +106,7 @@ static void disarm(void)
 {
     armed = 0;
     u_out = 0.0f;
-    motor_set(0.0f, POISE_LQR_U_MAX);
+    motor_set(0.0f);
 }
 
 /*
@@ -246,7 +246,7 @@ static void finish_cycle(void)
         flags |= FLAG_FELL;
     }
     u_out = armed ? u_cmd : 0.0f;
-    motor_set(u_out, POISE_LQR_U_MAX);
+    motor_set(u_out);
 }
 
 static void handle_sensor(const uint8_t *b)
@@ -364,15 +364,9 @@ __attribute__((noinline)) static void step_read_imus(void)
 
 __attribute__((noinline)) static void step_convert_angle(void)
 {
-    mpu_sample_t s1, s2;
-    mpu_convert(0, &raw1, &s1);
-    mpu_convert(1, &raw2, &s2);
-    in_w = s1.gyr_y;
-    in_a1x = s1.acc_x;
-    in_a1z = s1.acc_z;
-    in_a2x = s2.acc_x;
-    in_a2z = s2.acc_z;
-    step_angle();
+    float gx, gz;
+    mpu_gravity(&raw1, &raw2, &gx, &gz, &in_w);
+    acc_valid = dual_accel_tilt_of(gx, gz, &theta_acc);
 }
 
 /* One period of the standalone loop: read, estimate, control, drive; telemetry. */
@@ -447,7 +441,7 @@ static uint8_t enter_standalone(void)
             return 0;
         }
     }
-    mpu_calib_init();
+    mpu_calib_init(prm.mu);
     disarm();
     reset_estimator();
     source = SOURCE_STANDALONE;
@@ -544,6 +538,7 @@ static void handle_frame(uint8_t type, uint8_t len, const uint8_t *b)
         derive_params();
         reset_estimator();
         if (source == SOURCE_STANDALONE) {
+            mpu_calib_init(prm.mu);
             loop_timer_start(period_cycles());
             overruns_seen = 0;
             cyc_loop_max = 0;
@@ -639,7 +634,7 @@ int main(void)
     derive_params();
     lqr_reset_gains();
     mode = MODE_KALMAN;
-    motor_init();
+    motor_init(POISE_LQR_U_MAX);
     disarm(); /* safe default: motor off until ARM */
     reset_estimator();
     cycles_init();

@@ -9,8 +9,10 @@
 
 #include <stdint.h>
 
-void motor_init(void);
-void motor_set(float u, float u_max);
+/* u_max (V): the command of full duty (the supply). */
+void motor_init(float u_max);
+/* Command u in V: duty round(|u| / u_max * 255), saturated; direction from its sign. */
+void motor_set(float u);
 /* The duty now written to OCR2A (0 ... 255). */
 uint8_t motor_duty(void);
 

@@ -40,7 +40,7 @@ mpu_status_t mpu_init(uint8_t addr, uint8_t *who)
 mpu_status_t mpu_read(uint8_t addr, mpu_raw_t *raw)
 {
     uint8_t b[MPU_BURST_LEN];
-    twi_status_t e = twi_read_regs(addr, MPU_REG_ACCEL_XOUT_H, b, MPU_BURST_LEN);
+    twi_status_t e = twi_read_burst(addr, MPU_REG_ACCEL_XOUT_H, b, MPU_BURST_LEN);
     if (e != TWI_OK)
         return (mpu_status_t)e;
     int16_t *w = raw->acc; /* acc[3], temp, gyr[3]: 7 big-endian words in a row */
@@ -56,6 +56,13 @@ typedef struct {
 
 static cal_row_t rows[5]; /* acc1 x, acc1 z, acc2 x, acc2 z, gyro y */
 
+/* g_x and g_z of (5.5) straight from the six raw accelerometer words: w . [raw1, raw2] - c */
+typedef struct {
+    float w[6], c;
+} grav_row_t;
+
+static grav_row_t grav[2];
+
 static void make_row(cal_row_t *r, const float m[3], const float b[3], float lsb)
 {
     r->c = 0.0f;
@@ -65,7 +72,12 @@ static void make_row(cal_row_t *r, const float m[3], const float b[3], float lsb
     }
 }
 
-void mpu_calib_init(void)
+static float apply(const cal_row_t *r, const int16_t v[3])
+{
+    return r->a[0] * (float)v[0] + r->a[1] * (float)v[1] + r->a[2] * (float)v[2] - r->c;
+}
+
+void mpu_calib_init(float mu)
 {
     const float acc_lsb = G0 / (float)(16384 >> POISE_MPU_ACC_FS);           /* m/s^2 */
     const float gyr_lsb = DEG / (131.0f / (float)(1 << POISE_MPU_GYRO_FS)); /* rad/s */
@@ -74,17 +86,33 @@ void mpu_calib_init(void)
     make_row(&rows[2], POISE_CAL_ACC2_MATRIX[0], POISE_CAL_ACC2_BIAS, acc_lsb);
     make_row(&rows[3], POISE_CAL_ACC2_MATRIX[2], POISE_CAL_ACC2_BIAS, acc_lsb);
     make_row(&rows[4], POISE_CAL_GYR_MATRIX[1], POISE_CAL_GYR_BIAS, gyr_lsb);
+    const float inv = 1.0f / (1.0f - mu);
+    for (uint8_t k = 0; k < 2; k++) { /* k 0: x (rows 0, 2); k 1: z (rows 1, 3) */
+        const cal_row_t *r1 = &rows[k], *r2 = &rows[k + 2];
+        for (uint8_t j = 0; j < 3; j++) {
+            grav[k].w[j] = r1->a[j] * inv;
+            grav[k].w[j + 3] = -mu * r2->a[j] * inv;
+        }
+        grav[k].c = (r1->c - mu * r2->c) * inv;
+    }
 }
 
-static float apply(const cal_row_t *r, const int16_t v[3])
+void mpu_gravity(const mpu_raw_t *r1, const mpu_raw_t *r2, float *gx, float *gz, float *rate)
 {
-    return r->a[0] * (float)v[0] + r->a[1] * (float)v[1] + r->a[2] * (float)v[2] - r->c;
-}
-
-void mpu_convert(uint8_t imu, const mpu_raw_t *raw, mpu_sample_t *out)
-{
-    const cal_row_t *r = &rows[imu ? 2 : 0];
-    out->acc_x = apply(r, raw->acc);
-    out->acc_z = apply(r + 1, raw->acc);
-    out->gyr_y = imu ? 0.0f : apply(&rows[4], raw->gyr);
+    float v[6];
+    for (uint8_t j = 0; j < 3; j++) {
+        v[j] = (float)r1->acc[j];
+        v[j + 3] = (float)r2->acc[j];
+    }
+    float g[2];
+    for (uint8_t k = 0; k < 2; k++) {
+        const grav_row_t *r = &grav[k];
+        float s = -r->c;
+        for (uint8_t j = 0; j < 6; j++)
+            s += r->w[j] * v[j];
+        g[k] = s;
+    }
+    *gx = g[0];
+    *gz = g[1];
+    *rate = apply(&rows[4], r1->gyr);
 }

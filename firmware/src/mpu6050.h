@@ -5,9 +5,9 @@
  * PWR_MGMT_1 (0x6B) = 0x01 (awake, PLL on the X gyro), CONFIG (0x1A) = POISE_MPU_DLPF,
  * SMPLRT_DIV (0x19) = 0, GYRO_CONFIG (0x1B) = POISE_MPU_GYRO_FS << 3, ACCEL_CONFIG (0x1C) =
  * POISE_MPU_ACC_FS << 3, each range read back. mpu_read: one burst of the 14 bytes
- * ACCEL_XOUT_H .. GYRO_ZOUT_L (big endian). mpu_convert: SI with the configured ranges, then
- * the calibration of generated/calib.h (calibrated = M (raw - b), poise calibrate's model),
- * for the components the pendulum uses: accelerometer x and z, gyro y (the pivot axis).
+ * ACCEL_XOUT_H .. GYRO_ZOUT_L (big endian). mpu_gravity: SI with the configured ranges, then
+ * the calibration of calib.h (calibrated = M (raw - b), poise calibrate's model), for the
+ * components the pendulum uses: accelerometer x and z (folded into (5.5)), gyro y (the pivot).
  * Mounting: the IMU's axes are the body's (x tangential, z from the pivot out, y the pivot).
  */
 #ifndef POISE_MPU6050_H
@@ -44,19 +44,19 @@ typedef struct {
     int16_t gyr[3]; /* LSB */
 } mpu_raw_t;
 
-/* Calibrated pendulum components of one IMU. */
-typedef struct {
-    float acc_x, acc_z; /* m/s^2 */
-    float gyr_y;        /* rad/s */
-} mpu_sample_t;
-
 /* Check, wake and configure the IMU at addr; *who gets the WHO_AM_I byte (0 if unread). */
 mpu_status_t mpu_init(uint8_t addr, uint8_t *who);
 /* One 14-byte burst read. */
 mpu_status_t mpu_read(uint8_t addr, mpu_raw_t *raw);
-/* Precompute the calibration rows for the configured ranges (calib.h); call once. */
-void mpu_calib_init(void);
-/* SI, calibrated: imu 0 (at d1; its gyro is used) or 1 (at d2; aligned into IMU 1's frame). */
-void mpu_convert(uint8_t imu, const mpu_raw_t *raw, mpu_sample_t *out);
+/*
+ * Precompute, for the configured ranges and mu = d1/d2, the two linear maps from the raw
+ * samples of both IMUs to the gravity estimate of (5.5), g = (a1 - mu a2) / (1 - mu) with
+ * a_n = M_n (raw_n lsb - b_n) (calib.h), and IMU 1's calibrated gyro y. Call at start-up and
+ * whenever mu changes.
+ */
+void mpu_calib_init(float mu);
+/* Gravity x/z (m/s^2) of (5.5) and the pivot rate (rad/s) from the two raw samples: 12
+ * multiplications for g (instead of 12 for the calibration and 6 for (5.5)), 3 for the rate. */
+void mpu_gravity(const mpu_raw_t *r1, const mpu_raw_t *r2, float *gx, float *gz, float *rate);
 
 #endif

@@ -28,10 +28,121 @@ void twi_init(void)
  */
 static volatile uint8_t twi_done;
 
+/*
+ * The burst read of the control loop runs in the interrupt, byte by byte (the classic AVR
+ * TWI state machine): the CPU does not poll between bytes, so each byte costs the interrupt
+ * (about 60 cycles) on top of the 360 cycles of the bus, not a poll loop's too.
+ */
+enum { A_START = 1, A_SLAW, A_REG, A_RSTART, A_SLAR, A_DATA };
+#define CMD (_BV(TWINT) | _BV(TWEN) | _BV(TWIE))
+static volatile uint8_t a_busy, a_state, a_pos, a_result;
+static uint8_t a_addr, a_reg, a_len;
+static uint8_t *a_buf;
+
 ISR(TWI_vect)
 {
-    TWCR = (uint8_t)(TWCR & ~(_BV(TWIE) | _BV(TWINT)));
-    twi_done = 1;
+    if (!a_busy) {
+        TWCR = (uint8_t)(TWCR & ~(_BV(TWIE) | _BV(TWINT)));
+        twi_done = 1;
+        return;
+    }
+    uint8_t st = TW_STATUS;
+    switch (a_state) {
+    case A_START:
+        if (st != TW_START && st != TW_REP_START)
+            break;
+        TWDR = (uint8_t)(a_addr << 1) | TW_WRITE;
+        a_state = A_SLAW;
+        TWCR = CMD;
+        return;
+    case A_SLAW: /* 0x28/0x30 from simavr, see start() */
+        if (st == TW_MT_SLA_ACK || st == TW_MT_DATA_ACK) {
+            TWDR = a_reg;
+            a_state = A_REG;
+            TWCR = CMD;
+            return;
+        }
+        if (st == TW_MT_SLA_NACK || st == TW_MT_DATA_NACK)
+            a_result = TWI_ERR_NACK;
+        break;
+    case A_REG:
+        if (st == TW_MT_DATA_ACK) {
+            a_state = A_RSTART;
+            TWCR = CMD | _BV(TWSTA);
+            return;
+        }
+        if (st == TW_MT_DATA_NACK)
+            a_result = TWI_ERR_NACK;
+        break;
+    case A_RSTART:
+        if (st != TW_REP_START && st != TW_START)
+            break;
+        TWDR = (uint8_t)(a_addr << 1) | TW_READ;
+        a_state = A_SLAR;
+        TWCR = CMD;
+        return;
+    case A_SLAR:
+        if (st == TW_MR_SLA_ACK) {
+            a_state = A_DATA;
+            TWCR = a_len > 1 ? CMD | _BV(TWEA) : CMD;
+            return;
+        }
+        if (st == TW_MR_SLA_NACK)
+            a_result = TWI_ERR_NACK;
+        break;
+    case A_DATA: {
+        uint8_t more = (uint8_t)(a_pos + 1) < a_len;
+        if (st != (more ? TW_MR_DATA_ACK : TW_MR_DATA_NACK))
+            break;
+        a_buf[a_pos++] = TWDR;
+        if (more) {
+            TWCR = (uint8_t)(a_pos + 1) < a_len ? CMD | _BV(TWEA) : CMD;
+            return;
+        }
+        a_result = TWI_OK;
+        break;
+    }
+    default:
+        break;
+    }
+    TWCR = _BV(TWINT) | _BV(TWEN) | _BV(TWSTO); /* done or failed: STOP, interrupt off */
+    a_busy = 0;
+}
+
+twi_status_t twi_read_burst(uint8_t addr, uint8_t reg, uint8_t *data, uint8_t len)
+{
+    uint16_t t0 = TCNT1;
+    while ((TWCR & _BV(TWSTO)) && (uint16_t)(TCNT1 - t0) <= POISE_TWI_TIMEOUT_CYCLES) {
+    }
+    a_addr = addr;
+    a_reg = reg;
+    a_buf = data;
+    a_len = len;
+    a_pos = 0;
+    a_result = TWI_ERR_BUS; /* unless the state machine ends well */
+    a_state = A_START;
+    a_busy = 1;
+    TWCR = CMD | _BV(TWSTA);
+    /* the timeout restarts with every step of the transfer: POISE_TWI_TIMEOUT_CYCLES per byte */
+    uint8_t seen = 0;
+    t0 = TCNT1;
+    while (a_busy) {
+        uint8_t now = (uint8_t)(a_state + a_pos);
+        if (now != seen) {
+            seen = now;
+            t0 = TCNT1;
+        } else if ((uint16_t)(TCNT1 - t0) > POISE_TWI_TIMEOUT_CYCLES) {
+            cli();
+            uint8_t still = a_busy;
+            a_busy = 0;
+            if (still)
+                TWCR = _BV(TWEN) | _BV(TWSTO); /* abandon: STOP, no interrupt */
+            sei();
+            if (still)
+                return TWI_ERR_TIMEOUT;
+        }
+    }
+    return (twi_status_t)a_result;
 }
 
 /* Start a bus action (TWINT cleared) and wait for it at most POISE_TWI_TIMEOUT_CYCLES. */

@@ -27,6 +27,11 @@ twi_status_t twi_write_reg(uint8_t addr, uint8_t reg, const uint8_t *data, uint8
 /* Read len (>= 1) bytes from register reg on: START, SLA+W, reg, repeated START, SLA+R, ... */
 twi_status_t twi_read_regs(uint8_t addr, uint8_t reg, uint8_t *data, uint8_t len);
 /*
+ * The same read driven by the TWI interrupt byte by byte (the loop's burst reads): the caller
+ * waits; each step of the transfer must come within POISE_TWI_TIMEOUT_CYCLES.
+ */
+twi_status_t twi_read_burst(uint8_t addr, uint8_t reg, uint8_t *data, uint8_t len);
+/*
  * Bus clear: TWI off, SCL clocked (open drain: DDR only, the pull-ups lift the lines) until SDA
  * reads high, at most 9 times, then a STOP by hand; the TWI on again. TWI_OK if SDA is high
  * at the end, else TWI_ERR_STUCK.

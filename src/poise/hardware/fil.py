@@ -168,6 +168,7 @@ def run_fil(
     faults: tuple[FilFault, ...] = (),
     substeps: int = 4,
     arm: bool = True,
+    telemetry_div: int = 1,
 ) -> FilRun:
     """The twin recovering from ``tilt_deg`` under the firmware in standalone mode.
 
@@ -191,6 +192,9 @@ def run_fil(
         Plant integration steps (and PWM reads) per sensor period, ≥ 1.
     arm : bool, default True
         Send ARM at the release.
+    telemetry_div : int, default 1
+        A TELEMETRY frame every ``telemetry_div`` loop steps (1 … 255); between them the
+        trajectory's estimate columns hold the last one.
 
     Returns
     -------
@@ -209,6 +213,8 @@ def run_fil(
 
     if not (isinstance(substeps, int) and substeps >= 1):
         raise ValueError(f"substeps must be an integer >= 1; got {substeps!r}")
+    if not (isinstance(telemetry_div, int) and 1 <= telemetry_div <= 255):
+        raise ValueError(f"telemetry_div must be an integer 1 ... 255; got {telemetry_div!r}")
     tw = DigitalTwin() if twin is None else twin
     assert isinstance(tw, DigitalTwin)
     mode = Mode[mode.upper().replace("-", "_")] if isinstance(mode, str) else Mode(mode)
@@ -240,7 +246,7 @@ def run_fil(
         dev.set_params(params)
         if mode == Mode.KALMAN_SS:
             dev.set_kf_gain(KalmanGain.for_params(params))
-        dev.set_source("standalone", telemetry_div=1)
+        dev.set_source("standalone", telemetry_div=telemetry_div)
         dev.advance(2 * period, until_tick=True)  # periods now start at the firmware's ticks
         angle, count0 = 0.0, math.floor(phase / q)
         n_hold = int(round(scenario.hold / dt))
