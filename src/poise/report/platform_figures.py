@@ -3,7 +3,9 @@
 Four figures, each a function returning a matplotlib figure (``poise simulate platform``
 saves them as PNGs, the report embeds them): the attitude error (pointing against the
 reference, the estimate's error and the MEKF's own 1σ), the wheel speeds against their
-limit, the wheel and body torques, and the angular momentum about the bearing's centre.
+limit, the wheel and body torques, and the angular momentum about the bearing's centre (with
+the wheels' capacity); a fifth for runs with thrusters (thruster slew or desaturation): the
+fuel used (against the thesis's ``γ · 2 I ω_max`` for a slew) and the thruster torque.
 Degrees and rpm are display units only.
 """
 
@@ -26,6 +28,7 @@ __all__ = [
     "wheel_speed_figure",
     "torque_figure",
     "momentum_figure",
+    "thruster_figure",
     "save_platform_figures",
 ]
 
@@ -41,8 +44,11 @@ def _slew_marks(ax: plt.Axes, run: object) -> None:
 def _title(run: object, what: str) -> str:
     i = run.info  # type: ignore[attr-defined]
     ax = ",".join(f"{v:g}" for v in np.round(i["axis"], 3))
-    return (f"{what}: {math.degrees(i['angle']):g}° slew about ({ax}), {i['controller']}, "
-            f"{i['estimator']}")  # fmt: skip
+    ctrl = "thrusters" if i.get("actuator") == "thrusters" else i["controller"]
+    if i.get("unload", "none") != "none":
+        ctrl += f", {i['unload']} unloading"
+    turn = f"{math.degrees(i['angle']):g}° slew about ({ax})" if i["angle"] else "hold"
+    return f"{what}: {turn}, {ctrl}, {i['estimator']}"
 
 
 def attitude_error_figure(run: object) -> plt.Figure:
@@ -118,6 +124,12 @@ def momentum_figure(run: object) -> plt.Figure:
         a1.plot(t, h[:, i] * 1e3, lw=1.0, label=f"H {name}")
     for i, name in enumerate("xyz"):
         a2.plot(t, hw[:, i] * 1e3, lw=1.0, label=f"wheels {name} (body)")
+    cap = getattr(run, "momentum_limits", np.zeros(0))
+    unload = run.info.get("unload", "none") != "none"  # type: ignore[attr-defined]
+    if cap.size and (unload or float(np.max(run.wheel_fill)) > 0.3):  # type: ignore[attr-defined]
+        for c in (cap.min(), -cap.min()):
+            a2.axhline(c * 1e3, color="k", lw=0.8, ls="--")
+        a2.text(t[0], cap.min() * 1e3, " one wheel's capacity", fontsize=7, va="bottom")
     for a in (a1, a2):
         _slew_marks(a, run)
         a.grid(True, alpha=0.3)
@@ -126,6 +138,36 @@ def momentum_figure(run: object) -> plt.Figure:
     a2.set_ylabel("wheels A I_w Ω (mN·m·s)")
     a2.set_xlabel("t (s)")
     a1.set_title(_title(run, "angular momentum about the bearing's centre"), fontsize=10)
+    return fig
+
+
+def thruster_figure(run: object) -> plt.Figure:
+    """Fuel used (mg; the thesis's ``γ · 2 I ω_max`` dashed for a slew) and the thruster torque.
+
+    The torque is the mean over each PWM period per body axis (mN·m): each period's pulses
+    are exact in the plant, shown averaged so that a long run stays readable.
+    """
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5.4), sharex=True, layout="constrained")
+    t, info = run.t, run.info  # type: ignore[attr-defined]
+    a1.plot(t, run.fuel * 1e6, lw=1.2, label="fuel used")  # type: ignore[attr-defined]
+    if "ideal_fuel" in info:
+        a1.axhline(info["ideal_fuel"] * 1e6, color="k", lw=0.8, ls="--",
+                   label="γ · 2 I ω_max (thesis)")  # fmt: skip
+    m = max(1, int(round(info["thruster_period"] / run.dt)))  # type: ignore[attr-defined]
+    tq = run.thruster_torque  # type: ignore[attr-defined]
+    n = (len(t) - 1) // m
+    mean = tq[: n * m].reshape(n, m, 3).mean(axis=1) if n else np.zeros((0, 3))
+    for i, name in enumerate("xyz"):
+        a2.step(t[: n * m : m], mean[:, i] * 1e3, where="post", lw=0.9, label=f"body {name}")
+    for a in (a1, a2):
+        _slew_marks(a, run)
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=8, loc="upper left")
+    a1.set_ylabel("fuel (mg)")
+    a2.set_ylabel("thrusters, mean per PWM period (mN·m)")
+    a2.set_xlabel("t (s)")
+    what = "thruster slew" if info.get("actuator") == "thrusters" else "thruster desaturation"
+    a1.set_title(_title(run, f"{what}: fuel and thruster torque"), fontsize=10)
     return fig
 
 
@@ -139,7 +181,7 @@ FIGURES = {
 
 
 def save_platform_figures(run: object, out_dir: str | Path, dpi: float = 100) -> list[Path]:
-    """Write the four figures as PNGs into ``out_dir`` (atomically); returns their paths.
+    """Write the four figures (five with thrusters) as PNGs into ``out_dir`` (atomically).
 
     Parameters
     ----------
@@ -151,11 +193,15 @@ def save_platform_figures(run: object, out_dir: str | Path, dpi: float = 100) ->
     Returns
     -------
     list of Path
+        The files written.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    for stem, fn in FIGURES.items():
+    figs = dict(FIGURES)
+    if getattr(run, "thruster_on", np.zeros((0, 0))).size:
+        figs["platform_thrusters"] = thruster_figure
+    for stem, fn in figs.items():
         fig = fn(run)
         try:
             paths.append(atomic_savefig(fig, out / f"{stem}.png", dpi=dpi))

@@ -18,7 +18,13 @@ One run, per control period ``Δt`` (ticks ``t_k = k Δt``, ``k = 0 … N``):
    with ``Ω_ref = Ω_0 + I_w⁻¹ D J ω_ref`` (the wheel speeds that hold the reference's
    momentum); optional magnetorquer momentum dumping ``m = k (H × B)/|B|²`` clipped per axis;
    the drives' limits (:func:`poise.plants._rigid_body_kernels.wheel_torque_impl`);
-4. **advance** the plant by ``Δt`` in RK4 substeps with the inputs held.
+   optional thrusters (:mod:`poise.sim._platform_thrusters`): the thesis's thruster slew with
+   the wheels off (``τ_m = 0``), or desaturation while the wheels hold the attitude — then the
+   wheels are also told to absorb the thrusters' known impulse (feedforward: the impulse not
+   yet absorbed, ``p``, asks for the body torque ``−p/Δt``, scaled to within 80 % of every
+   wheel's torque limit; what is left waits for the next tick);
+4. **advance** the plant by ``Δt`` in RK4 substeps with the inputs held (with thrusters: per
+   segment of constant thruster torque, each with its own RK4 steps).
 
 Everything arrives packed in float64 arrays (layout below, filled by
 :mod:`poise.sim._platform_pack`) so each kernel compiles once for every configuration. The
@@ -36,6 +42,7 @@ from numba import prange
 from numpy.typing import NDArray
 
 from poise.fusion._mekf_kernels import mekf_batch_impl
+from poise.plants._actuator_kernels import pwm_on_times_impl, thruster_segments_impl
 from poise.plants._rigid_body_kernels import rhs_impl, rk4_impl, wheel_torque_impl
 from poise.sim._platform_control import (
     distribute_impl,
@@ -44,6 +51,12 @@ from poise.sim._platform_control import (
     magnetic_unload_impl,
     pd_torque_impl,
     slew_reference_impl,
+)
+from poise.sim._platform_thrusters import (
+    desaturation_command_impl,
+    segment_substeps,
+    thruster_slew_impulse_impl,
+    tick_on_times_impl,
 )
 
 Array = NDArray[np.float64]
@@ -67,11 +80,20 @@ _T, _B, _SIG, _PHI, _GMS, _GM0S, _RWS, _QNT, _RNG, _OGM, _OGM0, _ORW, _OWH = (
     0, 9, 12, 15, 16, 19, 22, 25, 26, 27, 28, 29, 30,
 )  # fmt: skip
 _TB = 31
-N_P = _TRI + 3 * _TB
+# thrusters (after the triads): mode (0 none, 1 thruster slew, 2 desaturation), thrusters
+# recorded, PWM period in ticks and in s, minimum on-time, slew gain k_a, attitude dead band,
+# impulse dead band, desaturation gain and torque limit
+_THR = _TRI + 3 * _TB
+_THR_MODE, _NTHR, _THR_TICKS, _THR_PERIOD, _THR_TMIN = _THR, _THR + 1, _THR + 2, _THR + 3, _THR + 4
+_TS_KA, _TS_DB, _TS_HDB, _DS_GAIN, _DS_TMAX = _THR + 5, _THR + 6, _THR + 7, _THR + 8, _THR + 9
+N_P = _THR + 10
+#: Fraction of each wheel's torque limit the desaturation feedforward may use.
+FF_MARGIN = 0.8
 #: Recorded channels of ``out_s`` (per tick): estimate q (4), reference q (4), reference
 #: rate (3), gyro (3), accelerometer (3), magnetometer (3), gyro bias estimate (3), MEKF
 #: attitude σ (3, rad, Earth frame), dipole (3); then the measured wheel speeds (n), the
-#: commanded (n) and the applied (n) wheel torques.
+#: commanded (n) and the applied (n) wheel torques; then, with thrusters, each thruster's
+#: on-time over the period after the tick (k, s) and the fuel used until the tick (1, kg).
 S_QEST, S_QREF, S_WREF, S_GYR, S_ACC, S_MAG, S_BIAS, S_PSIG, S_DIP, S_WHEEL = (
     0, 4, 8, 11, 14, 17, 20, 23, 26, 29,
 )  # fmt: skip
@@ -132,15 +154,18 @@ def _rot_t(q: Array, v: Array, out: Array) -> None:
 def run_impl(  # noqa: PLR0913, PLR0915
     x0: Array, P: Array, noise: Array, js_inv: Array, jt: Array, axes: Array, wheel: Array,
     env: Array, limits: Array, dist: Array, gain: Array, q_start: Array, mprm: Array,
-    mdt: Array, mq: Array, mb: Array, mp: Array, maux: Array, mmc: Array,
-    out_x: Array, out_s: Array,
+    mdt: Array, mq: Array, mb: Array, mp: Array, maux: Array, mmc: Array, tmat: Array,
+    gtor: Array, gcost: Array, grp: NDArray[np.int64], flow: Array, out_x: Array, out_s: Array,
 ) -> None:  # fmt: skip
     """One closed-loop run (module docstring); writes ``out_x`` (N + 1, 7 + n) and ``out_s``.
 
     ``x0`` (7 + n,) the initial state; ``dist`` (n, 3) ``D = −A⁺``; ``gain`` (n, 6 + n) the
     LQR gain; ``q_start`` (4,) the reference before the slew; ``mprm`` the MEKF's packed
     parameters, ``mdt`` (nominal period, max gap, gyro hold time) and its state ``mq, mb,
-    mp, maux, mmc`` (updated in place).
+    mp, maux, mmc`` (updated in place); the thrusters' ``tmat`` (3, k) torque per thruster
+    (N·m), ``gtor`` (3, G), ``gcost`` (G,), ``grp`` (k,) as
+    :func:`~poise.plants._actuator_kernels.pwm_on_times_impl` takes them and ``flow`` (k,) the
+    mass flows (kg/s) (any shapes when ``P[_THR_MODE]`` is 0).
     """
     n = axes.shape[1]
     nx = 7 + n
@@ -187,6 +212,16 @@ def run_impl(  # noqa: PLR0913, PLR0915
     axis = P[_AXIS : _AXIS + 3]
     kp, kd = P[_KP : _KP + 3], P[_KD : _KD + 3]
     ph = int(P[_PHASE_OFF])
+    # thrusters
+    thr_mode, nthr = int(P[_THR_MODE]), int(P[_NTHR])
+    m_pwm, pp, tmin = max(1, int(P[_THR_TICKS])), P[_THR_PERIOD], P[_THR_TMIN]
+    kt = tmat.shape[1]
+    on, on_t = np.zeros(kt), np.zeros(kt)
+    carry, pend, ffw = np.zeros(3), np.zeros(3), np.empty(n)
+    h_imp, tq, qn, wn, wdn = np.empty(3), np.zeros(3), np.empty(4), np.empty(3), np.empty(3)
+    seg_end, seg_tq = np.empty(kt + 1), np.empty((3, kt + 1))
+    fuel = 0.0
+    s_thr = S_WHEEL + 3 * n
     for k in range(nstep + 1):
         t = k * dt
         # ---- sense
@@ -241,7 +276,10 @@ def run_impl(  # noqa: PLR0913, PLR0915
             hw[i] = 0.0
             for j in range(n):
                 hw[i] += axes[i, j] * wheel[0, j] * enc[j]
-        if ctrl_kind == 0:
+        if thr_mode == 1:  # the thruster slew: the wheels are off
+            for j in range(n):
+                cmd[j] = 0.0
+        elif ctrl_kind == 0:
             pd_torque_impl(q_c, w_c, qref, wref, wdref, hw, jt, kp, kd, tb)
             distribute_impl(tb, dist, cmd)
         else:
@@ -265,6 +303,37 @@ def run_impl(  # noqa: PLR0913, PLR0915
                 bb[i] = mag[i] / P[_MAGSCALE]
                 dh[i] = -(jt[i, 0] * w_c[0] + jt[i, 1] * w_c[1] + jt[i, 2] * w_c[2] + hw[i])
             magnetic_unload_impl(bb, dh, kmd, md_max, dip)
+        if thr_mode != 0:
+            pk_ = k % m_pwm
+            if pk_ == 0:  # a new PWM period: the on-times from its start
+                if thr_mode == 1:
+                    slew_reference_impl(t - P[_TSLEW] + pp, q_start, axis, P[_ANGLE], P[_ACC],
+                                        P[_RATE], qn, wn, wdn)  # fmt: skip
+                    thruster_slew_impulse_impl(q_c, w_c, qref, wn, jt, pp, P[_TS_KA],
+                                               P[_TS_DB], P[_TS_HDB], h_imp)  # fmt: skip
+                    for i in range(3):
+                        tq[i] = h_imp[i] / pp
+                    pwm_on_times_impl(tq, pp, gtor, gcost, grp, tmin, on)
+                else:
+                    for i in range(3):
+                        dh[i] = jt[i, 0] * wref[0] + jt[i, 1] * wref[1] + jt[i, 2] * wref[2] + hw[i]
+                    desaturation_command_impl(dh, P[_DS_GAIN], P[_DS_TMAX], pp, carry, gtor,
+                                              gcost, grp, tmin, tmat, on)  # fmt: skip
+            tick_on_times_impl(on, pk_ * dt, dt, on_t)
+            if thr_mode == 2:  # the wheels absorb the thrusters' impulse (feedforward)
+                for i in range(3):
+                    for j in range(kt):
+                        pend[i] += tmat[i, j] * on_t[j]
+                distribute_impl(pend, dist, ffw)
+                sc = 1.0
+                for j in range(n):
+                    a = abs(ffw[j]) / dt
+                    if a > FF_MARGIN * limits[0, j]:
+                        sc = min(sc, FF_MARGIN * limits[0, j] / a)
+                for j in range(n):
+                    cmd[j] -= sc * ffw[j] / dt
+                for i in range(3):
+                    pend[i] -= sc * pend[i]
         wheel_torque_impl(cmd, x[7:], limits, tau)
         # ---- record
         for i in range(nx):
@@ -284,8 +353,30 @@ def run_impl(  # noqa: PLR0913, PLR0915
             out_s[k, S_WHEEL + j] = enc[j]
             out_s[k, S_WHEEL + n + j] = cmd[j]
             out_s[k, S_WHEEL + 2 * n + j] = tau[j]
+        if nthr > 0:
+            for j in range(nthr):
+                out_s[k, s_thr + j] = on_t[j]
+            out_s[k, s_thr + nthr] = fuel
+            for j in range(kt):
+                fuel += flow[j] * on_t[j]
         if k == nstep:
             break
+        if thr_mode != 0:  # ---- advance per segment of constant thruster torque
+            n_seg = thruster_segments_impl(on_t, dt, tmat, seg_end, seg_tq)
+            start = 0.0
+            for sg in range(n_seg):
+                seg_len = seg_end[sg] - start
+                start = seg_end[sg]
+                ms = segment_substeps(seg_len, h)
+                hs = seg_len / ms
+                for i in range(3):
+                    tq[i] = seg_tq[i, sg]
+                for _ in range(ms):
+                    y = rk4_impl(x, tau, dip, tq, hs, 1, js_inv, jt, axes, wheel, env)
+                    for j in range(n):
+                        angle[j] += 0.5 * hs * (x[7 + j] + y[7 + j])
+                    x = y
+            continue
         # ---- advance (one RK4 step per substep, wheel angle by the trapezoid)
         for _ in range(sub):
             y = rk4_impl(x, tau, dip, zero3, h, 1, js_inv, jt, axes, wheel, env)
@@ -298,13 +389,14 @@ def run_impl(  # noqa: PLR0913, PLR0915
 def run_batch_impl(
     x0: Array, P: Array, noise: Array, js_inv: Array, jt: Array, axes: Array, wheel: Array,
     env: Array, limits: Array, dist: Array, gain: Array, q_start: Array, mprm: Array,
-    mdt: Array, mq: Array, mb: Array, mp: Array, maux: Array, mmc: Array,
-    out_x: Array, out_s: Array,
+    mdt: Array, mq: Array, mb: Array, mp: Array, maux: Array, mmc: Array, tmat: Array,
+    gtor: Array, gcost: Array, grp: NDArray[np.int64], flow: Array, out_x: Array, out_s: Array,
 ) -> None:  # fmt: skip
     """:func:`run_impl` for ``R`` runs in parallel: ``noise`` (R, m), ``out_x`` (R, N + 1, ·),
     ``out_s`` (R, N + 1, ·); every run starts from copies of the MEKF state."""
     for r in prange(noise.shape[0]):
         run_impl(
             x0, P, noise[r], js_inv, jt, axes, wheel, env, limits, dist, gain, q_start, mprm,
-            mdt, mq.copy(), mb.copy(), mp.copy(), maux.copy(), mmc.copy(), out_x[r], out_s[r],
+            mdt, mq.copy(), mb.copy(), mp.copy(), maux.copy(), mmc.copy(), tmat, gtor, gcost,
+            grp, flow, out_x[r], out_s[r],
         )  # fmt: skip

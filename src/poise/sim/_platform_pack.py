@@ -50,6 +50,8 @@ class Packed:
     triads: tuple[tuple[TriadErrorModel, int, int, int, int], ...]
     phase_offset: int
     n_wheels: int
+    thr: tuple[Array, Array, Array, NDArray[np.int64], Array] = ()  # type: ignore[assignment]
+    n_thr: int = 0
 
 
 def _triad(P: Array, base: int, m: TriadErrorModel, rate_hz: float, n: int, off: int) -> tuple:
@@ -110,6 +112,7 @@ def pack(twin: object, angle: float, axis: Array, duration: float, ctrl: str, es
     if cfg.magnetorquers is not None and cfg.dump_gain > 0:
         P[K._MD_GAIN] = cfg.dump_gain
         P[K._MD_MAX : K._MD_MAX + 3] = cfg.magnetorquers.max_dipole
+    thr, n_thr = _pack_thrusters(P, twin, angle, axis, dt)
     off = 0
     triads = []
     for i, m in enumerate((imu.gyr, imu.acc, imu.mag)):
@@ -134,7 +137,37 @@ def pack(twin: object, angle: float, axis: Array, duration: float, ctrl: str, es
         triads=tuple(triads),
         phase_offset=off,
         n_wheels=nw,
+        thr=thr,
+        n_thr=n_thr,
     )
+
+
+def _pack_thrusters(P: Array, twin: object, angle: float, axis: Array, dt: float) -> tuple:
+    """Fill the thruster block of ``P``; returns the kernel's thruster arrays and ``k``.
+
+    Mode 1 (the thruster slew) also puts the :class:`~poise.control.thruster_slew.ThrusterSlew`
+    profile's acceleration and rate into ``P`` (the wheels' profile otherwise).
+    """
+    cfg = twin.config  # type: ignore[attr-defined]
+    th = cfg.thrusters
+    mode = 1 if cfg.actuator == "thrusters" else (2 if th is not None and cfg.desat_gain > 0 else 0)
+    if th is None or mode == 0:
+        dummy = (np.zeros((3, 1)), np.zeros((3, 1)), np.zeros(1), np.zeros(1, dtype=np.int64),
+                 np.zeros(1))  # fmt: skip
+        return dummy, 0
+    gtor, gcost, grp, tmin = th.kernel_args
+    P[K._THR_MODE], P[K._NTHR] = mode, th.n
+    P[K._THR_TICKS] = int(round(cfg.thruster_period / dt))
+    P[K._THR_PERIOD], P[K._THR_TMIN] = cfg.thruster_period, tmin
+    P[K._DS_GAIN], P[K._DS_TMAX] = cfg.desat_gain, cfg.desat_torque_max
+    if mode == 1:
+        ts = twin.thruster_slew(angle, axis)  # type: ignore[attr-defined]
+        P[K._ACC], P[K._RATE] = ts.slew.acc_max, ts.slew.rate_max
+        P[K._TS_KA], P[K._TS_DB], P[K._TS_HDB] = ts.attitude_gain, ts.deadband, ts.impulse_deadband
+    arrays = (np.ascontiguousarray(th.torque_matrix), np.ascontiguousarray(gtor),
+              np.ascontiguousarray(gcost), np.ascontiguousarray(grp, dtype=np.int64),
+              np.ascontiguousarray(th.mass_flow))  # fmt: skip
+    return arrays, th.n
 
 
 def noise_rng(seed: int) -> np.random.Generator:

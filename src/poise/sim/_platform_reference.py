@@ -5,7 +5,12 @@ objects — :meth:`AirBearingPlatform.dynamics <poise.plants.air_bearing.AirBear
 dynamics>`, :meth:`~poise.plants.air_bearing.AirBearingPlatform.step` and
 :meth:`~poise.plants.air_bearing.AirBearingPlatform.wheel_torque`, :meth:`Mekf.update
 <poise.fusion.mekf.Mekf.update>`, the triad error model in NumPy, the control kernels called
-from Python — on the same pre-drawn random stream. Slow (a few thousand periods per second);
+from Python — on the same pre-drawn random stream; the thrusters through
+:class:`~poise.plants.actuators3d.Thrusters` (``pulse_width_modulate``, ``segments``,
+``fuel``), the thruster slew's impulse through :class:`~poise.control.thruster_slew.
+ThrusterSlew` and desaturation through :class:`~poise.control.momentum.ThrusterDesaturator`
+(its ``h_target`` set to ``−J ω_ref`` each period, so that it unloads the stored momentum as
+the kernel does). Slow (a few thousand periods per second);
 :meth:`PlatformTwin.run(engine="python") <poise.sim.platform_twin.PlatformTwin.run>` runs it.
 """
 
@@ -94,6 +99,18 @@ def run_python(twin: object, pk: Packed, noise: Array, out_x: Array, out_s: Arra
     angle, count = np.zeros(n), np.zeros(n)
     enc = np.zeros(n)
     qref, wref, wdref = np.empty(4), np.empty(3), np.empty(3)
+    thr_mode, thr = int(P[K._THR_MODE]), cfg.thrusters
+    m_pwm, pp = max(1, int(P[K._THR_TICKS])), P[K._THR_PERIOD]
+    if thr_mode == 1:
+        ts = twin.thruster_slew(P[K._ANGLE], axis)  # type: ignore[attr-defined]
+    elif thr_mode == 2:
+        from poise.control.momentum import ThrusterDesaturator
+
+        desat = ThrusterDesaturator(plant, thr, gain=cfg.desat_gain,
+                                    torque_max=cfg.desat_torque_max, period=pp)  # fmt: skip
+    on = on_t = np.zeros(pk.n_thr)
+    pend, fuel = np.zeros(3), 0.0
+    lim = plant.limit_rows[0]
     for k in range(ns):
         t = k * dt
         xd = plant.dynamics(x, tau, dip, None)
@@ -124,7 +141,9 @@ def run_python(twin: object, pk: Packed, noise: Array, out_x: Array, out_s: Arra
         hw = w_sp.axes @ (w_sp.inertias * enc)
         tb = np.empty(3)
         cmd = np.empty(n)
-        if ctrl_pd:
+        if thr_mode == 1:
+            cmd = np.zeros(n)
+        elif ctrl_pd:
             pd_torque_impl(q_c, w_c, qref, wref, wdref, hw, jt, kp, kd, tb)
             distribute_impl(tb, pk.dist, cmd)
         else:
@@ -139,6 +158,25 @@ def run_python(twin: object, pk: Packed, noise: Array, out_x: Array, out_s: Arra
             dip = np.empty(3)
             magnetic_unload_impl(mag / T_TO_UT, dh, P[K._MD_GAIN],
                                  P[K._MD_MAX : K._MD_MAX + 3].copy(), dip)  # fmt: skip
+        if thr_mode:
+            ph = k % m_pwm
+            if ph == 0:
+                xm = np.r_[q_c, w_c, enc]
+                if thr_mode == 1:
+                    h_imp = ts._impulse(xm, t - P[K._TSLEW])
+                    on = thr.pulse_width_modulate(h_imp / pp, pp)
+                else:
+                    desat.h_target = -(jt @ wref)
+                    on = desat.on_times(xm)
+            on_t = np.clip(on - ph * dt, 0.0, dt)
+            if thr_mode == 2:  # the wheels absorb the thrusters' impulse (feedforward)
+                pend = pend + thr.torque_matrix @ on_t
+                ffw = pk.dist @ pend
+                a = np.abs(ffw) / dt
+                big = a > K.FF_MARGIN * lim
+                sc = min(1.0, float(np.min(K.FF_MARGIN * lim[big] / a[big]))) if big.any() else 1.0
+                cmd = cmd - sc * ffw / dt
+                pend = pend - sc * pend
         tau = plant.wheel_torque(cmd, x[7:])
         out_x[k] = x
         s = out_s[k]
@@ -151,8 +189,20 @@ def run_python(twin: object, pk: Packed, noise: Array, out_x: Array, out_s: Arra
         s[K.S_WHEEL : K.S_WHEEL + n] = enc
         s[K.S_WHEEL + n : K.S_WHEEL + 2 * n] = cmd
         s[K.S_WHEEL + 2 * n : K.S_WHEEL + 3 * n] = tau
+        if pk.n_thr:
+            s[K.S_WHEEL + 3 * n : K.S_WHEEL + 3 * n + pk.n_thr] = on_t
+            s[K.S_WHEEL + 3 * n + pk.n_thr] = fuel
+            fuel += thr.fuel(on_t)
         if k == ns - 1:
             break
+        if thr_mode:
+            for seg_len, tq in zip(*thr.segments(on_t, dt), strict=True):
+                ms = max(1, math.ceil(seg_len / h - 1e-9))
+                for _ in range(ms):
+                    y = plant.step(x, seg_len / ms, tau, dip, tq, substeps=1)
+                    angle = angle + 0.5 * (seg_len / ms) * (x[7:] + y[7:])
+                    x = y
+            continue
         for _ in range(sub):
             y = plant.step(x, h, tau, dip, None, substeps=1)
             angle = angle + 0.5 * h * (x[7:] + y[7:])

@@ -50,7 +50,19 @@ class PlatformRun:
     dipole : ndarray, shape (N, 3)
         Magnetorquer dipole, A·m².
     info : dict
-        Angle, axis, slew start and end, seed, engine, controller, estimator, limits.
+        Angle, axis, slew start and end, seed, engine, controller, estimator, limits,
+        actuator, unload (and for a thruster slew the thesis's bounds, see
+        :meth:`thruster_metrics`).
+    lab_field : ndarray, shape (3,)
+        The lab field in T (Earth frame).
+    momentum_limits : ndarray, shape (n,)
+        Each wheel's momentum capacity ``I_w Ω_max`` in N·m·s.
+    thruster_on : ndarray, shape (N, k)
+        Each thruster's on-time over the period after the tick, s (k = 0 without thrusters).
+    fuel : ndarray, shape (N,)
+        Fuel used until the tick, kg (zeros without thrusters).
+    thruster_torque_matrix : ndarray, shape (3, k)
+        Body torque of each thruster while on, N·m.
     """
 
     t: Array
@@ -71,6 +83,148 @@ class PlatformRun:
     inertia: Array
     wheel_inertia: Array
     info: dict = field(default_factory=dict)
+    lab_field: Array = field(default_factory=lambda: np.zeros(3))
+    momentum_limits: Array = field(default_factory=lambda: np.zeros(0))
+    thruster_on: Array = field(default_factory=lambda: np.zeros((0, 0)))
+    fuel: Array = field(default_factory=lambda: np.zeros(0))
+    thruster_torque_matrix: Array = field(default_factory=lambda: np.zeros((3, 0)))
+
+    @property
+    def dt(self) -> float:
+        """Control period in s."""
+        return float(self.t[1] - self.t[0]) if len(self.t) > 1 else math.nan
+
+    @property
+    def thruster_torque(self) -> Array:
+        """Mean thruster torque over the period after each tick, N·m, body frame, (N, 3)."""
+        if self.thruster_on.size == 0:
+            return np.zeros((len(self.t), 3))
+        return (self.thruster_on / self.dt) @ self.thruster_torque_matrix.T
+
+    @property
+    def magnetic_torque(self) -> Array:
+        """Magnetorquer torque ``m × Rᵀ(q) B_E`` in N·m, body frame, shape (N, 3)."""
+        from poise.rotation.dcm import matrix_from_quaternion
+
+        b = np.einsum("nji,j->ni", matrix_from_quaternion(self.q_true), self.lab_field)
+        return np.cross(self.dipole, b)
+
+    @property
+    def wheel_momentum(self) -> Array:
+        """The wheels' momentum ``A I_w Ω`` in N·m·s, body frame, shape (N, 3)."""
+        return (self.wheel_speed * self.wheel_inertia) @ self.axes.T
+
+    @property
+    def wheel_fill(self) -> Array:
+        """Each wheel's momentum over its capacity, ``|I_w Ω| / (I_w Ω_max)``, shape (N, n)."""
+        return np.abs(self.wheel_speed * self.wheel_inertia) / self.momentum_limits
+
+    def momentum_metrics(self, hold_from: float = 10.0) -> dict[str, float]:
+        """Momentum management's figures (SI).
+
+        Parameters
+        ----------
+        hold_from : float, default 10
+            Start in s of the window for the attitude figures (after the start-up).
+
+        Returns
+        -------
+        dict
+            ``wheel_momentum_end`` (``|A I_w Ω|`` at the end, N·m·s), ``wheel_fill_end`` and
+            ``wheel_fill_peak`` (the fullest wheel's momentum over its capacity, at the end
+            and over the run), ``capacity`` (the smallest wheel capacity, N·m·s),
+            ``unloaded_momentum`` (``|Σ (τ_thr + τ_mag) Δt|``, the momentum the thrusters and
+            magnetorquers took out, N·m·s, body frame), ``along_field_end`` and
+            ``normal_to_field_end`` (the wheels' momentum at the end along the lab field
+            ``Rᵀ(q) B_E`` and normal to it, N·m·s: a magnetorquer reaches only the normal
+            part), ``fuel`` (kg), ``pulses`` (thruster firings, one per thruster and PWM
+            period), and from ``hold_from`` on ``pointing_rms`` and ``pointing_max`` (rad).
+        """
+        dt = self.dt
+        fill = self.wheel_fill
+        ext = (self.thruster_torque[:-1] + self.magnetic_torque[:-1]).sum(axis=0) * dt
+        hold = self.t >= min(hold_from, float(self.t[-1]))
+        pe = self.attitude_error[hold]
+        from poise.rotation.dcm import matrix_from_quaternion
+
+        hw = self.wheel_momentum[-1]
+        nb = float(np.linalg.norm(self.lab_field))
+        b = matrix_from_quaternion(self.q_true[-1]).T @ self.lab_field / (nb if nb > 0 else 1.0)
+        along = float(hw @ b)
+        return {
+            "along_field_end": abs(along),
+            "normal_to_field_end": float(np.linalg.norm(hw - along * b)),
+            "wheel_momentum_end": float(np.linalg.norm(self.wheel_momentum[-1])),
+            "wheel_fill_end": float(np.max(fill[-1])),
+            "wheel_fill_peak": float(np.max(fill)),
+            "capacity": float(np.min(self.momentum_limits)),
+            "unloaded_momentum": float(np.linalg.norm(ext)),
+            "fuel": float(self.fuel[-1]) if self.fuel.size else 0.0,
+            "pulses": self._pulses(),
+            "pointing_rms": float(np.sqrt(np.mean(pe**2))),
+            "pointing_max": float(np.max(pe)),
+        }
+
+    def thruster_metrics(self, band: float = math.radians(0.1)) -> dict[str, float]:
+        """The thruster slew's figures against the thesis's (``actuator="thrusters"``).
+
+        Parameters
+        ----------
+        band : float, default 0.1°
+            Settling band in rad (as :meth:`ThrusterSlew.run
+            <poise.control.thruster_slew.ThrusterSlew.run>`).
+
+        Returns
+        -------
+        dict
+            ``fuel`` (kg, the whole run), ``fuel_slew`` (kg, the PWM periods until the
+            profile's end + 2 s),
+            ``ideal_fuel`` (``γ · 2 I_n ω_p``, kg), ``fuel_ratio`` (``fuel_slew`` over it),
+            ``l1_fuel`` (kg), ``settling_time`` (s from the slew's start until the error to
+            the final attitude stays within ``band``), ``impulsive_time`` (``α/ω_p``, s),
+            ``time_ratio`` (settling over ``α/ω_p``), ``burn_time`` (s), ``pulses``,
+            ``final_error`` (rad), ``peak_rate`` (rad/s).
+        """
+        i = self.info
+        t0 = i["slew_start"]
+        err = self._final_error()
+        outside = np.flatnonzero(err > band)
+        if outside.size and outside[-1] == len(self.t) - 1:
+            settle = math.inf
+        else:
+            settle = (float(self.t[outside[-1] + 1]) if outside.size else float(self.t[0])) - t0
+        m = int(round(i["thruster_period"] / self.dt))  # whole PWM periods, as ThrusterSlew
+        k_slew = min(
+            len(self.t) - 1, m * int(math.ceil((i["slew_end"] + 2.0) / i["thruster_period"]))
+        )
+        fuel_slew = float(self.fuel[k_slew])
+        return {
+            "fuel": float(self.fuel[-1]), "fuel_slew": fuel_slew, "ideal_fuel": i["ideal_fuel"],
+            "fuel_ratio": fuel_slew / i["ideal_fuel"], "l1_fuel": i["l1_fuel"],
+            "settling_time": settle, "impulsive_time": i["impulsive_time"],
+            "time_ratio": settle / i["impulsive_time"], "burn_time": i["burn_time"],
+            "pulses": self._pulses(),
+            "final_error": float(err[-1]),
+            "peak_rate": float(np.max(np.linalg.norm(self.omega, axis=1))),
+        }  # fmt: skip
+
+    def _pulses(self) -> int:
+        """Thruster firings: non-zero on-times at the PWM periods' starts."""
+        if self.thruster_on.size == 0:
+            return 0
+        m = int(round(self.info["thruster_period"] / self.dt))
+        return int(np.count_nonzero(self.thruster_on[:-1:m]))
+
+    def _final_error(self) -> Array:
+        from poise.rotation.quaternion import quat_multiply
+
+        info = self.info
+        half = 0.5 * info["angle"]
+        axis = np.asarray(info["axis"])
+        q_f = quat_multiply(
+            np.asarray(info["q_start"]), np.r_[math.cos(half), math.sin(half) * axis]
+        )
+        return _angle_between(self.q_true, np.broadcast_to(q_f, self.q_true.shape))
 
     @property
     def q_true(self) -> Array:
@@ -140,9 +294,7 @@ class PlatformRun:
         q_s = np.asarray(info["q_start"])
         from poise.rotation.quaternion import quat_multiply
 
-        half = 0.5 * info["angle"]
-        q_f = quat_multiply(q_s, np.r_[math.cos(half), math.sin(half) * axis])
-        err_f = _angle_between(self.q_true, np.broadcast_to(q_f, self.q_true.shape))
+        err_f = self._final_error()
         band = settle_fraction * angle
         outside = np.flatnonzero(err_f > band)
         if outside.size and outside[-1] == len(self.t) - 1:

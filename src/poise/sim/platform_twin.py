@@ -8,8 +8,12 @@ magnetometer in the lab field) with the consumer-MEMS triad error model of
 MEKF (:class:`~poise.fusion.mekf.Mekf`; or the true attitude and rate, ``estimator="truth"``,
 to separate the estimator's error from the controller's), the eigen-axis slew reference and
 the quaternion PD with gyroscopic compensation or the LQR of :mod:`poise.control.attitude3d`,
-the wheel drives' limits, optional magnetorquer momentum dumping, and RK4 substeps of the
-plant with the inputs held. The loop is compiled (:mod:`poise.sim._platform_kernels`, one
+the wheel drives' limits, optional momentum management (magnetorquer dumping, or thruster
+desaturation), and RK4 substeps of the plant with the inputs held. With
+``actuator="thrusters"`` the cold-gas thrusters slew the platform instead, the wheels off:
+the thesis's bang–coast–bang slew of :class:`~poise.control.thruster_slew.ThrusterSlew` with
+PWM (:mod:`poise.sim._platform_thrusters`), the plant integrated exactly per segment of
+constant thruster torque. The loop is compiled (:mod:`poise.sim._platform_kernels`, one
 kernel for any configuration; many seeds in parallel with :meth:`PlatformTwin.run_batch`);
 ``engine="python"`` runs the same loop in Python on the public objects (the plant's ``step``
 and ``wheel_torque``, ``Mekf.update``, the sensor model in NumPy) as its reference: both
@@ -37,10 +41,14 @@ from numpy.typing import ArrayLike, NDArray
 from poise.errors import InputShapeError
 from poise.plants.air_bearing import AirBearingParams, AirBearingPlatform
 from poise.plants.base import ParameterError
-from poise.plants.platform_presets import cubesat_platform_params
 from poise.sensors.imu import ImuModel
-from poise.sensors.presets import consumer_mems_imu
 from poise.sim import _platform_kernels as K
+from poise.sim._platform_defaults import (
+    BALANCED_COM_OFFSET,
+    balanced_platform_params,
+    default_platform_imu,
+    platform_mekf_params,
+)
 from poise.sim._platform_pack import NOISE_SEED_TAG, Packed, draw_noise, noise_rng, pack
 from poise.sim.platform_run import PlatformRun
 
@@ -58,34 +66,7 @@ __all__ = [
 Array = NDArray[np.float64]
 CONTROLLERS = ("pd", "lqr")
 ESTIMATORS = ("mekf", "truth")
-
-
-#: Centre-of-mass offset of :func:`balanced_platform_params` in m (body frame): lateral
-#: (0.5, −0.3) µm, pendulous 20 µm (now also the preset's own default).
-BALANCED_COM_OFFSET = (0.5e-6, -0.3e-6, -20e-6)
-
-
-def balanced_platform_params() -> AirBearingParams:
-    """The CubeSat-class preset balanced: :data:`BALANCED_COM_OFFSET`, pinned here.
-
-    The twin's runs keep this offset whatever the preset's default becomes: with a lateral
-    offset of 5 µm (the preset's earlier default) the level gravity torque is
-    ``M g r ≈ 2.9e-4 N·m``, which fills a wheel's 12.6 mN·m·s in about 43 s whatever the
-    controller does (magnetorquers of 0.2 A·m² in a 48 µT field make at most 1e-5 N·m); a
-    twin run of a minute needs the platform balanced first, as on the real bench. At a tenth
-    of the offset the wheels fill in about 7 minutes.
-    """
-    return cubesat_platform_params(com_offset=BALANCED_COM_OFFSET)
-
-
-def default_platform_imu() -> ImuModel:
-    """The twin's IMU: :func:`~poise.sensors.presets.consumer_mems_imu` after calibration.
-
-    Noise, bias drift, quantisation and saturation of the MPU-class preset at 100 Hz, without
-    its fixed bias/scale/misalignment (``with_errors=False``: what is left after
-    ``poise calibrate``), 10 cm above and 4 cm / −3 cm beside the bearing's centre.
-    """
-    return consumer_mems_imu(with_errors=False, lever_arm=np.array([0.04, -0.03, 0.10]))
+ACTUATORS = ("wheels", "thrusters")
 
 
 @dataclass(frozen=True)
@@ -132,6 +113,22 @@ class PlatformConfig:
         Magnetorquers`) and ``dump_gain > 0``: momentum dumping. Default None.
     dump_gain : float
         Momentum-dumping gain ``k`` in 1/s. Default 0.
+    actuator : {"wheels", "thrusters"}
+        What slews the platform: the wheels (PD/LQR), or the thrusters (the thesis's thruster
+        slew, wheels off; needs ``thrusters``). Default "wheels".
+    thrusters : Thrusters or None
+        :class:`poise.plants.actuators3d.Thrusters` (e.g. ``cubesat_thrusters()``). Default None.
+    desat_gain : float
+        Thruster desaturation gain ``k`` in 1/s while the wheels hold (> 0 with ``thrusters``
+        and ``actuator="wheels"`` switches it on). Default 0.
+    desat_torque_max : float
+        Largest desaturation torque in N·m. Default 2e-3 N·m.
+    thruster_period : float
+        PWM period in s, a whole number of control periods. Default 0.1 s.
+    thruster_rate_max, thruster_torque_margin, thruster_attitude_gain, thruster_deadband
+        The thruster slew's coast rate ``ω_max`` (rad/s, default 5 °/s), fraction of the
+        thrusters' torque envelope (0.9), attitude gain ``k_a`` (1/s, 1) and attitude dead band
+        (rad, 0.05°), as :class:`~poise.control.thruster_slew.ThrusterSlew` takes them.
     """
 
     params: AirBearingParams = field(default_factory=balanced_platform_params)
@@ -151,6 +148,22 @@ class PlatformConfig:
     slew_margin: float = 0.8
     magnetorquers: object | None = None
     dump_gain: float = 0.0
+    actuator: str = "wheels"
+    thrusters: object | None = None
+    desat_gain: float = 0.0
+    desat_torque_max: float = 2e-3
+    thruster_period: float = 0.1
+    thruster_rate_max: float = math.radians(5.0)
+    thruster_torque_margin: float = 0.9
+    thruster_attitude_gain: float = 1.0
+    thruster_deadband: float = math.radians(0.05)
+
+    @property
+    def unload(self) -> str:
+        """The momentum management in use: "none", "magnetorquers" or "thrusters"."""
+        if self.actuator == "wheels" and self.thrusters is not None and self.desat_gain > 0:
+            return "thrusters"
+        return "magnetorquers" if self.magnetorquers is not None and self.dump_gain > 0 else "none"
 
     def __post_init__(self) -> None:
         if not isinstance(self.params, AirBearingParams):
@@ -182,32 +195,13 @@ class PlatformConfig:
             raise ParameterError(f"slew_start must be >= 0 s; got {self.slew_start!r}")
         if not (math.isfinite(self.dump_gain) and self.dump_gain >= 0):
             raise ParameterError(f"dump_gain must be >= 0 (1/s); got {self.dump_gain!r}")
+        _choice(self.actuator, ACTUATORS, "actuator")
+        from poise.sim._platform_thrusters import check_thruster_config
+
+        check_thruster_config(self, 1.0 / self.imu.rate_hz)
         q = np.asarray(self.q_start, dtype=np.float64)
         if q.shape != (4,) or abs(float(np.linalg.norm(q)) - 1.0) > 1e-9:
             raise ParameterError(f"q_start must be a unit quaternion [w, x, y, z]; got {q}")
-
-
-def platform_mekf_params(params: AirBearingParams, imu: ImuModel):  # type: ignore[no-untyped-def]  # noqa: ANN201
-    """The MEKF's tuning for the platform: :class:`~poise.fusion.mekf.MekfParams` with
-
-    - ``gravity`` the plant's, ``declination`` the lab field's (``atan2(B_E,x, B_E,y)``) and
-      ``acc_range`` the accelerometer's full scale;
-    - ``gyr_noise`` three times the gyro's white-noise density (at least 1e-4 rad/s/√Hz: the
-      default 1e-3 is a handheld sensor's vibration);
-    - no rest detection (``rest_time = 1e9 s``): a platform held by its controller moves
-      slowly by design — a slew starts at about 1 °/s², and the controller turning the
-      platform onto a first heading estimate a degree off moves it at 0.2 °/s — and the
-      detector takes such motion for rest, whose zero-rate update then puts the true rate
-      into the bias estimate (0.2–0.5 °/s on the preset's 90° slew with the default
-      thresholds, a heading drift of degrees over the slew).
-    """
-    from poise.fusion.mekf import MekfParams
-
-    b = params.lab_field
-    return MekfParams(
-        gravity=params.gravity, declination=math.atan2(b[0], b[1]), acc_range=imu.acc.range,
-        gyr_noise=max(1e-4, 3.0 * float(np.max(imu.gyr.noise_density))), rest_time=1e9,
-    )  # fmt: skip
 
 
 def _choice(value: str, allowed: tuple[str, ...], name: str) -> str:
@@ -252,6 +246,17 @@ def slew_time_bounds(params: AirBearingParams, axis: ArrayLike, angle: float) ->
     t_h = th / rate + rate / acc if th > rate * rate / acc else t_tau
     return {"acc_max": acc, "rate_max": rate, "inertia_axis": nja, "t_torque": t_tau,
             "t_torque_momentum": t_h}  # fmt: skip
+
+
+def _thruster_fields(cfg: PlatformConfig, pk: Packed, s: Array) -> dict:
+    """:class:`PlatformRun`'s thruster, fuel and capacity fields of a run."""
+    k0 = K.S_WHEEL + 3 * pk.n_wheels
+    out = {"lab_field": cfg.params.lab_field.copy(),
+           "momentum_limits": cfg.params.wheels.momentum_limits.copy()}  # fmt: skip
+    if pk.n_thr:
+        out.update(thruster_on=s[:, k0 : k0 + pk.n_thr], fuel=s[:, k0 + pk.n_thr],
+                   thruster_torque_matrix=pk.thr[0].copy())  # fmt: skip
+    return out
 
 
 class PlatformTwin:
@@ -316,6 +321,10 @@ class PlatformTwin:
         """
         from poise.sim._platform_control import slew_duration
 
+        if self.config.actuator == "thrusters":
+            from poise.sim._platform_thrusters import thruster_profile
+
+            return thruster_profile(self.thruster_slew(angle, axis), angle)
         b = slew_time_bounds(self.config.params, axis, angle)
         m = self.config.slew_margin
         out = dict(b)
@@ -323,6 +332,13 @@ class PlatformTwin:
         out["acc_max"], out["rate_max"] = m * b["acc_max"], m * b["rate_max"]
         out["duration"] = slew_duration(angle, out["acc_max"], out["rate_max"])
         return out
+
+    def thruster_slew(self, angle: float, axis: ArrayLike):  # type: ignore[no-untyped-def]  # noqa: ANN201
+        """The :class:`~poise.control.thruster_slew.ThrusterSlew` of a slew by ``angle`` (rad,
+        ``|angle| ≤ π``) about body ``axis`` from ``q_start`` with the configured thrusters."""
+        from poise.sim._platform_thrusters import make_thruster_slew
+
+        return make_thruster_slew(self, angle, _axis(axis))
 
     # ------------------------------------------------------------------ runs
     def _check(
@@ -335,6 +351,10 @@ class PlatformTwin:
             raise ParameterError(
                 f"duration must be at least one period ({self.dt} s); got {duration!r}"
             )
+        if self.config.actuator == "thrusters" and abs(angle) > math.pi:
+            raise ParameterError(
+                f"a thruster slew turns at most π rad (the short way); got {angle!r}"
+            )
         ctrl = _choice(controller or self.config.controller, CONTROLLERS, "controller")
         est = _choice(estimator or self.config.estimator, ESTIMATORS, "estimator")
         return float(angle), _axis(axis), float(duration), ctrl, est
@@ -342,12 +362,12 @@ class PlatformTwin:
     def _run_from(self, pk: Packed, noise: Array, engine: str, meta: dict) -> PlatformRun:
         n = pk.n_wheels
         out_x = np.empty((pk.n_ticks + 1, 7 + n))
-        out_s = np.empty((pk.n_ticks + 1, K.S_WHEEL + 3 * n))
+        out_s = np.empty((pk.n_ticks + 1, K.S_WHEEL + 3 * n + pk.n_thr + (pk.n_thr > 0)))
         if engine == "compiled":
             mq, mb, mp, maux, mmc = (a.copy() for a in pk.mekf_state)
             K.run_impl(pk.x0, pk.P, noise, *self.plant.kernel_args, self.plant.limit_rows,
                        pk.dist, pk.gain, pk.q_start, pk.mprm, pk.mdt, mq, mb, mp, maux, mmc,
-                       out_x, out_s)  # fmt: skip
+                       *pk.thr, out_x, out_s)  # fmt: skip
         elif engine == "python":
             from poise.sim._platform_reference import run_python
 
@@ -366,6 +386,10 @@ class PlatformTwin:
             "controller": ctrl, "estimator": est, "t_torque": prof["t_torque"],
             "t_torque_momentum": prof["t_torque_momentum"], "acc_max": prof["acc_max"],
             "rate_max": prof["rate_max"], "speed_limit": float(np.min(w.speed_limits)),
+            "actuator": self.config.actuator, "unload": self.config.unload,
+            "thruster_period": self.config.thruster_period,
+            **{k: prof[k] for k in ("gamma", "ideal_fuel", "l1_fuel", "impulsive_time",
+                                    "burn_time", "torque_envelope") if k in prof},
         }  # fmt: skip
 
     def _result(self, pk: Packed, out_x: Array, out_s: Array, meta: dict) -> PlatformRun:
@@ -384,6 +408,7 @@ class PlatformTwin:
             wheel_torque=s[:, K.S_WHEEL + 2 * n : K.S_WHEEL + 3 * n],
             axes=w.axes.copy(), inertia=self.config.params.inertia.copy(),
             wheel_inertia=w.inertias.copy(), info=meta,
+            **_thruster_fields(self.config, pk, s),
         )  # fmt: skip
 
     def run(
@@ -442,11 +467,11 @@ class PlatformTwin:
         for i, s in enumerate(seed_arr):
             draw_noise(pk, noise_rng(int(s)), noise[i])
         out_x = np.empty((r, pk.n_ticks + 1, 7 + n))
-        out_s = np.empty((r, pk.n_ticks + 1, K.S_WHEEL + 3 * n))
+        out_s = np.empty((r, pk.n_ticks + 1, K.S_WHEEL + 3 * n + pk.n_thr + (pk.n_thr > 0)))
         mq, mb, mp, maux, mmc = pk.mekf_state
         K.run_batch_impl(pk.x0, pk.P, noise, *self.plant.kernel_args, self.plant.limit_rows,
                          pk.dist, pk.gain, pk.q_start, pk.mprm, pk.mdt, mq, mb, mp, maux, mmc,
-                         out_x, out_s)  # fmt: skip
+                         *pk.thr, out_x, out_s)  # fmt: skip
         return [
             self._result(pk, out_x[i], out_s[i],
                          dict(self._meta(angle, ax, ctrl, est, int(s)), engine="compiled"))
