@@ -29,7 +29,7 @@ def test_angle_units_parsed(text: str, rad: float) -> None:
     assert AngleParam().convert(text, None, None) == pytest.approx(rad, rel=1e-12)
 
 
-@pytest.mark.parametrize("text", ["90", "90 degrees", "0deg", "400deg", "abc"])
+@pytest.mark.parametrize("text", ["90", "90 degrees", "400deg", "abc"])
 def test_angle_without_unit_or_out_of_range_refused(text: str) -> None:
     res = invoke("simulate", "platform", "--slew", text, "--no-figures", *FAST[:4])
     assert res.exit_code == 2 and "--slew" in res.output
@@ -91,3 +91,48 @@ def test_design_platform_text_and_json() -> None:
     # each axis: J s² + K_d s + K_p (gravity stiffness aside): poles near -ζ ω_n
     for m in rep["pd"]["margins"]:
         assert all(re == pytest.approx(-0.45, abs=0.01) for re, _ in m["axis_poles"])
+
+
+def test_thruster_slew_prints_fuel_against_the_thesis(tmp_path: Path) -> None:
+    out = tmp_path / "figs"
+    res = invoke("simulate", "platform", "--actuator", "thrusters", "--estimator", "truth",
+                 "--slew", "30deg", "--duration", "12", "--slew-start", "0.5", "--out", str(out),
+                 "--json", str(tmp_path / "r.json"))  # fmt: skip
+    assert res.exit_code == 0, res.output
+    for text in ("thruster slew 30°", "γ·2·I·ω_max", "α/ω_max", "settling time (0.1° band)"):
+        assert text in res.stdout
+    assert (out / "platform_thrusters.png").read_bytes()[:4] == b"\x89PNG"
+    rep = json.loads((tmp_path / "r.json").read_text())
+    ts = rep["thruster_slew"]
+    from poise.plants.actuators3d import cubesat_thrusters
+    from poise.plants.platform_presets import cubesat_platform_params
+
+    i_zz = cubesat_platform_params().inertia[2, 2]
+    ideal = cubesat_thrusters().gamma * 2 * i_zz * math.radians(5.0)
+    assert ts["ideal_fuel"] == pytest.approx(ideal, rel=1e-12)
+    assert ts["impulsive_time"] == pytest.approx(6.0, rel=1e-12)  # 30° at 5 °/s
+    assert 1.0 <= ts["fuel_ratio"] < 1.3 and rep["actuator"] == "thrusters"
+
+
+@pytest.mark.parametrize("unload", ["thrusters", "magnetorquers"])
+def test_hold_with_unloading_prints_momentum(unload: str) -> None:
+    res = invoke("simulate", "platform", "--slew", "0deg", "--unload", unload, "--duration",
+                 "20", "--estimator", "truth", "--no-figures", "--json", "-")  # fmt: skip
+    assert res.exit_code == 0, res.output
+    rep = json.loads(res.stdout)
+    mm = rep["momentum"]
+    assert rep["unload"] == unload and rep["thruster_slew"] is None
+    assert 0 < mm["wheel_fill_end"] < 0.5 and mm["capacity"] == pytest.approx(2e-5 * 200 * math.pi)
+    res = invoke("simulate", "platform", "--slew", "0deg", "--unload", unload, "--duration",
+                 "20", "--estimator", "truth", "--no-figures")  # fmt: skip
+    assert "unloaded momentum" in res.stdout and "of its capacity" in res.stdout
+    assert ("along the lab field" in res.stdout) == (unload == "magnetorquers")
+
+
+def test_unload_with_thruster_slew_refused() -> None:
+    res = invoke("simulate", "platform", "--actuator", "thrusters", "--unload", "thrusters",
+                 "--no-figures")  # fmt: skip
+    assert res.exit_code == 2 and "--unload" in res.output
+    res = invoke("simulate", "platform", "--actuator", "thrusters", "--slew", "200deg",
+                 "--no-figures")  # fmt: skip
+    assert res.exit_code == 2 and "--slew" in res.output

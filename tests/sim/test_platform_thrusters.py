@@ -37,7 +37,7 @@ def test_thruster_slew_equals_thruster_slew_run() -> None:
     assert tm["impulsive_time"] == pytest.approx(18.0, rel=1e-12)
     assert 1.0 <= tm["fuel_ratio"] < 1.2
     assert tm["settling_time"] < 18.0 + ts.burn_time + 1.0
-    assert np.all(run.wheel_speed == 0.0) and np.all(run.wheel_torque == 0.0)  # wheels off
+    assert np.all(run.wheel_torque == 0.0)  # wheels off (their friction drags them along)
 
 
 @pytest.mark.parametrize("estimator", ["truth", "mekf"])

@@ -22,6 +22,7 @@ __all__ = [
     "AxisParam",
     "Vector3Param",
     "platform_options",
+    "actuator_config",
     "build_twin",
     "design_report",
     "run_report",
@@ -47,8 +48,8 @@ class AngleParam(click.ParamType):
                       param, ctx)  # fmt: skip
         x = float(m.group(1))
         rad = math.radians(x) if m.group(2) in ("deg", "°") else x
-        if not math.isfinite(rad) or abs(rad) > 2 * math.pi or rad == 0.0:
-            self.fail(f"must be a non-zero angle within ±360deg; got {value!r}", param, ctx)
+        if not math.isfinite(rad) or abs(rad) > 2 * math.pi:
+            self.fail(f"must be an angle within ±360deg; got {value!r}", param, ctx)
         return rad
 
 
@@ -113,6 +114,30 @@ def build_twin(
     params = cubesat_platform_params(wheels=wheels, com_offset=off)
     return PlatformTwin(PlatformConfig(params=params, bandwidth=bandwidth, damping=damping,
                                        **extra))  # fmt: skip
+
+
+#: Gains of the CLI's momentum management: magnetorquer dumping ``k`` (1/s) and thruster
+#: desaturation ``k`` (1/s). With ``k = 0.02`` the desaturation settles where ``k h = τ_g``,
+#: about 14 % of a wheel for the preset's gravity torque, and fires one way (a larger gain
+#: keeps the wheels emptier but the minimum impulse bit then fires back and forth: 0.2 1/s
+#: used 3x the fuel over 600 s).
+DUMP_GAIN, DESAT_GAIN = 0.05, 0.02
+
+
+def actuator_config(actuator: str, unload: str, thruster_rate: float) -> dict[str, Any]:
+    """The :class:`~poise.sim.platform_twin.PlatformConfig` fields of ``--actuator`` and
+    ``--unload`` (the presets ``cubesat_thrusters()`` and ``cubesat_magnetorquers()``;
+    ``thruster_rate`` in rad/s)."""
+    from poise.plants.actuators3d import cubesat_magnetorquers, cubesat_thrusters
+
+    out: dict[str, Any] = {"actuator": actuator, "thruster_rate_max": thruster_rate}
+    if actuator == "thrusters" or unload == "thrusters":
+        out["thrusters"] = cubesat_thrusters()
+    if unload == "thrusters":
+        out["desat_gain"] = DESAT_GAIN
+    if unload == "magnetorquers":
+        out.update(magnetorquers=cubesat_magnetorquers(), dump_gain=DUMP_GAIN)
+    return out
 
 
 def _f(x: Any) -> Any:
@@ -232,11 +257,54 @@ def run_report(run: Any, twin: Any) -> dict[str, Any]:
         "slew_start_s": i["slew_start"], "slew_end_s": i["slew_end"],
         "profile_acc_rad_s2": i["acc_max"], "profile_rate_rad_s": i["rate_max"],
         "control_rate_hz": twin.config.imu.rate_hz, "metrics": m,
+        "actuator": i["actuator"], "unload": i["unload"], "momentum": run.momentum_metrics(),
+        "thruster_slew": run.thruster_metrics() if i["actuator"] == "thrusters" else None,
+        "gamma_kg_per_N_m_s": i.get("gamma"),
     }  # fmt: skip
+
+
+def _echo_momentum(rep: dict[str, Any]) -> None:
+    mm = rep["momentum"]
+    cap = mm["capacity"]
+    echo_result(f"momentum ({rep['unload']} unloading): wheels at the end "
+                f"{1e3 * mm['wheel_momentum_end']:.3g} mN·m·s; fullest wheel "
+                f"{100 * mm['wheel_fill_end']:.1f} % of its capacity {1e3 * cap:.3g} mN·m·s "
+                f"(peak {100 * mm['wheel_fill_peak']:.1f} %)")  # fmt: skip
+    if rep["unload"] != "none":
+        echo_result(f"  unloaded momentum          {1e3 * mm['unloaded_momentum']:8.3g} "
+                    f"mN·m·s; fuel {1e3 * mm['fuel']:.3g} g in {mm['pulses']} thruster "
+                    "firings")  # fmt: skip
+    if rep["unload"] == "magnetorquers":
+        echo_result(f"  wheel momentum along the lab field {1e3 * mm['along_field_end']:.3g} "
+                    f"mN·m·s (no dipole reaches it), normal to it "
+                    f"{1e3 * mm['normal_to_field_end']:.3g} mN·m·s")  # fmt: skip
+    echo_result(f"  pointing error (true) from t = 10 s: {math.degrees(mm['pointing_rms']):.4f}° "
+                f"RMS, max {math.degrees(mm['pointing_max']):.4f}°")  # fmt: skip
+
+
+def _echo_thruster_slew(rep: dict[str, Any]) -> None:
+    ts, d = rep["thruster_slew"], math.degrees
+    echo_result(f"thruster slew {d(rep['slew_rad']):g}° (wheels off), coast "
+                f"{d(rep['profile_rate_rad_s']):.3g} °/s, burns {ts['burn_time']:.3g} s, "
+                f"{rep['control_rate_hz']:g} Hz control, {rep['estimator']} attitude")  # fmt: skip
+    echo_result(f"  fuel (slew + 2 s)          {1e6 * ts['fuel_slew']:8.1f} mg   thesis "
+                f"γ·2·I·ω_max {1e6 * ts['ideal_fuel']:.1f} mg (γ "
+                f"{rep['gamma_kg_per_N_m_s']:.4g} kg/(N·m·s)): ratio {ts['fuel_ratio']:.3f}; "
+                f"couples' L1 least {1e6 * ts['l1_fuel']:.1f} mg; whole run "
+                f"{1e6 * ts['fuel']:.1f} mg, {ts['pulses']} firings")  # fmt: skip
+    echo_result(f"  settling time (0.1° band)  {ts['settling_time']:8.2f} s   thesis α/ω_max "
+                f"{ts['impulsive_time']:.2f} s: ratio {ts['time_ratio']:.3f}; final error "
+                f"{d(ts['final_error']):.3f}°")  # fmt: skip
 
 
 def echo_run(rep: dict[str, Any]) -> None:
     """A run's figures as text on stdout."""
+    if rep.get("thruster_slew"):
+        _echo_thruster_slew(rep)
+        return
+    if rep["slew_rad"] == 0.0:
+        _echo_momentum(rep)
+        return
     m = rep["metrics"]
     d = math.degrees
     ax = ", ".join(f"{v:.3g}" for v in rep["axis"])
@@ -260,3 +328,5 @@ def echo_run(rep: dict[str, Any]) -> None:
         echo_result(f"  estimation error (MEKF)    {d(m['estimation_rms']):8.4f}° RMS; the MEKF's "
                     f"own 1σ: tilt {d(m['mekf_sigma_tilt']):.3f}°, heading "
                     f"{d(m['mekf_sigma_heading']):.3f}°")  # fmt: skip
+    if rep["unload"] != "none" or rep["momentum"]["wheel_fill_peak"] > 0.3:
+        _echo_momentum(rep)
