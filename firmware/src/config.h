@@ -99,6 +99,12 @@
 /* TWI: 400 kHz; every wait on the bus ends after 0.5 ms (8000 cycles: 20 byte times). */
 #define POISE_TWI_HZ 400000UL
 #define POISE_TWI_TIMEOUT_CYCLES 8000U
+/*
+ * The loop starts both IMUs' burst reads in the background this many cycles before each tick
+ * (1.06 ms: 2 x 153 bits at 400 kHz = 12 240 cycles, plus the TWI interrupt per byte), so the
+ * samples are fresh and complete when the step starts.
+ */
+#define POISE_IMU_LEAD_CYCLES 17000U
 /* An IMU that NACKs this many loop periods in a row is reported IMU_MISSING. */
 #define POISE_IMU_DEAD_PERIODS 10
 

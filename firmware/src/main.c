@@ -72,7 +72,7 @@ static uint16_t ticks, overruns_seen;
 static int32_t enc_prev;
 static float enc_scale; /* rad/s per count per period */
 static float wheel_speed;
-static uint16_t cyc_imu, cyc_loop, cyc_loop_max;
+static uint16_t cyc_imu, cyc_bus, cyc_loop, cyc_loop_max;
 
 static void put_f32(uint8_t *b, float v) { memcpy(b, &v, 4); }
 static float get_f32(const uint8_t *b)
@@ -303,7 +303,7 @@ static void send_telemetry(void)
     b[32] = flags;
     b[33] = last_error;
     put_u16(b + 34, loop_overruns);
-    put_u16(b + 36, cyc_imu);
+    put_u16(b + 36, cyc_bus);
     put_u16(b + 38, cyc_filter);
     put_u16(b + 40, cyc_control);
     put_u16(b + 42, cyc_loop);
@@ -351,14 +351,34 @@ static void sensor_fault(uint8_t e, uint8_t addr)
 
 static mpu_raw_t raw1, raw2;
 static uint8_t read_status, read_addr;
+static uint8_t buf1[MPU_BURST_LEN], buf2[MPU_BURST_LEN];
+static volatile uint8_t prefetched; /* the background reads of this period were started */
 
+/* Timer1 compare B, POISE_IMU_LEAD_CYCLES before the tick: both burst reads in the background. */
+static void prefetch_imus(void)
+{
+    static const twi_job_t jobs[2] = {
+        {MPU_ADDR_1, MPU_REG_ACCEL_XOUT_H, MPU_BURST_LEN, buf1},
+        {MPU_ADDR_2, MPU_REG_ACCEL_XOUT_H, MPU_BURST_LEN, buf2},
+    };
+    if (twi_bg_busy())
+        return;
+    twi_bg_start(jobs, 2);
+    prefetched = 1;
+}
+
+/* Wait for the background reads (start them now if the timer did not: the first period). */
 __attribute__((noinline)) static void step_read_imus(void)
 {
-    read_addr = MPU_ADDR_1;
-    read_status = mpu_read(MPU_ADDR_1, &raw1);
+    if (!prefetched)
+        prefetch_imus();
+    prefetched = 0;
+    uint16_t duration;
+    read_status = (uint8_t)twi_bg_wait(&read_addr, &duration);
+    cyc_bus = duration;
     if (read_status == MPU_OK) {
-        read_addr = MPU_ADDR_2;
-        read_status = mpu_read(MPU_ADDR_2, &raw2);
+        mpu_decode(buf1, &raw1);
+        mpu_decode(buf2, &raw2);
     }
 }
 
@@ -416,6 +436,7 @@ static void leave_standalone(void)
 {
     disarm();
     loop_timer_stop();
+    (void)twi_bg_wait(&read_addr, &cyc_bus);
     encoder_stop();
     source = SOURCE_HOST;
     flags &= (uint8_t)~(FLAG_STANDALONE | FLAG_SENSOR_FAULT);
@@ -455,8 +476,9 @@ static uint8_t enter_standalone(void)
     enc_prev = encoder_count();
     wheel_speed = 0.0f;
     uart_set_buffered(1);
-    loop_timer_start(period_cycles());
+    loop_timer_start(period_cycles(), POISE_IMU_LEAD_CYCLES, prefetch_imus);
     overruns_seen = 0;
+    prefetched = 0;
     return 1;
 }
 
@@ -539,7 +561,9 @@ static void handle_frame(uint8_t type, uint8_t len, const uint8_t *b)
         reset_estimator();
         if (source == SOURCE_STANDALONE) {
             mpu_calib_init(prm.mu);
-            loop_timer_start(period_cycles());
+            (void)twi_bg_wait(&read_addr, &cyc_bus); /* no background read left running */
+            prefetched = 0;
+            loop_timer_start(period_cycles(), POISE_IMU_LEAD_CYCLES, prefetch_imus);
             overruns_seen = 0;
             cyc_loop_max = 0;
         }

@@ -43,10 +43,15 @@ mpu_status_t mpu_read(uint8_t addr, mpu_raw_t *raw)
     twi_status_t e = twi_read_burst(addr, MPU_REG_ACCEL_XOUT_H, b, MPU_BURST_LEN);
     if (e != TWI_OK)
         return (mpu_status_t)e;
+    mpu_decode(b, raw);
+    return MPU_OK;
+}
+
+void mpu_decode(const uint8_t b[MPU_BURST_LEN], mpu_raw_t *raw)
+{
     int16_t *w = raw->acc; /* acc[3], temp, gyr[3]: 7 big-endian words in a row */
     for (uint8_t i = 0; i < 7; i++)
         w[i] = (int16_t)(((uint16_t)b[2 * i] << 8) | b[2 * i + 1]);
-    return MPU_OK;
 }
 
 /* One calibrated component: a . raw_lsb - c (a = row of M times the LSB size, c = row . b). */

@@ -48,6 +48,8 @@ typedef struct {
 mpu_status_t mpu_init(uint8_t addr, uint8_t *who);
 /* One 14-byte burst read. */
 mpu_status_t mpu_read(uint8_t addr, mpu_raw_t *raw);
+/* The 14 big-endian register bytes of a burst as words (a background read's buffer). */
+void mpu_decode(const uint8_t b[MPU_BURST_LEN], mpu_raw_t *raw);
 /*
  * Precompute, for the configured ranges and mu = d1/d2, the two linear maps from the raw
  * samples of both IMUs to the gravity estimate of (5.5), g = (a1 - mu a2) / (1 - mu) with

@@ -38,6 +38,21 @@ enum { A_START = 1, A_SLAW, A_REG, A_RSTART, A_SLAR, A_DATA };
 static volatile uint8_t a_busy, a_state, a_pos, a_result;
 static uint8_t a_addr, a_reg, a_len;
 static uint8_t *a_buf;
+/* a queue of reads run one after the other by the interrupt (twi_bg_start) */
+static twi_job_t a_jobs[TWI_MAX_JOBS];
+static uint8_t a_njobs, a_job;
+static volatile uint16_t a_t0, a_t1;
+
+static void load_job(uint8_t i)
+{
+    a_addr = a_jobs[i].addr;
+    a_reg = a_jobs[i].reg;
+    a_buf = a_jobs[i].buf;
+    a_len = a_jobs[i].len;
+    a_pos = 0;
+    a_result = TWI_ERR_BUS; /* unless the state machine ends well */
+    a_state = A_START;
+}
 
 ISR(TWI_vect)
 {
@@ -105,29 +120,36 @@ ISR(TWI_vect)
     default:
         break;
     }
+    if (a_result == TWI_OK && (uint8_t)(a_job + 1) < a_njobs) {
+        load_job(++a_job); /* the next read of the queue: STOP, then START */
+        TWCR = CMD | _BV(TWSTO) | _BV(TWSTA);
+        return;
+    }
     TWCR = _BV(TWINT) | _BV(TWEN) | _BV(TWSTO); /* done or failed: STOP, interrupt off */
+    a_t1 = TCNT1;
     a_busy = 0;
 }
 
-twi_status_t twi_read_burst(uint8_t addr, uint8_t reg, uint8_t *data, uint8_t len)
+void twi_bg_start(const twi_job_t *jobs, uint8_t n)
 {
-    uint16_t t0 = TCNT1;
-    while ((TWCR & _BV(TWSTO)) && (uint16_t)(TCNT1 - t0) <= POISE_TWI_TIMEOUT_CYCLES) {
-    }
-    a_addr = addr;
-    a_reg = reg;
-    a_buf = data;
-    a_len = len;
-    a_pos = 0;
-    a_result = TWI_ERR_BUS; /* unless the state machine ends well */
-    a_state = A_START;
+    if (a_busy || n == 0 || n > TWI_MAX_JOBS)
+        return;
+    for (uint8_t i = 0; i < n; i++)
+        a_jobs[i] = jobs[i];
+    a_njobs = n;
+    a_job = 0;
+    load_job(0);
+    a_t0 = TCNT1;
     a_busy = 1;
     TWCR = CMD | _BV(TWSTA);
-    /* the timeout restarts with every step of the transfer: POISE_TWI_TIMEOUT_CYCLES per byte */
-    uint8_t seen = 0;
-    t0 = TCNT1;
+}
+
+twi_status_t twi_bg_wait(uint8_t *failed_addr, uint16_t *duration)
+{
+    uint8_t seen = 0xFF;
+    uint16_t t0 = TCNT1;
     while (a_busy) {
-        uint8_t now = (uint8_t)(a_state + a_pos);
+        uint8_t now = (uint8_t)(a_state + a_pos + (a_job << 5));
         if (now != seen) {
             seen = now;
             t0 = TCNT1;
@@ -138,11 +160,30 @@ twi_status_t twi_read_burst(uint8_t addr, uint8_t reg, uint8_t *data, uint8_t le
             if (still)
                 TWCR = _BV(TWEN) | _BV(TWSTO); /* abandon: STOP, no interrupt */
             sei();
-            if (still)
+            if (still) {
+                *failed_addr = a_addr;
+                *duration = 0xFFFF;
                 return TWI_ERR_TIMEOUT;
+            }
         }
     }
+    *failed_addr = a_addr;
+    *duration = (uint16_t)(a_t1 - a_t0);
     return (twi_status_t)a_result;
+}
+
+uint8_t twi_bg_busy(void) { return a_busy; }
+
+twi_status_t twi_read_burst(uint8_t addr, uint8_t reg, uint8_t *data, uint8_t len)
+{
+    uint16_t t0 = TCNT1;
+    while ((TWCR & _BV(TWSTO)) && (uint16_t)(TCNT1 - t0) <= POISE_TWI_TIMEOUT_CYCLES) {
+    }
+    twi_job_t job = {addr, reg, len, data};
+    twi_bg_start(&job, 1);
+    uint8_t a;
+    uint16_t d;
+    return twi_bg_wait(&a, &d);
 }
 
 /* Start a bus action (TWINT cleared) and wait for it at most POISE_TWI_TIMEOUT_CYCLES. */

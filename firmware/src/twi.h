@@ -27,10 +27,25 @@ twi_status_t twi_write_reg(uint8_t addr, uint8_t reg, const uint8_t *data, uint8
 /* Read len (>= 1) bytes from register reg on: START, SLA+W, reg, repeated START, SLA+R, ... */
 twi_status_t twi_read_regs(uint8_t addr, uint8_t reg, uint8_t *data, uint8_t len);
 /*
- * The same read driven by the TWI interrupt byte by byte (the loop's burst reads): the caller
- * waits; each step of the transfer must come within POISE_TWI_TIMEOUT_CYCLES.
+ * The same read driven by the TWI interrupt byte by byte: the caller waits; each step of the
+ * transfer must come within POISE_TWI_TIMEOUT_CYCLES.
  */
 twi_status_t twi_read_burst(uint8_t addr, uint8_t reg, uint8_t *data, uint8_t len);
+
+/* Background reads: up to TWI_MAX_JOBS register reads, run by the interrupt one after the
+ * other while the CPU does something else (the control loop's IMU reads, started by a timer
+ * before the tick). twi_bg_start returns at once (it does nothing if reads are running; it may
+ * be called from an interrupt); twi_bg_wait waits for the end (each step within
+ * POISE_TWI_TIMEOUT_CYCLES), returns the first failure, the address it concerned and the
+ * duration of the whole queue in cycles. */
+#define TWI_MAX_JOBS 2
+typedef struct {
+    uint8_t addr, reg, len;
+    uint8_t *buf;
+} twi_job_t;
+void twi_bg_start(const twi_job_t *jobs, uint8_t n);
+twi_status_t twi_bg_wait(uint8_t *failed_addr, uint16_t *duration);
+uint8_t twi_bg_busy(void);
 /*
  * Bus clear: TWI off, SCL clocked (open drain: DDR only, the pull-ups lift the lines) until SDA
  * reads high, at most 9 times, then a STOP by hand; the TWI on again. TWI_OK if SDA is high

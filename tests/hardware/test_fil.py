@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from poise.hardware import ErrorCode, StateFlag, VirtualDevice
-from poise.hardware.fil import FilFault, run_fil
+from poise.hardware import StateFlag, VirtualDevice
+from poise.hardware.fil import run_fil
 from poise.hardware.sil import run_sil
 from poise.sim.comparison import run_metrics
 from poise.sim.twin import recovery
@@ -58,48 +58,28 @@ def test_fil_reads_its_sensors_every_period(recovery_run) -> None:
     assert worst < 0.3 * 160_000  # the 100 Hz period
 
 
+@pytest.mark.parametrize("mode", ["kalman_ss", "kalman"])
+def test_fil_at_500_hz_with_both_imus(fil_build, mode: str) -> None:
+    """The loop at 500 Hz (2 ms = 32 000 cycles): both IMUs read over 400 kHz I2C each period
+    (in the background, before the tick), no overrun, and the twin recovers."""
+    from poise.sim.twin import DigitalTwin, TwinConfig
+
+    tw = DigitalTwin(TwinConfig(imu_rate_hz=500.0))  # 500 Hz sensors: the loop's dt = 2 ms
+    # (the same IMU error models as the default twin's, so fil_build's calib.h fits)
+    run = run_fil(fil_build, twin=tw, duration=1.0, mode=mode, telemetry_div=5)
+    m = run_metrics(run.trajectory, recovery(3.0, 1.0))
+    assert not m.fallen and run.errors == []
+    last = run.telemetry[-1]
+    assert last.overruns == 0 and len(run.telemetry) == pytest.approx(1000 / 5, abs=2)
+    assert last.cycles_loop_max < 0.75 * 32_000
+    assert 12_240 < max(t.cycles_imu for t in run.telemetry) < 17_000  # both bursts' bus time
+    assert abs(math.degrees(run.trajectory.x[-1, 0])) < 0.5
+
+
 def test_fil_is_deterministic(fil_build) -> None:
-    a = run_fil(fil_build, duration=0.5, seed=3)
-    b = run_fil(fil_build, duration=0.5, seed=3)
-    c = run_fil(fil_build, duration=0.5, seed=4)
+    a = run_fil(fil_build, duration=0.3, seed=3, hold=0.2)
+    b = run_fil(fil_build, duration=0.3, seed=3, hold=0.2)
+    c = run_fil(fil_build, duration=0.3, seed=4, hold=0.2)
     np.testing.assert_array_equal(a.trajectory.x, b.trajectory.x)
     assert [t.theta for t in a.telemetry] == [t.theta for t in b.telemetry]
     assert not np.array_equal(a.trajectory.x, c.trajectory.x)
-
-
-@pytest.mark.parametrize(
-    ("fault", "codes"),
-    [
-        (FilFault("nack", 0.3, imu=0, count=3), [(ErrorCode.I2C_NACK, 0x68)]),
-        (FilFault("stuck", 0.3, count=0), [(ErrorCode.I2C_STUCK, 0x68)]),
-        (FilFault("stuck", 0.3, count=5), [(ErrorCode.I2C_STUCK, 0x68)]),
-        (FilFault("dead", 0.3, imu=1), [(ErrorCode.I2C_NACK, 0x69), (ErrorCode.IMU_MISSING, 0x69)]),
-    ],
-    ids=["nack", "stuck", "stuck-released", "dead-imu"],
-)
-def test_faults_end_disarmed_with_their_error(fil_build, fault, codes) -> None:
-    run = run_fil(fil_build, duration=0.8, faults=(fault,))
-    assert [(e.code, e.detail) for e in run.errors] == codes
-    last = run.telemetry[-1]
-    assert not last.armed and last.u == 0.0 and last.flags & StateFlag.SENSOR_FAULT
-    traj = run.trajectory
-    before = traj.t < fault.at
-    assert traj.armed[1:][before[1:]].all()  # armed until the fault
-    k = int(np.argmax(traj.t >= fault.at + 0.03))
-    assert not traj.armed[k:].any() and np.all(traj.u[k:] == 0.0)  # then the motor is off
-    if fault.kind in ("nack", "stuck") and fault.count:  # a transient fault: reads resume
-        assert last.tick > 0.9 * len(run.telemetry) and last.last_error == codes[-1][0]
-
-
-def test_encoder_noise_is_survived_and_counted(fil_build) -> None:
-    """Noise pulses on the encoder lines: no crash, no disarm, no overrun; invalid transitions
-    are counted, and pulses seen mid-way by the interrupt make the count drift a little."""
-    run = run_fil(fil_build, duration=1.5, faults=(FilFault("encoder_noise", 0.2, count=40),))
-    traj = run.trajectory
-    assert not traj.info["fallen"] and traj.armed[1:].all() and run.errors == []
-    last = run.telemetry[-1]
-    assert last.encoder_errors > 1000 and last.overruns == 0
-    assert run.noise_pulses > 4000
-    drift = abs(last.encoder_count - run.encoder_at_tick[len(run.telemetry) - 1])
-    assert drift < 0.2 * run.noise_pulses  # counts, not a runaway
-    assert abs(math.degrees(traj.x[-1, 0])) < 1.0

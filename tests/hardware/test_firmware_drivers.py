@@ -186,8 +186,9 @@ def test_loop_rate_follows_dt_and_counts_no_overrun(firmware_build, dt: float) -
 
 
 def test_overrun_while_armed_disarms(firmware_build) -> None:
-    """At 1 kHz the full Kalman loop (both IMUs, ~36 000 cycles) cannot keep up: counted, and
-    once armed the first overrun disarms with LOOP_OVERRUN."""
+    """At 1 kHz (16 000 cycles) the full Kalman loop (about 17 000 cycles, and the two IMU reads
+    of 15 000 in the background) cannot keep up: counted, and once armed the first overrun
+    disarms with LOOP_OVERRUN."""
     with FilDevice(firmware_build) as dev:
         _level(dev)
         dev.set_source("standalone", telemetry_div=1)

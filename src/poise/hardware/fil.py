@@ -169,6 +169,7 @@ def run_fil(
     substeps: int = 4,
     arm: bool = True,
     telemetry_div: int = 1,
+    hold: float = 1.0,
 ) -> FilRun:
     """The twin recovering from ``tilt_deg`` under the firmware in standalone mode.
 
@@ -195,6 +196,8 @@ def run_fil(
     telemetry_div : int, default 1
         A TELEMETRY frame every ``telemetry_div`` loop steps (1 … 255); between them the
         trajectory's estimate columns hold the last one.
+    hold : float, default 1.0
+        Time in s the body is held at the tilt before the release (the estimator converges).
 
     Returns
     -------
@@ -218,7 +221,7 @@ def run_fil(
     tw = DigitalTwin() if twin is None else twin
     assert isinstance(tw, DigitalTwin)
     mode = Mode[mode.upper().replace("-", "_")] if isinstance(mode, str) else Mode(mode)
-    scenario = recovery(tilt_deg, duration)
+    scenario = recovery(tilt_deg, duration, hold=hold)
     sensors = TwinSensors(tw.sensor_spec, tw.preset.params.gravity)
     sensors.reset(seed)
     rng = np.random.default_rng([int(seed), 0xF11])
