@@ -158,7 +158,9 @@ int fil_run(fil_t *f, uint64_t cycles, int stop_on_watch)
             break;
         }
         periph_twi_timing(&f->per);
-        for (int i = 0; !asleep && i < N_PROF; i++) /* time asleep is nobody's */
+        /* time asleep is nobody's (a call that executes SLEEP may also jump the sleep) */
+        asleep |= avr->state == cpu_Sleeping;
+        for (int i = 0; !asleep && i < N_PROF; i++)
             if (f->prof_hi[i] && pc >= f->prof_lo[i] && pc < f->prof_hi[i]) {
                 f->prof_cycles[i] += avr->cycle - c0;
                 if (pc == f->prof_lo[i])

@@ -12,15 +12,15 @@ void kalman_reset(kalman_t *kf, float p0_theta, float p0_bias)
     kf->initialized = 0;
 }
 
-void kalman_ss_step(kalman_t *kf, const float k[2], float w, float z, uint8_t z_valid, float h)
+void kalman_ss_step(kalman_t *kf, float w, float z, uint8_t z_valid, float h)
 {
     if (isfinite(w))
         kf->theta += h * (w - kf->bias);
     if (z_valid) {
         if (kf->initialized) {
             float y = z - kf->theta;
-            kf->theta += k[0] * y;
-            kf->bias += k[1] * y;
+            kf->theta += kf->k_theta * y;
+            kf->bias += kf->k_bias * y;
         } else {
             kf->theta = z;
             kf->initialized = 1;

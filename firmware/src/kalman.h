@@ -12,6 +12,7 @@ typedef struct {
     float bias;  /* rad/s */
     float p00, p01, p11;
     uint8_t initialized;
+    float k_theta, k_bias; /* steady-state gain of kalman_ss_step (kalman_reset keeps it) */
 } kalman_t;
 
 typedef struct {
@@ -32,10 +33,10 @@ void kalman_step(kalman_t *kf, const kalman_params_t *p, float w, float z, uint8
                  float h);
 
 /*
- * The same filter with its steady-state gain k = [k_theta, k_bias] (the gain the full filter
+ * The same filter with its steady-state gain kf->k_theta, kf->k_bias (the gain the full filter
  * converges to, from the discrete Riccati equation: poise.fusion.kalman1d.steady_state_gain):
  * no covariance, so about a third of the work. P is left untouched.
  */
-void kalman_ss_step(kalman_t *kf, const float k[2], float w, float z, uint8_t z_valid, float h);
+void kalman_ss_step(kalman_t *kf, float w, float z, uint8_t z_valid, float h);
 
 #endif

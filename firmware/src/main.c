@@ -97,6 +97,8 @@ static uint32_t period_cycles(void) { return (uint32_t)((float)F_CPU * prm.dt + 
 static void reset_estimator(void)
 {
     kalman_reset(&kf, POISE_KF_P0_THETA, POISE_KF_P0_BIAS);
+    kf.k_theta = kss[0]; /* the steady-state gain beside the state: one pointer for the step */
+    kf.k_bias = kss[1];
     complementary_reset(&cf);
     theta = bias = rate = theta_acc = 0.0f;
     flags &= (uint8_t)~(FLAG_INITIALIZED | FLAG_ACC_INVALID | FLAG_SATURATED);
@@ -210,7 +212,7 @@ __attribute__((noinline)) static void step_filter(void)
         if (mode == MODE_KALMAN)
             kalman_step(&kf, &kfp, in_w, theta_acc, acc_valid, prm.dt);
         else
-            kalman_ss_step(&kf, kss, in_w, theta_acc, acc_valid, prm.dt);
+            kalman_ss_step(&kf, in_w, theta_acc, acc_valid, prm.dt);
         theta = kf.theta;
         bias = kf.bias;
         rate = in_w - kf.bias;

@@ -102,6 +102,9 @@ class FilRun:
     encoder_at_tick : ndarray of int
         The count the encoder's pins showed at each period's tick (hold included), to
         compare with the firmware's :attr:`Telemetry.encoder_count`.
+    profile : dict of str to (int, int)
+        ``symbol -> (cycles, entries)`` for the ``profile`` argument of :func:`run_fil`, and
+        ``"periods"`` (the periods counted, 0).
     """
 
     trajectory: object
@@ -112,6 +115,7 @@ class FilRun:
     encoder_edges: int = 0
     noise_pulses: int = 0
     encoder_at_tick: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    profile: dict[str, tuple[int, int]] = field(default_factory=dict)
 
     @property
     def error_codes(self) -> list[ErrorCode]:
@@ -170,6 +174,7 @@ def run_fil(
     arm: bool = True,
     telemetry_div: int = 1,
     hold: float = 1.0,
+    profile: tuple[str, ...] = (),
 ) -> FilRun:
     """The twin recovering from ``tilt_deg`` under the firmware in standalone mode.
 
@@ -198,6 +203,10 @@ def run_fil(
         trajectory's estimate columns hold the last one.
     hold : float, default 1.0
         Time in s the body is held at the tilt before the release (the estimator converges).
+    profile : tuple of str, optional
+        Up to 4 firmware functions (ELF symbols, e.g. ``"__vector_5"`` the encoder interrupt)
+        whose cycles are counted from the release on (:attr:`FilRun.profile`); ``"*"`` counts
+        the whole program (the CPU's busy cycles; time asleep is not counted).
 
     Returns
     -------
@@ -216,6 +225,8 @@ def run_fil(
 
     if not (isinstance(substeps, int) and substeps >= 1):
         raise ValueError(f"substeps must be an integer >= 1; got {substeps!r}")
+    if len(profile) > 4:
+        raise ValueError(f"at most 4 functions can be profiled; got {len(profile)}")
     if not (isinstance(telemetry_div, int) and 1 <= telemetry_div <= 255):
         raise ValueError(f"telemetry_div must be an integer 1 ... 255; got {telemetry_div!r}")
     tw = DigitalTwin() if twin is None else twin
@@ -266,8 +277,11 @@ def run_fil(
                     noise += f.count
                 else:
                     _apply_fault(dev, f)
-            if j == 0 and arm:
-                dev.send_raw(encode_frame(MsgType.ARM, b"", 0xA1))
+            if j == 0:
+                for k, name in enumerate(profile):
+                    dev.profile(k, name)
+                if arm:
+                    dev.send_raw(encode_frame(MsgType.ARM, b"", 0xA1))
             xdot = zeros if held else np.asarray(tw.plant.dynamics(x, u), dtype=float)
             integral = np.zeros_like(x)
             m = sensors.sample(t, x.copy(), xdot, zeros if held else integral)
@@ -304,6 +318,8 @@ def run_fil(
                 stopped = True
                 break
         _, _, pwm_hz = dev.motor()
+        prof = {name: dev.profiled(k) for k, name in enumerate(profile)}
+        prof["periods"] = (len(rows["t"]), 0)
         reads = (dev.imu_reads(0), dev.imu_reads(1))
         edges = dev.encoder_position
         pulses = dev.encoder_noise_pulses
@@ -315,6 +331,7 @@ def run_fil(
         encoder_edges=edges,
         noise_pulses=pulses,
         encoder_at_tick=np.array(rows["enc"]),
+        profile=prof,
     )
     for fr in frames:
         if fr.type == MsgType.TELEMETRY:

@@ -10,9 +10,11 @@ a request waits for its reply), so runs are deterministic. It is a :class:`Devic
 (SET_PARAMS, SET_SOURCE, …) work as on the other devices; every frame the firmware sends,
 unsolicited TELEMETRY and ERROR frames included, is also kept in :attr:`FilDevice.frames`.
 
-Limits of the model (simavr 1.6): the TWI runs at one bit per µs whatever TWBR says, so a
-transfer takes 16 cycles per bit instead of the 40 of the 400 kHz bus
-(:data:`TWI_CYCLES_PER_BIT`); :mod:`poise.hardware.fil_bench` adds the difference.
+Bus timing: simavr 1.6 runs the TWI at one bit per µs whatever TWBR says (16 cycles a bit);
+the library stretches each of its bus timers to the bit time TWBR sets, 40 cycles at 400 kHz
+(:data:`TWI_CYCLES_PER_BIT`, :meth:`FilDevice.twi_real_timing`). simavr completes a START,
+a STOP and the SLA+W byte of a write at once; those (about 440 cycles per 14-byte burst
+read) are not stretched, so a simulated burst is that much shorter than on the bus.
 """
 
 from __future__ import annotations
@@ -356,7 +358,13 @@ class FilDevice(Device):
         return (-1.0 if direction else 1.0) * duty / 255.0 * u_max
 
     def profile(self, slot: int, symbol: str) -> None:
-        """Count the cycles spent inside function ``symbol`` (slot 0 … 3)."""
+        """Count the cycles spent inside function ``symbol`` (slot 0 … 3; ``"*"``: anywhere).
+
+        Time asleep is not counted; a function's callees are not part of it (count them in
+        another slot)."""
+        if symbol == "*":
+            self._lib.fil_profile(self._handle, slot, 0, 0x8000)
+            return
         s = elf_symbol(self.build.elf, symbol)
         self._lib.fil_profile(self._handle, slot, s.address, s.address + s.size)
 
