@@ -160,3 +160,16 @@ def test_simulated_time_is_frozen_while_idle_by_default(firmware_build, twin_run
         dev.arm()
         time.sleep(0.2)
         assert dev.get_state().armed
+
+
+@needs_toolchain
+def test_steady_state_kalman_costs_at_most_1_5_complementary(firmware_build, twin_run) -> None:
+    """Issue 12's target: the steady-state Kalman step at most 1.5x the complementary filter's
+    cycles (the thesis's full filter: 3.24x), on the same raw twin samples."""
+    from poise.hardware.cycles import measure_cycles
+
+    samples, _, _ = twin_run
+    with SimulatedDevice(firmware_build) as dev:
+        rep = measure_cycles(dev, samples[:150])
+    assert rep.steady_state_ratio <= 1.5
+    assert rep.steps["kalman_ss"].mean < rep.steps["kalman"].mean / 4
