@@ -251,3 +251,29 @@ def test_twi_transfers_take_the_400khz_bus_time(firmware_build) -> None:
     slow, fast = TWI_CYCLES_PER_BIT[1], TWI_CYCLES_PER_BIT[0]
     assert cyc[True] - cyc[False] == pytest.approx(bits * (slow - fast), rel=0.05)
     assert bits * slow < cyc[True] < bits * slow * 1.5
+
+
+def test_protocol_header_and_python_enums_agree() -> None:
+    """protocol.h / config.h and poise.hardware's mirrors: frame types, error codes, lengths."""
+    import re
+    import struct
+
+    from poise.hardware.framing import MsgType
+    from poise.hardware.payloads import STANDALONE_DT_MIN, TELEMETRY_FMT
+
+    from .conftest import REPO_FIRMWARE
+
+    text = (REPO_FIRMWARE / "src" / "protocol.h").read_text()
+    defs = {k: int(v, 0) for k, v in re.findall(r"#define (\w+) (0x[0-9A-Fa-f]+|\d+)", text)}
+    for m in MsgType:
+        assert defs[f"MSG_{m.name}"] == m.value, m
+    for e in ErrorCode:
+        assert defs[f"ERR_{e.name}"] == e.value, e
+    assert defs["TELEMETRY_LEN"] == struct.calcsize(TELEMETRY_FMT) == 50
+    assert defs["SOURCE_LEN"] == 2
+    config = (REPO_FIRMWARE / "src" / "config.h").read_text()
+    dt_min = re.search(r"#define POISE_STANDALONE_DT_MIN ([0-9.e-]+)f", config)
+    assert dt_min and float(dt_min.group(1)) == STANDALONE_DT_MIN
+    main_c = (REPO_FIRMWARE / "src" / "main.c").read_text()
+    for flag in (StateFlag.SENSOR_FAULT, StateFlag.STANDALONE):
+        assert re.search(rf"#define FLAG_{flag.name} 0x{flag.value:02X}", main_c), flag
