@@ -20,11 +20,15 @@ def platform_report():  # noqa: ANN201
 
 def test_section_figures_table_and_commands(platform_report) -> None:
     (sec,) = platform_report.sections
-    assert sec.key == "platform" and len(sec.figures) == 4
+    assert sec.key == "platform" and len(sec.figures) == 5
     for f in sec.figures:
         assert f.image.startswith("data:image/png;base64,")
         assert f.command.startswith("poise simulate platform --slew 90deg --axis 0,0,1")
-    (table,) = sec.tables
+    assert "--actuator thrusters" in sec.figures[-1].command
+    table, thr = sec.tables
+    ts = sec.data["thruster_slew"]
+    assert 1.0 <= ts["fuel_ratio"] < 1.2 and ts["impulsive_time"] == pytest.approx(18.0)
+    assert thr.rows[0][4] == f"{ts['fuel_ratio']:.3f}"
     assert [r[0] for r in table.rows] == ["MEKF", "truth"]
     m, mt = sec.data["mekf"], sec.data["truth"]
     # the slew meets its bound within 30 %, and the estimate's error is the pointing floor
@@ -42,7 +46,7 @@ def test_quick_report_leaves_the_platform_out_unless_named() -> None:
 def test_html_holds_the_section(platform_report, tmp_path: Path) -> None:
     html = write_html(platform_report, tmp_path / "r.html").read_text(encoding="utf-8")
     assert 'id="platform"' in html and PLATFORM_COMMAND in html
-    assert html.count("data:image/png;base64,") == 4
+    assert html.count("data:image/png;base64,") == 5
 
 
 def test_section_renders_in_chromium(platform_report, tmp_path: Path) -> None:
@@ -74,5 +78,5 @@ def test_section_renders_in_chromium(platform_report, tmp_path: Path) -> None:
         finally:
             browser.close()
     assert errors == []
-    assert len(widths) == 4 and all(w > 100 for w in widths)
+    assert len(widths) == 5 and all(w > 100 for w in widths)
     assert any("air-bearing platform" in h for h in heads)

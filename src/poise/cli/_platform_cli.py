@@ -120,7 +120,7 @@ def build_twin(
 #: desaturation ``k`` (1/s). With ``k = 0.02`` the desaturation settles where ``k h = τ_g``,
 #: about 14 % of a wheel for the preset's gravity torque, and fires one way (a larger gain
 #: keeps the wheels emptier but the minimum impulse bit then fires back and forth: 0.2 1/s
-#: used 3x the fuel over 600 s).
+#: used 3-4x the fuel over a 600 s hold).
 DUMP_GAIN, DESAT_GAIN = 0.05, 0.02
 
 

@@ -4,8 +4,11 @@ The thesis opens with spacecraft tested on air-bearing platforms (its Fig. 2, a 
 poise's twin of a CubeSat-class platform (:mod:`poise.sim.platform_twin`) slews it 90° about
 body z with the MEKF in the loop and with the true attitude, and the section shows the
 attitude error, wheel speeds, torques and momentum of the MEKF run, and a table of the slew's
-figures against the time-optimal bounds. One 60 s run of each at 100 Hz, compiled: a few
-tenths of a second once the kernel is compiled (about 12 s the first time on a cold cache).
+figures against the time-optimal bounds; then the thesis's thruster slew of ch. 4 (the same
+90°, the wheels off, cold-gas couples with PWM): its fuel against ``γ · 2 I ω_max`` and its
+time against ``α/ω_max``, with the fuel and thruster-torque figure. Three runs at 100 Hz,
+compiled (one kernel for all three): a few tenths of a second once the kernel is compiled
+(about 12 s the first time on a cold cache).
 """
 
 from __future__ import annotations
@@ -15,10 +18,15 @@ import time
 
 from poise.report.model import Figure, Section, Table, png_data_uri
 
-__all__ = ["platform_section", "PLATFORM_COMMAND"]
+__all__ = ["platform_section", "PLATFORM_COMMAND", "THRUSTER_COMMAND"]
 
 #: The command that reproduces the section's figures (its defaults are the section's run).
 PLATFORM_COMMAND = "poise simulate platform --slew 90deg --axis 0,0,1 --duration 60"
+#: The thruster slew's command.
+THRUSTER_COMMAND = (
+    "poise simulate platform --slew 90deg --axis 0,0,1 --actuator thrusters --estimator truth "
+    "--duration 40"
+)
 
 _CAPTIONS = {
     "platform_attitude_error": (
@@ -58,6 +66,52 @@ def _row(name: str, m: dict) -> tuple[str, ...]:
         f"{rpm:.0f} ({100 * m['peak_wheel_speed_fraction']:.0f} %)",
         f"{d(m['pointing_rms']):.3f}", f"{d(m['estimation_rms']):.3f}",
     )  # fmt: skip
+
+
+def _thruster_slew(seed: int) -> tuple[Figure, Table, dict]:
+    """The thesis's thruster slew: 90° about z at 5 °/s, wheels off, the true attitude."""
+    from poise.plants.actuators3d import cubesat_thrusters
+    from poise.report.platform_figures import thruster_figure
+    from poise.sim.platform_twin import PlatformConfig, PlatformTwin
+
+    th = cubesat_thrusters()
+    tw = PlatformTwin(PlatformConfig(actuator="thrusters", thrusters=th, estimator="truth"))
+    run = tw.run(math.pi / 2, (0.0, 0.0, 1.0), 40.0, seed)
+    tm = run.thruster_metrics()
+    cmd = THRUSTER_COMMAND + (f" --seed {seed}" if seed else "")
+    fig = Figure(
+        "poise: platform", "The thesis's thruster slew: fuel and thruster torque",
+        png_data_uri(thruster_figure(run)),
+        "Cumulative fuel against the thesis's γ · 2 I ω_max (dashed) and the thrusters' torque "
+        "per body axis, averaged per 0.1 s PWM period (the plant sees each pulse exactly). "
+        "Two burns of I ω_max each, the coast at 5 °/s, then the dead-band limit cycle's "
+        "occasional minimum bits.",
+        f"{cmd}  (writes platform_thrusters.png)",
+    )  # fmt: skip
+    d = math.degrees
+    row = (
+        f"{1e3 * th.force:g} mN × {len(th.groups)} ({th.n_groups} couples), "
+        f"{1e3 * th.min_on_time:g} ms",
+        f"{1e6 * tm['ideal_fuel']:.1f}", f"{1e6 * tm['l1_fuel']:.1f}",
+        f"{1e6 * tm['fuel_slew']:.1f}", f"{tm['fuel_ratio']:.3f}",
+        f"{tm['impulsive_time']:.2f}", f"{tm['settling_time']:.2f}", f"{tm['time_ratio']:.3f}",
+        f"{d(tm['final_error']):.3f}", str(tm["pulses"]),
+    )  # fmt: skip
+    table = Table(
+        "Thruster slew",
+        "The thesis's thruster slew (ch. 4): 90° about body z, coast ω_max = 5 °/s, wheels off",
+        ("thrusters", "γ·2·I·ω_max mg", "L1 least mg", "fuel mg (slew + 2 s)",
+         "fuel / γ·2·I·ω_max", "α/ω_max s", "settling s (0.1°)", "settling / (α/ω_max)",
+         "final error °", "firings"),
+        (row,),
+        f"γ = {tm['ideal_fuel'] / (2 * tw.config.params.inertia[2, 2] * math.radians(5)):.4g} "
+        "kg/(N·m·s) (I_sp 60 s on a 0.15 m arm). The burns are finite (each "
+        f"{tm['burn_time']:.2f} s at 90 % of the couples' torque), so the slew takes α/ω_max "
+        "plus one burn; the products of inertia put part of J ê ω on the x and y couples "
+        "(the L1 bound) and the PWM's minimum bits and the dead band add the rest.",
+        cmd,
+    )  # fmt: skip
+    return fig, table, tm
 
 
 def platform_section(seed: int = 0, duration: float = 60.0) -> Section:
@@ -104,6 +158,8 @@ def platform_section(seed: int = 0, duration: float = 60.0) -> Section:
         "default is conservative).",
         f"{cmd}  (and --estimator truth)",
     )  # fmt: skip
+    thr_fig, thr_table, tm = _thruster_slew(seed)
+    figures.append(thr_fig)
     intro = (
         "The thesis opens with spacecraft attitude control tested on air-bearing platforms "
         "(Fig. 2) and describes the thruster slew of ch. 4. poise's three-axis twin closes the "
@@ -119,11 +175,17 @@ def platform_section(seed: int = 0, duration: float = 60.0) -> Section:
         "The three-axis air-bearing platform: a 90° eigen-axis slew",
         intro,
         figures=figures,
-        tables=[table],
+        tables=[table, thr_table],
         notes=[
             "Reproduce the numbers and more seeds with 'python benchmarks/bench_platform.py'; "
             "the design (gains, poles, margins) with 'poise design platform'."
         ],
-        data={"mekf": m, "truth": mt, "seed": seed, "duration_s": duration},
+        data={
+            "mekf": m,
+            "truth": mt,
+            "thruster_slew": tm,
+            "seed": seed,
+            "duration_s": duration,
+        },  # fmt: skip
         seconds=time.perf_counter() - t0,
     )

@@ -53,7 +53,8 @@ from poise.sim._platform_control import (
     slew_reference_impl,
 )
 from poise.sim._platform_thrusters import (
-    desaturation_command_impl,
+    carry_update_impl,
+    desaturation_want_impl,
     segment_substeps,
     thruster_slew_impulse_impl,
     tick_on_times_impl,
@@ -217,7 +218,7 @@ def run_impl(  # noqa: PLR0913, PLR0915
     m_pwm, pp, tmin = max(1, int(P[_THR_TICKS])), P[_THR_PERIOD], P[_THR_TMIN]
     kt = tmat.shape[1]
     on, on_t = np.zeros(kt), np.zeros(kt)
-    carry, pend, ffw = np.zeros(3), np.zeros(3), np.empty(n)
+    carry, pend, ffw, want = np.zeros(3), np.zeros(3), np.empty(n), np.zeros(3)
     h_imp, tq, qn, wn, wdn = np.empty(3), np.zeros(3), np.empty(4), np.empty(3), np.empty(3)
     seg_end, seg_tq = np.empty(kt + 1), np.empty((3, kt + 1))
     fuel = 0.0
@@ -313,12 +314,15 @@ def run_impl(  # noqa: PLR0913, PLR0915
                                                P[_TS_DB], P[_TS_HDB], h_imp)  # fmt: skip
                     for i in range(3):
                         tq[i] = h_imp[i] / pp
-                    pwm_on_times_impl(tq, pp, gtor, gcost, grp, tmin, on)
                 else:
                     for i in range(3):
                         dh[i] = jt[i, 0] * wref[0] + jt[i, 1] * wref[1] + jt[i, 2] * wref[2] + hw[i]
-                    desaturation_command_impl(dh, P[_DS_GAIN], P[_DS_TMAX], pp, carry, gtor,
-                                              gcost, grp, tmin, tmat, on)  # fmt: skip
+                    desaturation_want_impl(dh, P[_DS_GAIN], P[_DS_TMAX], pp, carry, want)
+                    for i in range(3):
+                        tq[i] = want[i] / pp
+                pwm_on_times_impl(tq, pp, gtor, gcost, grp, tmin, on)
+                if thr_mode == 2:
+                    carry_update_impl(want, tmat, on, carry)
             tick_on_times_impl(on, pk_ * dt, dt, on_t)
             if thr_mode == 2:  # the wheels absorb the thrusters' impulse (feedforward)
                 for i in range(3):
@@ -361,28 +365,30 @@ def run_impl(  # noqa: PLR0913, PLR0915
                 fuel += flow[j] * on_t[j]
         if k == nstep:
             break
-        if thr_mode != 0:  # ---- advance per segment of constant thruster torque
+        # ---- advance: per segment of constant thruster torque (one segment without
+        # thrusters), each in RK4 steps of about h (exactly h without thrusters), the wheel
+        # angle by the trapezoid
+        n_seg = 1
+        if thr_mode != 0:
             n_seg = thruster_segments_impl(on_t, dt, tmat, seg_end, seg_tq)
-            start = 0.0
-            for sg in range(n_seg):
+        start = 0.0
+        for sg in range(n_seg):
+            if thr_mode != 0:
                 seg_len = seg_end[sg] - start
                 start = seg_end[sg]
                 ms = segment_substeps(seg_len, h)
                 hs = seg_len / ms
                 for i in range(3):
                     tq[i] = seg_tq[i, sg]
-                for _ in range(ms):
-                    y = rk4_impl(x, tau, dip, tq, hs, 1, js_inv, jt, axes, wheel, env)
-                    for j in range(n):
-                        angle[j] += 0.5 * hs * (x[7 + j] + y[7 + j])
-                    x = y
-            continue
-        # ---- advance (one RK4 step per substep, wheel angle by the trapezoid)
-        for _ in range(sub):
-            y = rk4_impl(x, tau, dip, zero3, h, 1, js_inv, jt, axes, wheel, env)
-            for j in range(n):
-                angle[j] += 0.5 * h * (x[7 + j] + y[7 + j])
-            x = y
+            else:
+                ms, hs = sub, h
+                for i in range(3):
+                    tq[i] = 0.0
+            for _ in range(ms):
+                y = rk4_impl(x, tau, dip, tq, hs, 1, js_inv, jt, axes, wheel, env)
+                for j in range(n):
+                    angle[j] += 0.5 * hs * (x[7 + j] + y[7 + j])
+                x = y
 
 
 @numba.njit(cache=True, parallel=True)

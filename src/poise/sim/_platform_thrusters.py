@@ -38,12 +38,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from poise.control._attitude_kernels import desaturation_torque_impl, quat_error_impl
-from poise.plants._actuator_kernels import pwm_on_times_impl
 
 Array = NDArray[np.float64]
 
 __all__ = [
-    "desaturation_command_impl",
+    "carry_update_impl",
+    "desaturation_want_impl",
     "segment_substeps",
     "thruster_slew_impulse_impl",
     "tick_on_times_impl",
@@ -94,30 +94,30 @@ def thruster_slew_impulse_impl(
 
 
 @numba.njit(cache=True)
-def desaturation_command_impl(
-    h_total: Array, gain: float, torque_max: float, period: float, carry: Array,
-    group_torque: Array, group_cost: Array, group_of: NDArray[np.int64], min_on_time: float,
-    torque_matrix: Array, on: Array,
-) -> None:  # fmt: skip
-    """Desaturation on-times for the next PWM period (s, shape (k,)) into ``on``.
+def desaturation_want_impl(
+    h_total: Array, gain: float, torque_max: float, period: float, carry: Array, out: Array
+) -> None:
+    """The desaturation's wanted impulse for the next PWM period (N·m·s, body, (3,)).
 
     ``h_total`` (3,) the momentum to unload (N·m·s, body frame; the target is zero);
-    ``gain`` 1/s, ``torque_max`` N·m, ``period`` s; ``carry`` (3,) N·m·s, updated in place;
-    the thrusters' kernel arrays as :func:`~poise.plants._actuator_kernels.pwm_on_times_impl`
-    takes them, and ``torque_matrix`` (3, k). As :class:`~poise.control.momentum.
-    ThrusterDesaturator` (module docstring).
+    ``gain`` 1/s, ``torque_max`` N·m, ``period`` s; ``carry`` (3,) N·m·s the impulse the last
+    period's quantisation left out: ``w = τ P + c`` with ``τ = k Δh`` limited to ``τ_max``.
+    As :meth:`ThrusterDesaturator.on_times
+    <poise.control.momentum.ThrusterDesaturator.on_times>` (module docstring); the on-times
+    are then ``pwm_on_times_impl(w / P, P, ...)`` and the carry :func:`carry_update_impl`.
     """
     dh = np.empty(3)
     for i in range(3):
         dh[i] = -h_total[i]
     tau = np.empty(3)
     desaturation_torque_impl(dh, gain, torque_max, tau)
-    want = np.empty(3)
-    cmd = np.empty(3)
     for i in range(3):
-        want[i] = tau[i] * period + carry[i]
-        cmd[i] = want[i] / period
-    pwm_on_times_impl(cmd, period, group_torque, group_cost, group_of, min_on_time, on)
+        out[i] = tau[i] * period + carry[i]
+
+
+@numba.njit(cache=True)
+def carry_update_impl(want: Array, torque_matrix: Array, on: Array, carry: Array) -> None:
+    """``c = w − Σ_j τ_j t_j`` (N·m·s): the impulse ``w`` less what the on-times (s) made."""
     for i in range(3):
         made = 0.0
         for j in range(on.shape[0]):
