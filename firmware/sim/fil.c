@@ -16,6 +16,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "avr_eeprom.h"
 #include "avr_uart.h"
 #include "peripherals.h"
 #include "sim_avr.h"
@@ -244,6 +245,28 @@ void fil_motor(const fil_t *f, int *duty, int *dir, double *hz)
     periph_motor(&f->per, duty, dir, hz);
 }
 void fil_watch(fil_t *f, int data_addr) { f->watch = data_addr; }
+
+/* A reset of the MCU (power cycle): RAM and registers start over, the EEPROM keeps its bytes
+ * (simavr's reset leaves the EEPROM alone). */
+void fil_reset(fil_t *f)
+{
+    avr_reset(f->avr);
+    periph_pins_after_reset(&f->per); /* the reset cleared the pin registers: drive them again */
+    f->xoff = 1;
+    f->in_len = f->in_pos = 0;
+}
+
+/* One EEPROM byte (0 ... 1023): read (value < 0) or write; returns the byte (-1: bad address). */
+int fil_eeprom(fil_t *f, int addr, int value)
+{
+    if (addr < 0 || addr > 1023)
+        return -1;
+    uint8_t v = (uint8_t)value;
+    avr_eeprom_desc_t d = {.ee = &v, .offset = (uint16_t)addr, .size = 1};
+    /* (simavr's avr_ioctl returns the last module's answer, -1, even when the EEPROM served) */
+    (void)avr_ioctl(f->avr, value >= 0 ? AVR_IOCTL_EEPROM_SET : AVR_IOCTL_EEPROM_GET, &d);
+    return v;
+}
 int fil_peek(const fil_t *f, int data_addr) { return f->avr->data[data_addr]; }
 void fil_profile(fil_t *f, int slot, uint32_t lo, uint32_t hi)
 {

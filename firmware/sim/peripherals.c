@@ -236,6 +236,22 @@ void periph_init(periph_t *p, avr_t *avr)
     set_enc_pins(p);
 }
 
+void periph_pins_after_reset(periph_t *p)
+{
+    /* simavr drops a raise of an IRQ to the value it holds: go through the other level */
+    static const uint8_t gray[4] = {0, 1, 3, 2};
+    uint8_t s = gray[(uint32_t)p->enc_pos & 3];
+    p->sda_stuck = 0;
+    p->ddrc_prev = 0;
+    avr_raise_irq(p->sda_pin, 0);
+    avr_raise_irq(p->sda_pin, 1);
+    avr_raise_irq(p->scl_pin, 0);
+    avr_raise_irq(p->scl_pin, 1);
+    avr_raise_irq(p->enc_a, !(s & 1));
+    avr_raise_irq(p->enc_b, !((s >> 1) & 1));
+    set_enc_pins(p);
+}
+
 void periph_set_sample(periph_t *p, int i, const uint8_t regs14[14])
 {
     memcpy(&p->imu[i].regs[0x3B], regs14, 14);

@@ -49,6 +49,8 @@ typedef struct {
 } periph_t;
 
 void periph_init(periph_t *p, avr_t *avr);
+/* After avr_reset: the bus lines idle high, the encoder pins at the current count again. */
+void periph_pins_after_reset(periph_t *p);
 /* Sample registers (14 bytes, ACCEL_XOUT_H .. GYRO_ZOUT_L) of IMU i. */
 void periph_set_sample(periph_t *p, int i, const uint8_t regs14[14]);
 /* Move the encoder to count target over the next span cycles (edges evenly spread). */

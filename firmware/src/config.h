@@ -84,6 +84,7 @@
 #define POISE_GYRO_MAX 100.0f         /* rad/s: 3x an MPU-6050's 2000 deg/s range */
 #define POISE_ACC_MAX 1000.0f         /* m/s^2: 6x a 16 g range */
 #define POISE_WHEEL_MAX 10000.0f      /* rad/s: 95 000 rpm */
+#define POISE_CAL_MATRIX_MAX 10.0f    /* |entry| of a calibration matrix (SET_CALIB) */
 
 /*
  * Standalone mode (SET_SOURCE, PROTOCOL.md): the firmware reads its own IMUs and encoder on a

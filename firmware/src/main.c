@@ -16,6 +16,7 @@
 #include <stdint.h>
 #include <string.h>
 
+#include "calib_store.h"
 #include "complementary.h"
 #include "config.h"
 #include "cycles.h"
@@ -182,6 +183,15 @@ static void send_kf_gain(void)
     put_f32(b, kss[0]);
     put_f32(b + 4, kss[1]);
     proto_send(MSG_KF_GAIN, reply_tag, b, KF_GAIN_LEN);
+}
+
+static void send_calib(uint8_t triad)
+{
+    uint8_t b[CALIB_LEN];
+    b[0] = triad;
+    b[1] = cal_from_eeprom;
+    memcpy(b + 2, &cal_triads[triad], 48);
+    proto_send(MSG_CALIB, reply_tag, b, CALIB_LEN);
 }
 
 static void send_params(void)
@@ -506,9 +516,10 @@ static void handle_frame(uint8_t type, uint8_t len, const uint8_t *b)
         [MSG_SET_MODE] = 1,        [MSG_SET_PARAMS] = PARAMS_LEN, [MSG_GET_STATE] = 0,
         [MSG_RESET] = 0,           [MSG_GET_PARAMS] = 0,        [MSG_SET_GAINS] = GAINS_LEN,
         [MSG_GET_GAINS] = 0,       [MSG_SET_KF_GAIN] = KF_GAIN_LEN, [MSG_GET_KF_GAIN] = 0,
-        [MSG_SET_SOURCE] = SOURCE_LEN,
+        [MSG_SET_SOURCE] = SOURCE_LEN, [MSG_SET_CALIB] = SET_CALIB_LEN, [MSG_GET_CALIB] = 1,
+        [MSG_CLEAR_CALIB] = 0,
     };
-    if (type < MSG_SENSOR || type > MSG_SET_SOURCE) {
+    if (type < MSG_SENSOR || type > MSG_CLEAR_CALIB) {
         send_error(ERR_UNKNOWN_TYPE, type);
         return;
     }
@@ -614,6 +625,50 @@ static void handle_frame(uint8_t type, uint8_t len, const uint8_t *b)
     case MSG_GET_KF_GAIN:
         send_kf_gain();
         return;
+    case MSG_SET_CALIB: {
+        if (armed) {
+            send_error(ERR_ARMED, type);
+            return;
+        }
+        if (source != SOURCE_HOST) { /* the EEPROM write would stall the loop */
+            send_error(ERR_WRONG_SOURCE, type);
+            return;
+        }
+        cal_triad_t t;
+        float *v = t.bias; /* bias[3] then matrix[9]: 12 floats in a row */
+        uint8_t ok = b[0] < CAL_TRIADS;
+        const float bmax = b[0] == CAL_GYR ? POISE_GYRO_MAX : POISE_ACC_MAX;
+        for (uint8_t i = 0; i < 12; i++) {
+            v[i] = get_f32(b + 1 + 4 * i);
+            if (!(fabsf(v[i]) <= (i < 3 ? bmax : POISE_CAL_MATRIX_MAX)))
+                ok = 0; /* NaN fails too */
+        }
+        if (!ok) {
+            send_error(ERR_BAD_VALUE, type);
+            return;
+        }
+        calib_store(b[0], &t);
+        send_calib(b[0]);
+        return;
+    }
+    case MSG_GET_CALIB:
+        if (b[0] >= CAL_TRIADS) {
+            send_error(ERR_BAD_VALUE, type);
+            return;
+        }
+        send_calib(b[0]);
+        return;
+    case MSG_CLEAR_CALIB:
+        if (armed) {
+            send_error(ERR_ARMED, type);
+            return;
+        }
+        if (source != SOURCE_HOST) {
+            send_error(ERR_WRONG_SOURCE, type);
+            return;
+        }
+        calib_clear();
+        break;
     case MSG_SET_SOURCE:
         if (armed) {
             send_error(ERR_ARMED, type);
@@ -659,6 +714,7 @@ int main(void)
     prm.fall_limit = POISE_DEFAULT_FALL_LIMIT;
     derive_params();
     lqr_reset_gains();
+    calib_load(); /* calib.h, or the EEPROM record if it is valid */
     mode = MODE_KALMAN;
     motor_init(POISE_LQR_U_MAX);
     disarm(); /* safe default: motor off until ARM */

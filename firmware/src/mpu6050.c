@@ -1,6 +1,6 @@
 #include "mpu6050.h"
 
-#include "calib.h"
+#include "calib_store.h"
 #include "config.h"
 
 #define G0 9.80665f             /* the MPU's g: standard gravity, m/s^2 */
@@ -86,11 +86,13 @@ void mpu_calib_init(float mu)
 {
     const float acc_lsb = G0 / (float)(16384 >> POISE_MPU_ACC_FS);           /* m/s^2 */
     const float gyr_lsb = DEG / (131.0f / (float)(1 << POISE_MPU_GYRO_FS)); /* rad/s */
-    make_row(&rows[0], POISE_CAL_ACC1_MATRIX[0], POISE_CAL_ACC1_BIAS, acc_lsb);
-    make_row(&rows[1], POISE_CAL_ACC1_MATRIX[2], POISE_CAL_ACC1_BIAS, acc_lsb);
-    make_row(&rows[2], POISE_CAL_ACC2_MATRIX[0], POISE_CAL_ACC2_BIAS, acc_lsb);
-    make_row(&rows[3], POISE_CAL_ACC2_MATRIX[2], POISE_CAL_ACC2_BIAS, acc_lsb);
-    make_row(&rows[4], POISE_CAL_GYR_MATRIX[1], POISE_CAL_GYR_BIAS, gyr_lsb);
+    const cal_triad_t *a1 = &cal_triads[CAL_ACC1], *a2 = &cal_triads[CAL_ACC2];
+    const cal_triad_t *g = &cal_triads[CAL_GYR];
+    make_row(&rows[0], &a1->matrix[0], a1->bias, acc_lsb); /* x row */
+    make_row(&rows[1], &a1->matrix[6], a1->bias, acc_lsb); /* z row */
+    make_row(&rows[2], &a2->matrix[0], a2->bias, acc_lsb);
+    make_row(&rows[3], &a2->matrix[6], a2->bias, acc_lsb);
+    make_row(&rows[4], &g->matrix[3], g->bias, gyr_lsb); /* y row */
     const float inv = 1.0f / (1.0f - mu);
     for (uint8_t k = 0; k < 2; k++) { /* k 0: x (rows 0, 2); k 1: z (rows 1, 3) */
         const cal_row_t *r1 = &rows[k], *r2 = &rows[k + 2];

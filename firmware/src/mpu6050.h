@@ -6,7 +6,8 @@
  * SMPLRT_DIV (0x19) = 0, GYRO_CONFIG (0x1B) = POISE_MPU_GYRO_FS << 3, ACCEL_CONFIG (0x1C) =
  * POISE_MPU_ACC_FS << 3, each range read back. mpu_read: one burst of the 14 bytes
  * ACCEL_XOUT_H .. GYRO_ZOUT_L (big endian). mpu_gravity: SI with the configured ranges, then
- * the calibration of calib.h (calibrated = M (raw - b), poise calibrate's model), for the
+ * the calibration (calib_store.h: calib.h or the EEPROM record; calibrated = M (raw - b),
+ * poise calibrate's model), for the
  * components the pendulum uses: accelerometer x and z (folded into (5.5)), gyro y (the pivot).
  * Mounting: the IMU's axes are the body's (x tangential, z from the pivot out, y the pivot).
  */

@@ -26,6 +26,9 @@
 #define MSG_SET_KF_GAIN 0x0B
 #define MSG_GET_KF_GAIN 0x0C
 #define MSG_SET_SOURCE 0x0D
+#define MSG_SET_CALIB 0x0E
+#define MSG_GET_CALIB 0x0F
+#define MSG_CLEAR_CALIB 0x10
 /* device -> host */
 #define MSG_STATE 0x81
 #define MSG_ERROR 0x82
@@ -33,6 +36,7 @@
 #define MSG_GAINS 0x84
 #define MSG_KF_GAIN 0x85
 #define MSG_TELEMETRY 0x86 /* unsolicited (tag 0), standalone mode */
+#define MSG_CALIB 0x87
 
 /* ERROR codes */
 #define ERR_BAD_CRC 1
@@ -56,6 +60,8 @@
 #define GAINS_LEN 16
 #define KF_GAIN_LEN 8
 #define SOURCE_LEN 2
+#define SET_CALIB_LEN 49 /* u8 triad, 3 + 9 f32 */
+#define CALIB_LEN 50     /* u8 triad, u8 source (0 calib.h, 1 EEPROM), 3 + 9 f32 */
 #define TELEMETRY_LEN 50
 
 typedef enum { PROTO_NONE = 0, PROTO_FRAME, PROTO_ERR_CRC, PROTO_ERR_LENGTH } proto_status_t;

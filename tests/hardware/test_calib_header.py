@@ -12,8 +12,14 @@ from click.testing import CliRunner
 
 from poise.calibrate.calibfile import ImuCalibration, TriadCalibration
 from poise.cli import main as cli_main
-from poise.hardware import MsgType, Telemetry, default_params
-from poise.hardware.calib_header import CalibHeaderError, calib_header, twin_calibration
+from poise.hardware import CalibTriad, DeviceError, MsgType, Telemetry, default_params
+from poise.hardware.calib_header import (
+    CalibHeaderError,
+    calib_header,
+    calibration_triads,
+    twin_calibration,
+    upload_calibration,
+)
 from poise.hardware.fil_device import FilDevice, mpu_decode, mpu_registers
 from poise.sim.twin import DigitalTwin
 
@@ -67,30 +73,99 @@ def test_bad_calibrations_are_refused() -> None:
         calib_header(ImuCalibration(alignment={"q_ab": [1.0, 0.0]}))
 
 
+RAW1, RAW2, GYR = np.array([-1.2, 0.1, 9.5]), np.array([-0.9, 0.0, 9.8]), [0.0, 0.2, 0.0]
+
+
+def _standalone_reading(dev: FilDevice) -> Telemetry:
+    """Standalone mode on the raw readings RAW1, RAW2, GYR; the telemetry after 3 steps."""
+    for i in (0, 1):
+        dev.set_imu(i, [0.0, 0.0, 9.8], [0.0, 0.0, 0.0])
+    dev.set_source("standalone", telemetry_div=1)
+    dev.set_imu(0, RAW1, GYR)
+    dev.set_imu(1, RAW2, GYR)
+    dev.advance(3 * 160_000)
+    frames = [f for f in dev.drain() if f.type == MsgType.TELEMETRY]
+    dev.set_source("host")
+    return Telemetry.from_payload(frames[-1].payload)
+
+
+def _check_calibrated(tel: Telemetry, c1: ImuCalibration | None, c2: ImuCalibration | None):
+    """The firmware's (5.5) angle and rate are those of calibrated = M (raw - b)."""
+    mu = default_params().mu
+    q1, g1 = mpu_decode(mpu_registers(RAW1, GYR))
+    q2, _ = mpu_decode(mpu_registers(RAW2, GYR))
+    if c1 is not None and c2 is not None:
+        q1, q2, g1 = c1.acc.apply(q1), c2.acc.apply(q2), c1.gyr.apply(g1)
+    g = (q1 - mu * q2) / (1 - mu)
+    assert tel.theta_acc == pytest.approx(math.atan2(-g[0], g[2]), abs=3e-6)
+    assert tel.rate + tel.bias == pytest.approx(g1[1], abs=1e-6)  # the gyro, calibrated
+
+
 @needs_toolchain
 def test_driver_applies_the_header_to_raw_samples(firmware_build, fil_build) -> None:
     """The same raw registers give the identity build and the twin-calibrated build each the
     angle of its own calibration: calibrated = M (raw - b), then (5.5)."""
-    mu = default_params().mu
-    raw1, raw2 = np.array([-1.2, 0.1, 9.5]), np.array([-0.9, 0.0, 9.8])
     cal1, cal2 = twin_calibration(DigitalTwin())
     for build, c1, c2 in ((firmware_build, None, None), (fil_build, cal1, cal2)):
         with FilDevice(build) as dev:
-            for i in (0, 1):
-                dev.set_imu(i, [0.0, 0.0, 9.8], [0.0, 0.0, 0.0])
-            dev.set_source("standalone", telemetry_div=1)
-            dev.set_imu(0, raw1, [0.0, 0.2, 0.0])
-            dev.set_imu(1, raw2, [0.0, 0.2, 0.0])
-            dev.advance(3 * 160_000)
-            frames = [f for f in dev.drain() if f.type == MsgType.TELEMETRY]
-            tel = Telemetry.from_payload(frames[-1].payload)
-        q1, g1 = mpu_decode(mpu_registers(raw1, [0.0, 0.2, 0.0]))
-        q2, _ = mpu_decode(mpu_registers(raw2, [0.0, 0.0, 0.0]))
-        if c1 is not None:
-            q1, q2, g1 = c1.acc.apply(q1), c2.acc.apply(q2), c1.gyr.apply(g1)
-        g = (q1 - mu * q2) / (1 - mu)
-        assert tel.theta_acc == pytest.approx(math.atan2(-g[0], g[2]), abs=3e-6)
-        assert tel.rate + tel.bias == pytest.approx(g1[1], abs=1e-6)  # the gyro, calibrated
+            tel = _standalone_reading(dev)
+        _check_calibrated(tel, c1, c2)
+        assert tel.theta_acc != pytest.approx(0.0)
+
+
+@needs_toolchain
+def test_calibration_over_the_link_is_kept_in_eeprom(firmware_build) -> None:
+    """SET_CALIB on the identity build: applied, kept over a power cycle (EEPROM + CRC); a
+    corrupted record falls back to calib.h; CLEAR_CALIB goes back too."""
+    cal1, cal2 = twin_calibration(DigitalTwin())
+    identity = (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+    with FilDevice(firmware_build) as dev:
+        dev.advance(16_000)
+        assert not dev.get_calib(0).from_eeprom
+        stored = upload_calibration(dev, cal1, cal2)
+        assert all(t.from_eeprom for t in stored) and [t.triad for t in stored] == [0, 1, 2]
+        np.testing.assert_allclose(stored[2].bias, cal1.gyr.bias, rtol=1e-6)
+        np.testing.assert_allclose(np.reshape(stored[1].matrix, (3, 3)), cal2.acc.matrix, 1e-6)
+        _check_calibrated(_standalone_reading(dev), cal1, cal2)
+        dev.power_cycle()
+        dev.advance(16_000)
+        assert dev.get_calib(1) == stored[1]  # from the EEPROM record
+        _check_calibrated(_standalone_reading(dev), cal1, cal2)
+        dev.eeprom(40, dev.eeprom(40) ^ 0x01)  # one flipped bit in the record
+        dev.power_cycle()
+        dev.advance(16_000)
+        back = dev.get_calib(2)
+        assert not back.from_eeprom and (back.bias, back.matrix) == identity
+        _check_calibrated(_standalone_reading(dev), None, None)
+        upload_calibration(dev, cal1, cal2)
+        dev.clear_calib()
+        assert not dev.get_calib(0).from_eeprom
+        dev.power_cycle()
+        dev.advance(16_000)
+        assert not dev.get_calib(0).from_eeprom
+        # refusals: a value out of range, a bad index, standalone mode, armed
+        with pytest.raises(DeviceError, match="BAD_VALUE"):
+            dev.set_calib(CalibTriad(0, (0.0, 0.0, 0.0), (50.0,) + identity[1][1:]))
+        with pytest.raises(DeviceError, match="BAD_VALUE"):
+            dev.get_calib(3)
+        for i in (0, 1):
+            dev.set_imu(i, [0.0, 0.0, 9.8], [0.0, 0.0, 0.0])
+        dev.set_source("standalone")
+        with pytest.raises(DeviceError, match="WRONG_SOURCE"):
+            dev.set_calib(stored[0])
+        dev.advance(3 * 160_000)
+        dev.arm()
+        with pytest.raises(DeviceError, match="ARMED"):
+            dev.set_calib(stored[0])
+
+
+def test_calibration_triads_match_the_header() -> None:
+    cal1, cal2 = twin_calibration(DigitalTwin())
+    a = _arrays(calib_header(cal1, cal2))
+    t = calibration_triads(cal1, cal2)
+    for tri, name in zip(t, ("ACC1", "ACC2", "GYR"), strict=True):
+        np.testing.assert_allclose(tri.bias, a[f"{name}_BIAS"], rtol=1e-6)
+        np.testing.assert_allclose(np.reshape(tri.matrix, (3, 3)), a[f"{name}_MATRIX"], 1e-6)
 
 
 @needs_toolchain

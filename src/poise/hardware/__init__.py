@@ -39,6 +39,7 @@ from poise.hardware.link import DisarmUnconfirmedWarning, SerialDevice, list_ser
 from poise.hardware.linkstats import LatencyHistogram, LinkStats
 from poise.hardware.protocol import (
     PROTOCOL_VERSION,
+    CalibTriad,
     DeviceErrorReport,
     DeviceGains,
     DeviceParams,
@@ -70,6 +71,6 @@ __all__ = [
     "read_lqr_header", "toolchain_problem", "DeviceErrorReport", "DeviceGains", "DeviceParams",
     "DeviceState", "KalmanGain",
     "ErrorCode", "Frame", "FrameDecoder", "FrameError", "Mode", "MsgType", "SensorSample",
-    "StateFlag", "Source", "Telemetry", "crc16", "decode_frame", "encode_frame",
+    "StateFlag", "Source", "Telemetry", "CalibTriad", "crc16", "decode_frame", "encode_frame",
     "FirmwareModel", "default_params",
 ]  # fmt: skip

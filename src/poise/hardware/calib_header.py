@@ -11,7 +11,9 @@ axes. A sensor the files do not calibrate gets the identity (``b = 0``, ``M = I`
 ``poise firmware build --calib FILE [--calib2 FILE2]`` writes it into the build directory
 (:func:`write_calib_header`), where it takes precedence over the committed identity
 ``firmware/generated/calib.h``; :func:`twin_calibration` gives the digital twin's exact
-constants (firmware in the loop).
+constants (firmware in the loop). Or, without rebuilding, :func:`upload_calibration` sends the
+same numbers over the link (SET_CALIB); the firmware keeps them in its EEPROM with a CRC and
+prefers them to ``calib.h`` from then on (CLEAR_CALIB goes back).
 """
 
 from __future__ import annotations
@@ -24,7 +26,14 @@ from numpy.typing import ArrayLike, NDArray
 from poise.calibrate.calibfile import ImuCalibration, TriadCalibration
 from poise.errors import PoiseError
 
-__all__ = ["CalibHeaderError", "calib_header", "write_calib_header", "twin_calibration"]
+__all__ = [
+    "CalibHeaderError",
+    "calib_header",
+    "write_calib_header",
+    "twin_calibration",
+    "calibration_triads",
+    "upload_calibration",
+]
 
 Array = NDArray[np.float64]
 
@@ -68,6 +77,62 @@ def _triad(cal: TriadCalibration | None, what: str) -> tuple[Array, Array]:
     return b, m
 
 
+def _folded(
+    imu1: ImuCalibration, imu2: ImuCalibration | None
+) -> tuple[tuple[Array, Array], tuple[Array, Array], tuple[Array, Array]]:
+    """(bias, matrix) of IMU 1's accelerometer, IMU 2's (alignment folded in), IMU 1's gyro."""
+    b1, m1 = _triad(imu1.acc, "IMU 1 accelerometer")
+    bg, mg = _triad(imu1.gyr, "IMU 1 gyroscope")
+    b2, m2 = _triad(imu2.acc if imu2 is not None else None, "IMU 2 accelerometer")
+    if imu1.alignment is not None:
+        q = np.asarray(imu1.alignment.get("q_ab", []), dtype=float)
+        if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) < 0.5:
+            raise CalibHeaderError(f"alignment q_ab must be a unit quaternion [w, x, y, z]: {q}")
+        m2 = _rotation(q) @ m2
+    return (b1, m1), (b2, m2), (bg, mg)
+
+
+def calibration_triads(imu1: ImuCalibration, imu2: ImuCalibration | None = None) -> list:
+    """The three :class:`~poise.hardware.CalibTriad` of SET_CALIB, as :func:`calib_header`.
+
+    Parameters
+    ----------
+    imu1, imu2 : ImuCalibration
+        As :func:`calib_header`.
+
+    Returns
+    -------
+    list of CalibTriad
+        Triads 0 (acc1), 1 (acc2, aligned) and 2 (gyr).
+    """
+    from poise.hardware.payloads import CalibTriad
+
+    return [
+        CalibTriad(i, tuple(map(float, b)), tuple(map(float, np.ravel(m))))  # type: ignore[arg-type]
+        for i, (b, m) in enumerate(_folded(imu1, imu2))
+    ]
+
+
+def upload_calibration(
+    device: object, imu1: ImuCalibration, imu2: ImuCalibration | None = None
+) -> list:
+    """Send a calibration to a device (SET_CALIB × 3): it keeps it in its EEPROM.
+
+    Parameters
+    ----------
+    device : Device
+        An open device in host-sensor mode, disarmed.
+    imu1, imu2 : ImuCalibration
+        As :func:`calib_header`.
+
+    Returns
+    -------
+    list of CalibTriad
+        The triads as the device stored them.
+    """
+    return [device.set_calib(t) for t in calibration_triads(imu1, imu2)]  # type: ignore[attr-defined]
+
+
 def calib_header(
     imu1: ImuCalibration, imu2: ImuCalibration | None = None, *, source: str = ""
 ) -> str:
@@ -93,14 +158,7 @@ def calib_header(
     CalibHeaderError
         A singular or absurd matrix, or an alignment without a 4-element ``q_ab``.
     """
-    b1, m1 = _triad(imu1.acc, "IMU 1 accelerometer")
-    bg, mg = _triad(imu1.gyr, "IMU 1 gyroscope")
-    b2, m2 = _triad(imu2.acc if imu2 is not None else None, "IMU 2 accelerometer")
-    if imu1.alignment is not None:
-        q = np.asarray(imu1.alignment.get("q_ab", []), dtype=float)
-        if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) < 0.5:
-            raise CalibHeaderError(f"alignment q_ab must be a unit quaternion [w, x, y, z]: {q}")
-        m2 = _rotation(q) @ m2
+    (b1, m1), (b2, m2), (bg, mg) = _folded(imu1, imu2)
     src = (source or "poise calibrate files").replace('"', "'").replace("*/", "* /")
     lines = [
         "/*",

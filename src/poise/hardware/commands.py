@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 
 from poise.hardware.errors import DeviceError
 from poise.hardware.protocol import (
+    CalibTriad,
     DeviceGains,
     DeviceParams,
     DeviceState,
@@ -136,6 +137,51 @@ class DeviceCommands:
             raise ValueError(f"telemetry_div must be an integer 0 ... 255; got {telemetry_div!r}")
         payload = bytes([int(s), telemetry_div])
         return self._state_of(self._ask(MsgType.SET_SOURCE, payload, MsgType.STATE))
+
+    def set_calib(self, triad: CalibTriad) -> CalibTriad:
+        """Replace one IMU calibration triad and keep it in the EEPROM (host mode, disarmed).
+
+        The standalone mode applies it from the next SET_SOURCE on, and after a power cycle
+        (the EEPROM record has a CRC; a bad one falls back to the build's ``calib.h``).
+
+        Parameters
+        ----------
+        triad : CalibTriad
+            Index, bias and matrix (sent as float32).
+
+        Returns
+        -------
+        CalibTriad
+            As stored (``from_eeprom`` True).
+
+        Raises
+        ------
+        DeviceError
+            ARMED; WRONG_SOURCE in standalone mode (the EEPROM write would stall the loop);
+            BAD_VALUE for a value out of range.
+        """
+        return self._calib(self._ask(MsgType.SET_CALIB, triad.payload(), MsgType.CALIB))
+
+    def get_calib(self, triad: int) -> CalibTriad:
+        """The calibration triad ``triad`` (0 acc1, 1 acc2, 2 gyr) the driver applies.
+
+        Parameters
+        ----------
+        triad : int
+            0, 1 or 2.
+        """
+        return self._calib(self._ask(MsgType.GET_CALIB, bytes([triad & 0xFF]), MsgType.CALIB))
+
+    def clear_calib(self) -> DeviceState:
+        """Erase the EEPROM calibration: back to the build's ``calib.h`` (host mode, disarmed)."""
+        return self._state_of(self._ask(MsgType.CLEAR_CALIB, b"", MsgType.STATE))
+
+    @staticmethod
+    def _calib(frame: Frame) -> CalibTriad:
+        try:
+            return CalibTriad.from_payload(frame.payload)
+        except FrameError as exc:
+            raise DeviceError(f"malformed CALIB reply from the device: {exc}") from None
 
     def get_params(self) -> DeviceParams:
         """The run-time parameters."""

@@ -154,6 +154,8 @@ _SIGNATURES = {
     "fil_motor": ([_P, ctypes.POINTER(_INT), ctypes.POINTER(_INT),
                    ctypes.POINTER(ctypes.c_double)], None),
     "fil_watch": ([_P, _INT], None),
+    "fil_reset": ([_P], None),
+    "fil_eeprom": ([_P, _INT, _INT], _INT),
     "fil_peek": ([_P, _INT], _INT),
     "fil_profile": ([_P, _INT, _U32, _U32], None),
     "fil_profile_get": ([_P, _INT, ctypes.POINTER(_U64), ctypes.POINTER(_U64)], None),
@@ -356,6 +358,17 @@ class FilDevice(Device):
         """The H-bridge output in V: ``±duty/255 · u_max`` (negative with direction high)."""
         duty, direction, _ = self.motor()
         return (-1.0 if direction else 1.0) * duty / 255.0 * u_max
+
+    def power_cycle(self) -> None:
+        """Reset the MCU as a power cycle does: RAM and registers start over, the EEPROM keeps
+        its bytes; the IMU models keep their registers (they have their own supply)."""
+        self._lib.fil_reset(self._handle)
+        self._dec = FrameDecoder()
+        self._lib.fil_watch(self._handle, self._tick)
+
+    def eeprom(self, addr: int, value: int | None = None) -> int:
+        """Read (``value`` None) or write one byte of the simulated EEPROM at ``addr``."""
+        return int(self._lib.fil_eeprom(self._handle, int(addr), -1 if value is None else value))
 
     def profile(self, slot: int, symbol: str) -> None:
         """Count the cycles spent inside function ``symbol`` (slot 0 … 3; ``"*"``: anywhere).

@@ -47,12 +47,16 @@ class MsgType(IntEnum):
     SET_KF_GAIN = 0x0B
     GET_KF_GAIN = 0x0C
     SET_SOURCE = 0x0D
+    SET_CALIB = 0x0E  # one IMU calibration triad into RAM and the EEPROM (host mode)
+    GET_CALIB = 0x0F
+    CLEAR_CALIB = 0x10  # erase the EEPROM record: back to the build's calib.h
     STATE = 0x81
     ERROR = 0x82
     PARAMS = 0x83
     GAINS = 0x84
     KF_GAIN = 0x85
     TELEMETRY = 0x86  # unsolicited (tag 0): the standalone loop's state
+    CALIB = 0x87
 
 
 class ErrorCode(IntEnum):

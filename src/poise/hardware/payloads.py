@@ -18,7 +18,8 @@ __all__ = [
     "MU_GAP",
     "SENSOR_FMT", "PARAMS_FMT", "GAINS_FMT", "STATE_FMT", "ERROR_FMT", "SensorSample",
     "DeviceParams", "DeviceGains", "DeviceState", "DeviceErrorReport", "KalmanGain",
-    "KF_GAIN_FMT", "STANDALONE_DT_MIN", "TELEMETRY_FMT", "Telemetry",
+    "KF_GAIN_FMT", "STANDALONE_DT_MIN", "TELEMETRY_FMT", "Telemetry", "CALIB_FMT",
+    "CalibTriad", "CAL_TRIADS", "CAL_MATRIX_MAX",
 ]  # fmt: skip
 
 #: What SET_PARAMS accepts, ``(low, high)`` inclusive, as ``firmware/src/config.h`` (float32
@@ -48,6 +49,12 @@ KF_GAIN_FMT = "<2f"
 STATE_FMT = "<H5fBBBHHH"
 ERROR_FMT = "<BB"
 TELEMETRY_FMT = "<H6fiBBBB8H"
+CALIB_FMT = "<BB12f"  # CALIB; SET_CALIB is the same without the source byte
+#: The firmware's calibration triads, by index: IMU 1's accelerometer, IMU 2's (its matrix
+#: including the alignment into IMU 1's frame), IMU 1's gyroscope.
+CAL_TRIADS = ("acc1", "acc2", "gyr")
+#: The largest ``|entry|`` of a calibration matrix SET_CALIB accepts (``POISE_CAL_MATRIX_MAX``).
+CAL_MATRIX_MAX = 10.0
 
 
 def _unpack(fmt: str, payload: bytes, what: str) -> tuple[Any, ...]:
@@ -447,3 +454,54 @@ class Telemetry:
         if v[9] not in Mode._value2member_map_:
             raise FrameError("bad value", f"TELEMETRY mode byte {v[9]} is not an estimator mode")
         return cls(*v[:8], bool(v[8]), Mode(v[9]), StateFlag(v[10]), *v[11:])
+
+
+@dataclass(frozen=True)
+class CalibTriad:
+    """One calibration triad of the firmware (SET_CALIB / CALIB): ``calibrated = M (raw − b)``.
+
+    Attributes
+    ----------
+    triad : int
+        0 IMU 1's accelerometer, 1 IMU 2's (aligned into IMU 1's frame), 2 IMU 1's gyroscope
+        (:data:`CAL_TRIADS`).
+    bias : tuple of float
+        ``b``, 3 values in m/s² (accelerometers) or rad/s (gyroscope); at most the SENSOR
+        limits (1000 m/s², 100 rad/s) in magnitude.
+    matrix : tuple of float
+        ``M`` row-major, 9 values, each at most :data:`CAL_MATRIX_MAX` in magnitude.
+    from_eeprom : bool
+        In a CALIB reply: the values come from the EEPROM record (True) or from the build's
+        ``calib.h`` (False).
+    """
+
+    triad: int
+    bias: tuple[float, float, float]
+    matrix: tuple[float, ...]
+    from_eeprom: bool = False
+
+    def __post_init__(self) -> None:
+        if self.triad not in (0, 1, 2):
+            raise PoiseError(f"triad must be 0 (acc1), 1 (acc2) or 2 (gyr); got {self.triad!r}")
+        if len(self.bias) != 3 or len(self.matrix) != 9:
+            raise PoiseError("a calibration triad has 3 bias values and 9 matrix entries")
+
+    def payload(self) -> bytes:
+        """The 49-byte SET_CALIB payload."""
+        values = (*self.bias, *self.matrix)
+        _check_finite(tuple(map(float, values)), "CalibTriad")
+        return struct.pack("<B12f", self.triad, *values)
+
+    @classmethod
+    def from_payload(cls, payload: bytes) -> CalibTriad:
+        """Decode a CALIB payload (50 bytes).
+
+        Parameters
+        ----------
+        payload : bytes
+            The frame's payload.
+        """
+        v = _unpack(CALIB_FMT, payload, "CALIB")
+        if v[0] > 2:
+            raise FrameError("bad value", f"CALIB triad {v[0]} is not 0, 1 or 2")
+        return cls(v[0], tuple(v[2:5]), tuple(v[5:14]), bool(v[1]))

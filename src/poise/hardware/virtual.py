@@ -11,12 +11,13 @@ firmware in float32: results agree to float32 rounding) and reports zero cycle c
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from poise.fusion.kalman1d import THESIS_ACC_ANGLE_VAR, THESIS_GYRO_VAR
-from poise.hardware.payloads import MU_GAP, PARAM_LIMITS, SENSOR_LIMITS
+from poise.hardware.payloads import CAL_MATRIX_MAX, CALIB_FMT, MU_GAP, PARAM_LIMITS, SENSOR_LIMITS
 from poise.hardware.protocol import (
     MAX_PAYLOAD,
     START,
@@ -44,8 +45,9 @@ _EXPECTED_LEN = {
     MsgType.SENSOR: 24, MsgType.ARM: 0, MsgType.DISARM: 0, MsgType.SET_MODE: 1,
     MsgType.SET_PARAMS: 28, MsgType.GET_STATE: 0, MsgType.RESET: 0, MsgType.GET_PARAMS: 0,
     MsgType.SET_GAINS: 16, MsgType.GET_GAINS: 0, MsgType.SET_KF_GAIN: 8, MsgType.GET_KF_GAIN: 0,
-    MsgType.SET_SOURCE: 2,
+    MsgType.SET_SOURCE: 2, MsgType.SET_CALIB: 49, MsgType.GET_CALIB: 1, MsgType.CLEAR_CALIB: 0,
 }  # fmt: skip
+_IDENTITY_TRIAD = ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0))
 #: The I²C address of IMU 1: the model has no bus, so standalone mode fails as on a board
 #: with no IMU (the firmware's ERROR I2C_NACK for address 0x68).
 _IMU1_ADDR = 0x68
@@ -120,6 +122,9 @@ class FirmwareModel:
         self.u_supply = self.u_max  # the compile-time limit
         #: The ``kalman_ss`` mode's gain: the firmware's compile-time one (config.h) until set.
         self.kf_gain = DEFAULT_KF_GAIN
+        #: SET_CALIB's triads (bias, matrix), as the firmware's RAM copy; identity (calib.h).
+        self.calib = [_IDENTITY_TRIAD] * 3
+        self.calib_stored = False
         self.params = (default_params() if params is None else params).as_float32()
         self.mode = Mode.KALMAN
         self.armed = False
@@ -254,6 +259,11 @@ class FirmwareModel:
         g = DeviceGains.from_k(self.K, self.u_max)
         return encode_frame(MsgType.GAINS, g.payload(), self._reply_tag)
 
+    def _calib_frame(self, i: int) -> bytes:
+        b, m = self.calib[i]
+        payload = struct.pack(CALIB_FMT, i, int(self.calib_stored), *b, *m)
+        return encode_frame(MsgType.CALIB, payload, self._reply_tag)
+
     def _error(self, code: ErrorCode, detail: int) -> bytes:
         payload = DeviceErrorReport(code, int(detail)).payload()
         return encode_frame(MsgType.ERROR, payload, self._reply_tag)
@@ -311,6 +321,25 @@ class FirmwareModel:
             return self._kf_gain_frame()
         elif t == MsgType.GET_KF_GAIN:
             return self._kf_gain_frame()
+        elif t == MsgType.SET_CALIB:  # kept as the firmware keeps it (the model has no use)
+            if self.armed:
+                return self._error(ErrorCode.ARMED, t)
+            v = struct.unpack("<B12f", payload)
+            lim = (1000.0 if v[0] < 2 else 100.0,) * 3 + (CAL_MATRIX_MAX,) * 9
+            if v[0] > 2 or not all(abs(x) <= m for x, m in zip(v[1:], lim, strict=True)):
+                return self._error(ErrorCode.BAD_VALUE, t)
+            self.calib[v[0]] = (tuple(v[1:4]), tuple(v[4:13]))
+            self.calib_stored = True
+            return self._calib_frame(v[0])
+        elif t == MsgType.GET_CALIB:
+            if payload[0] > 2:
+                return self._error(ErrorCode.BAD_VALUE, t)
+            return self._calib_frame(payload[0])
+        elif t == MsgType.CLEAR_CALIB:
+            if self.armed:
+                return self._error(ErrorCode.ARMED, t)
+            self.calib = [_IDENTITY_TRIAD] * 3
+            self.calib_stored = False
         elif t == MsgType.SET_SOURCE:
             if self.armed:
                 return self._error(ErrorCode.ARMED, t)
