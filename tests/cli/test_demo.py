@@ -92,3 +92,12 @@ def test_json_file_quiet_and_unwritable_out(tmp_path: Path) -> None:
     assert res.exit_code == 1 and res.output.startswith("error: cannot write")  # before the runs
     res = CliRunner().invoke(main, [*quick, "--tilt-deg", "nan"])
     assert res.exit_code == 2 and "Invalid value for '--tilt-deg'" in res.output
+
+
+def test_the_demo_leaves_the_platform_section_to_poise_report() -> None:
+    from poise.cli.demo import demo_report_sections
+    from poise.report.thesis import SECTIONS
+
+    got = demo_report_sections()
+    assert "platform" in SECTIONS and "platform" not in got
+    assert got == tuple(k for k in SECTIONS if k != "platform")

@@ -36,6 +36,17 @@ if TYPE_CHECKING:  # the twin and python-control load only when the demo runs
     from poise.sim.comparison import Summary
     from poise.sim.experiments import DemoResult, ErrorRow, TwinDemoResult
 
+#: Report sections the demo leaves to `poise report` (the platform twin compiles for ~40 s cold).
+DEMO_LEAVES_OUT = ("platform",)
+
+
+def demo_report_sections() -> tuple[str, ...]:
+    """The report sections ``poise demo`` writes: all of ``poise report``'s but
+    :data:`DEMO_LEAVES_OUT`, in report order."""
+    from poise.report.thesis import SECTIONS
+
+    return tuple(k for k in SECTIONS if k not in DEMO_LEAVES_OUT)
+
 
 def _table(title: str, rows: list[ErrorRow], timing: bool) -> str:
     head = f"{'':<38}{'roll':>8}{'pitch':>8}{'yaw':>8}{'total':>8}{'max':>8}{'final':>8}"
@@ -339,9 +350,16 @@ def demo(
 
         note(f"demo [{stages}/{stages}]: the thesis report ({time.perf_counter() - t0:.1f} s so "
              "far) …")  # fmt: skip
+        # The platform section stays in `poise report`: its twin's first compilation (about
+        # 40 s on a cold cache, 2 cores) would take the demo past its 90 s budget.
+        sections = demo_report_sections()
         make_report(report_file, quick=quick, n_seeds=100 if quick else 500, seed=seed,
-                    sections=None, firmware=True, command="poise demo" + (" --quick" if quick
-                                                                          else ""))  # fmt: skip
+                    sections=sections, firmware=True, command="poise demo" + (" --quick" if quick
+                                                                              else ""))  # fmt: skip
+        note(
+            "demo: the air-bearing platform's section is in `poise report` "
+            "(or `poise simulate platform`)"
+        )
         note(f"demo: done in {time.perf_counter() - t0:.1f} s")
         wrote(report_file, "the thesis reproduced; open it in a browser")
         echo_result(f"\nreport: {report_file}")
