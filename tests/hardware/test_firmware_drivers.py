@@ -259,7 +259,8 @@ def test_protocol_header_and_python_enums_agree() -> None:
     import struct
 
     from poise.hardware.framing import MsgType
-    from poise.hardware.payloads import STANDALONE_DT_MIN, TELEMETRY_FMT
+    from poise.hardware.payloads import STANDALONE_DT_MIN
+    from poise.hardware.standalone_payloads import TELEMETRY_FMT
 
     from .conftest import REPO_FIRMWARE
 

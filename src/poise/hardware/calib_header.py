@@ -105,7 +105,7 @@ def calibration_triads(imu1: ImuCalibration, imu2: ImuCalibration | None = None)
     list of CalibTriad
         Triads 0 (acc1), 1 (acc2, aligned) and 2 (gyr).
     """
-    from poise.hardware.payloads import CalibTriad
+    from poise.hardware.standalone_payloads import CalibTriad
 
     return [
         CalibTriad(i, tuple(map(float, b)), tuple(map(float, np.ravel(m))))  # type: ignore[arg-type]

@@ -43,15 +43,14 @@ from poise.hardware.payloads import (
     PARAMS_FMT,
     SENSOR_FMT,
     STATE_FMT,
-    CalibTriad,
     DeviceErrorReport,
     DeviceGains,
     DeviceParams,
     DeviceState,
     KalmanGain,
     SensorSample,
-    Telemetry,
 )
+from poise.hardware.standalone_payloads import CalibTriad, Telemetry
 
 __all__ = [
     "PROTOCOL_VERSION",

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from poise.fusion.kalman1d import THESIS_ACC_ANGLE_VAR, THESIS_GYRO_VAR
-from poise.hardware.payloads import CAL_MATRIX_MAX, CALIB_FMT, MU_GAP, PARAM_LIMITS, SENSOR_LIMITS
+from poise.hardware.payloads import MU_GAP, PARAM_LIMITS, SENSOR_LIMITS
 from poise.hardware.protocol import (
     MAX_PAYLOAD,
     START,
@@ -34,6 +34,7 @@ from poise.hardware.protocol import (
     crc16,
     encode_frame,
 )
+from poise.hardware.standalone_payloads import CAL_MATRIX_MAX, CALIB_FMT
 
 __all__ = ["FirmwareModel", "default_params", "KF_P0_THETA", "KF_P0_BIAS"]
 
