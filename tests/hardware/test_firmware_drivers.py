@@ -278,3 +278,22 @@ def test_protocol_header_and_python_enums_agree() -> None:
     main_c = (REPO_FIRMWARE / "src" / "main.c").read_text()
     for flag in (StateFlag.SENSOR_FAULT, StateFlag.STANDALONE):
         assert re.search(rf"#define FLAG_{flag.name} 0x{flag.value:02X}", main_c), flag
+
+
+def test_boot_standalone_build_starts_its_loop(tmp_path) -> None:
+    """make BOOT_STANDALONE=1 LOOP_HZ=250: standalone from power-up at 250 Hz (no SET_SOURCE),
+    still disarmed until the host's ARM."""
+    from poise.hardware import build_firmware
+
+    from .conftest import REPO_FIRMWARE
+
+    build = build_firmware(tmp_path, fw_dir=REPO_FIRMWARE, loop_hz=250, boot_standalone=True)
+    assert "BOOT_STANDALONE=1" in (tmp_path / "options").read_text()
+    with FilDevice(build) as dev:
+        _level(dev)
+        dev.advance(16_000_000 // 10)  # 0.1 s
+        tel = _telemetry(dev)
+        assert len(tel) == pytest.approx(25 / 10, abs=1)  # POISE_TELEMETRY_DIV 10 at 250 Hz
+        assert tel[-1].flags & StateFlag.STANDALONE and not tel[-1].armed
+        assert dev.get_params().dt == pytest.approx(1 / 250)
+        assert dev.motor()[0] == 0

@@ -117,6 +117,7 @@ def build_firmware(
     *,
     calib_dir: str | Path | None = None,
     loop_hz: float | None = None,
+    boot_standalone: bool = False,
 ) -> FirmwareBuild:
     """Build the firmware ELF and the simavr harnesses with ``make`` (incremental).
 
@@ -131,6 +132,8 @@ def build_firmware(
         to build with, instead of the committed identity ``firmware/generated/calib.h``.
     loop_hz : float, optional
         Default loop rate in Hz (``POISE_LOOP_HZ``; default the LQR header's rate), 10 … 1000.
+    boot_standalone : bool, default False
+        Start in standalone mode at power-up (``POISE_BOOT_STANDALONE``; the host still arms).
 
     Returns
     -------
@@ -156,6 +159,8 @@ def build_firmware(
         if not (isinstance(loop_hz, int | float) and 10.0 <= loop_hz <= 1000.0):
             raise PoiseError(f"loop_hz must be a rate in Hz within 10 ... 1000; got {loop_hz!r}")
         args.append(f"LOOP_HZ={float(loop_hz)!r}f")
+    if boot_standalone:
+        args.append("BOOT_STANDALONE=1")
     res = subprocess.run([*args, "all"], capture_output=True, text=True, check=False)
     if res.returncode != 0:
         raise ToolchainMissingError(f"make failed ({res.returncode}):\n{res.stdout}\n{res.stderr}")
