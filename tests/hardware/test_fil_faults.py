@@ -55,3 +55,21 @@ def test_encoder_noise_is_survived_and_counted(fil_build) -> None:
     drift = abs(last.encoder_count - run.encoder_at_tick[len(run.telemetry) - 1])
     assert drift < 0.2 * run.noise_pulses  # counts, not a runaway
     assert abs(math.degrees(traj.x[-1, 0])) < 1.0
+
+
+def test_cli_fil_reports_the_fault(tmp_path) -> None:
+    import re
+
+    from click.testing import CliRunner
+
+    from poise.cli import main
+
+    args = ["firmware", "fil", "--duration", "0.4", "--fault", "dead@0.1:1",
+            "--build-dir", str(tmp_path / "b")]  # fmt: skip
+    res = CliRunner().invoke(main, args)
+    assert res.exit_code == 0, res.output
+    assert "ERROR I2C_NACK (detail 0x69)" in res.output and "IMU_MISSING" in res.output
+    m = re.search(r"loop step worst (\d+) cycles of 160000", res.output)
+    assert m and 0 < int(m.group(1)) < 160_000
+    bad = CliRunner().invoke(main, ["firmware", "fil", "--fault", "melt@1"])
+    assert bad.exit_code == 2 and "KIND@TIME" in bad.output

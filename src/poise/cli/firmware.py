@@ -294,6 +294,80 @@ def sil_cmd(
     })  # fmt: skip
 
 
+# ---------------------------------------------------------------------------------- fil
+def _parse_fault(text: str):
+    from poise.hardware.fil import FAULT_KINDS, FilFault
+
+    kind, _, rest = text.partition("@")
+    at, _, imu = rest.partition(":")
+    try:
+        return FilFault(kind, float(at), int(imu) if imu else 0, 1000 if kind != "stuck" else 0)
+    except ValueError:
+        raise click.BadParameter(
+            f"{text!r}: expected KIND@TIME[:IMU] with KIND one of {', '.join(FAULT_KINDS)}",
+            param_hint="--fault",
+        ) from None
+
+
+@firmware.command("fil")
+@click.option(
+    "--filter", "filter_name", type=click.Choice(["kalman", "complementary", "kalman-ss"]),
+    default="kalman", show_default=True, help="The firmware's estimator.",
+)  # fmt: skip
+@click.option("--tilt-deg", type=Number(gt=-30, lt=30, what="an angle in degrees"), default=3.0,
+              show_default=True, help="Initial tilt in degrees.")  # fmt: skip
+@click.option("--duration", type=Number(ge=0.05, le=60, what="a time in s"), default=4.0,
+              show_default=True, help="Simulated time after the 1 s hold, s.")  # fmt: skip
+@click.option("--rate-hz", type=click.Choice(["100", "200", "250", "500"]), default="100",
+              show_default=True, help="Sensor and loop rate.")  # fmt: skip
+@click.option("--seed", type=int, default=0, show_default=True, help="Sensor-noise seed.")
+@click.option(
+    "--fault", "faults", multiple=True, metavar="KIND@T[:IMU]",
+    help="Inject nack, stuck, dead or encoder_noise at T s (IMU 0 or 1), e.g. nack@0.5:1.",
+)  # fmt: skip
+@click.option(
+    "--build-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+    help="Build directory for the twin-calibrated firmware [default: firmware/build/fil].",
+)  # fmt: skip
+def fil_cmd(
+    filter_name: str, tilt_deg: float, duration: float, rate_hz: str, seed: int,
+    faults: tuple[str, ...], build_dir: Path | None,
+) -> None:  # fmt: skip
+    """Firmware in the loop: the firmware in standalone mode on simulated hardware (two I2C
+    IMUs, the encoder, the PWM read back) balancing the digital twin; prints the recovery, the
+    loop's cycles against its period, and every ERROR frame."""
+    from poise.hardware.build import firmware_dir
+    from poise.hardware.fil import build_fil_firmware, run_fil
+    from poise.sim.comparison import run_metrics
+    from poise.sim.twin import DigitalTwin, TwinConfig, recovery
+
+    injected = tuple(_parse_fault(f) for f in faults)
+    twin = DigitalTwin(TwinConfig(imu_rate_hz=float(rate_hz)))
+    progress("building the firmware with the twin's calibration (calib.h) ...")
+    build = build_fil_firmware(build_dir or firmware_dir() / "build" / "fil", twin)
+    progress(f"running {duration:g} s (+1 s hold) at {rate_hz} Hz ...")
+    div = 1 if rate_hz == "100" else 5
+    run = run_fil(build, tilt_deg=tilt_deg, duration=duration, seed=seed, mode=filter_name,
+                  twin=twin, faults=injected, telemetry_div=div)  # fmt: skip
+    m = run_metrics(run.trajectory, recovery(tilt_deg, duration))
+    period = 16e6 / float(rate_hz)
+    tel = run.telemetry
+    worst = max((t.cycles_loop_max for t in tel), default=0)
+    echo_result(f"firmware in the loop: {filter_name}, {rate_hz} Hz, {tilt_deg:g} deg, seed {seed}")
+    if m.fallen:
+        echo_result(f"FELL: peak tilt {m.peak_tilt_deg:.1f} deg")
+    else:
+        echo_result(f"  settling 2 % / 5 %: {_fmt(m.settling_2pct, 's')} / "
+                    f"{_fmt(m.settling_5pct, 's')}; overshoot {m.overshoot_pct:.1f} %; peak "
+                    f"|u| {m.u_peak:.2f} V; residual {m.residual_tilt_rms_deg:.3f}°")  # fmt: skip
+    echo_result(f"  loop step worst {worst} cycles of {period:.0f} ({100 * worst / period:.0f} %),"
+                f" overruns {tel[-1].overruns if tel else 0}, two IMU bursts "
+                f"{max((t.cycles_imu for t in tel), default=0)} cycles of bus time, PWM "
+                f"{run.pwm_hz / 1e3:.1f} kHz")  # fmt: skip
+    for e in run.errors:
+        echo_result(f"  ERROR {e.code.name} (detail 0x{e.detail:02X})")
+
+
 # ---------------------------------------------------------------------------------- monitor
 _CSV_COLUMNS = (
     "t_s", "seq", "theta_rad", "rate_rad_s", "bias_rad_s", "theta_acc_rad", "u_V", "armed",
