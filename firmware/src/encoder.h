@@ -17,7 +17,7 @@
 void encoder_init(void);
 /* Pin-change interrupts off. */
 void encoder_stop(void);
-/* The count (atomic read). */
+/* The count (folds in the interrupt's edges since the last call; main context only). */
 int32_t encoder_count(void);
 /* Invalid transitions seen since encoder_init (saturates at 65535). */
 uint16_t encoder_errors(void);
