@@ -161,3 +161,41 @@ def test_two_halves_with_every_protection_on_equal_one_run(cls):
     s2, s3 = f2.get_state(), f3.get_state()
     for fld in dataclasses.fields(MekfState):
         np.testing.assert_allclose(getattr(s2, fld.name), getattr(s3, fld.name), atol=1e-12)
+
+
+def test_every_protection_switches_to_the_kernel_compiled_with_them():
+    from poise.fusion import _mekf_kernels as K
+
+    assert not K.protections_on(MekfParams().packed())
+    assert Mekf(MekfParams(), DT)._prot is None  # the defaults: compiled without them
+    for name, v in ALL_ON.items():
+        p = dataclasses.replace(MekfParams(), **{name: v})
+        assert K.protections_on(p.packed()), name
+        assert Mekf(p, DT)._prot is not None, name
+
+
+@pytest.mark.parametrize("on", [False, True])
+def test_numba_entry_point_matches_the_filter(on):
+    """``mekf_batch_impl`` (the numba callers' entry, which chooses the specialisation itself)
+    equals :class:`Mekf` (which chooses it in Python) to rounding."""
+    from poise.fusion import _mekf_kernels as K
+
+    gyr, acc, mag, _ = _stale_events()
+    p = _params(acc_range=150.0, mag_max_reject=1.5, **(ALL_ON if on else {}))
+    ref = Mekf(p, DT).run(gyr, acc, mag)
+    f = Mekf(p, DT)
+    s, n = f._state, len(gyr)
+    out_q, out_b, bits = np.empty((n, 4)), np.empty((n, 3)), np.empty(n, dtype=np.uint8)
+    e6, e3, e0, e4, e21 = (
+        np.empty((0, 6)),
+        np.empty((0, 3)),
+        np.empty(0),
+        np.empty((0, 4)),
+        np.empty((0, 21)),
+    )
+    K.mekf_batch_impl(
+        gyr, acc, mag, True, np.array([DT]), f.dt, f.max_gap, f.gyr_hold_max, f._prm, s.q,
+        s.bias, s.P, s.aux, s.mag_cal, out_q, out_b, bits, e6, e3, e3, e0, e4, e21, e21,
+    )  # fmt: skip
+    np.testing.assert_allclose(out_q, ref.quat, atol=1e-12)
+    np.testing.assert_allclose(out_b, ref.bias, atol=1e-12)

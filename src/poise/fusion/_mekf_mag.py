@@ -1,7 +1,10 @@
-r"""The MEKF's magnetometer step (private numba helper of
-:func:`poise.fusion._mekf_kernels.mekf_batch_impl`): online hard-iron calibration, disturbance
-detection by field norm, dip and the χ² of the heading innovation, the gradual return after a
-rejection, and the heading-only update.
+r"""The MEKF's magnetometer step: online hard-iron calibration, disturbance detection by field
+norm, dip and the χ² of the heading innovation, the gradual return after a rejection, and the
+heading-only update. The step itself is written out in the loop
+(:func:`poise.fusion._mekf_forward.forward_impl`: an inlined helper taking the state arrays
+cost atomic reference-count updates on every sample); this module holds its description and
+the private numba helpers of its rare paths: the calibration step, the χ² test and the return
+(called only with those switched on).
 
 Detection (the module docstring of :mod:`poise.fusion.mekf` has the norm and dip tests):
 
@@ -27,178 +30,62 @@ taken back gradually instead of in one jump.
 
 from __future__ import annotations
 
-import math
-
 from numba import njit
 
 from poise.fusion import _mag_calib_kernels as MC
 from poise.fusion._mekf_layout import (
-    A_HEAD_INIT,
     A_MAG_INIT,
-    A_MCAND_D,
-    A_MCAND_N,
-    A_MCAND_T,
     A_MCHI_T,
-    A_MCUR_D,
-    A_MCUR_N,
-    A_MDIST_T,
     A_MINNOV,
-    A_MREF_D,
     A_MREF_N,
-    A_MREF_T,
     A_MRET_T,
-    DECLINATION,
-    F_MAG_DISTURBED,
     MAG_CAL_FAST_WINDOW,
     MAG_CAL_FIT_TH,
     MAG_CAL_MIN_GAIN,
     MAG_CAL_MIN_SPREAD,
     MAG_CAL_WINDOW,
-    MAG_CALIBRATION,
-    MAG_CHI2,
-    MAG_DIP_TH,
     MAG_MAX_REJECT,
-    MAG_NEW_MIN_GYR,
-    MAG_NEW_TIME,
     MAG_NORM_TH,
-    MAG_REF_TAU,
-    MAG_RETURN_TIME,
 )
-from poise.fusion._mekf_math import _atan2, _scalar_update
 
 
 @njit(cache=True, inline="always")
-def mag_step(  # noqa: ANN201, PLR0913, PLR0915
-    mx,  # noqa: ANN001
-    my,  # noqa: ANN001
-    mz,  # noqa: ANN001
-    rm,  # noqa: ANN001
-    gx,  # noqa: ANN001
-    gy,  # noqa: ANN001
-    gz,  # noqa: ANN001
-    gyr_ok,  # noqa: ANN001
-    bt,  # noqa: ANN001
-    h,  # noqa: ANN001
-    k_cur,  # noqa: ANN001
-    k_inn,  # noqa: ANN001
-    r_mag0,  # noqa: ANN001
-    prm,  # noqa: ANN001
-    pf,  # noqa: ANN001
-    dx,  # noqa: ANN001
-    aux,  # noqa: ANN001
-    mc,  # noqa: ANN001
-    mwin,  # noqa: ANN001
-    flags,  # noqa: ANN001
-):
-    """One valid magnetometer sample ``(mx, my, mz)`` (``rm``: the 9 entries of R(q)); returns
-    the new ``(dx, flags)``. ``k_cur`` and ``k_inn`` are the low-pass gains of the field
-    statistics and of the heading innovation for the step ``h``; ``r_mag0`` the measurement
-    variance of a level field."""
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rm
-    new_gyr2 = prm[MAG_NEW_MIN_GYR] ** 2
-    wb2 = (gx - bt[0]) ** 2 + (gy - bt[1]) ** 2 + (gz - bt[2]) ** 2
-    if prm[MAG_CALIBRATION] != 0.0 and gyr_ok and wb2 > new_gyr2:
-        # hard iron: sphere fit of the raw samples taken while turning (a still sensor adds
-        # a point any sphere passes through), the offset removed
-        MC.calib_step(
-            mc, mx, my, mz, h, prm[MAG_CAL_WINDOW], prm[MAG_CAL_FAST_WINDOW],
-            prm[MAG_CAL_FIT_TH], prm[MAG_CAL_MIN_SPREAD], prm[MAG_CAL_MIN_GAIN],
-            aux[A_MREF_N] if aux[A_MAG_INIT] != 0.0 else 0.0, prm[MAG_NORM_TH], mwin,
-        )  # fmt: skip
-        if mc[MC.C_CHANGED] != 0.0:
-            # the field seen through the new offset: learn its statistics anew
-            mc[MC.C_CHANGED] = 0.0
-            aux[A_MAG_INIT] = 0.0
-    mx -= mc[MC.C_OFF]
-    my -= mc[MC.C_OFF + 1]
-    mz -= mc[MC.C_OFF + 2]
-    mn = math.sqrt(mx * mx + my * my + mz * mz)
-    ex_ = r00 * mx + r01 * my + r02 * mz
-    ey_ = r10 * mx + r11 * my + r12 * mz
-    ez_ = r20 * mx + r21 * my + r22 * mz
-    hh = math.sqrt(ex_ * ex_ + ey_ * ey_)
-    dip = _atan2(-ez_, hh)
-    if aux[A_MAG_INIT] == 0.0:
-        aux[A_MCUR_N] = mn
-        aux[A_MCUR_D] = dip
-        aux[A_MREF_N] = mn
-        aux[A_MREF_D] = dip
-        aux[A_MCAND_N] = mn
-        aux[A_MCAND_D] = dip
-        aux[A_MCAND_T] = 0.0
-        aux[A_MREF_T] = 0.0
-        aux[A_MAG_INIT] = 1.0
-    aux[A_MCUR_N] += k_cur * (mn - aux[A_MCUR_N])
-    aux[A_MCUR_D] += k_cur * (dip - aux[A_MCUR_D])
-    cn = aux[A_MCUR_N]
-    cd = aux[A_MCUR_D]
-    norm_th = prm[MAG_NORM_TH]
-    dip_th = prm[MAG_DIP_TH]
-    disturbed = (
-        abs(cn - aux[A_MREF_N]) > norm_th * aux[A_MREF_N] or abs(cd - aux[A_MREF_D]) > dip_th
-    )
-    if disturbed:
-        # a new homogeneous field: stable norm and dip while the sensor turns
-        if abs(cn - aux[A_MCAND_N]) > norm_th * aux[A_MCAND_N] or abs(cd - aux[A_MCAND_D]) > dip_th:
-            aux[A_MCAND_N] = cn
-            aux[A_MCAND_D] = cd
-            aux[A_MCAND_T] = 0.0
-        else:
-            aux[A_MCAND_N] += k_cur * (cn - aux[A_MCAND_N])
-            aux[A_MCAND_D] += k_cur * (cd - aux[A_MCAND_D])
-            if gyr_ok and gx * gx + gy * gy + gz * gz > new_gyr2:
-                aux[A_MCAND_T] += h
-        aux[A_MDIST_T] += h
-        if aux[A_MCAND_T] >= prm[MAG_NEW_TIME] or aux[A_MDIST_T] >= prm[MAG_MAX_REJECT]:
-            # the disturbance has become the field: adopt it as the reference
-            aux[A_MREF_N] = cn
-            aux[A_MREF_D] = cd
-            aux[A_MREF_T] = 0.0
-            disturbed = False
+def mag_calibrate(mc, mwin, aux, prm, mx, my, mz, h):  # noqa: ANN001, ANN201, PLR0913
+    """Hard iron: one step of the sphere fit of the raw samples ``(mx, my, mz)`` taken while
+    turning (a still sensor adds a point any sphere passes through); when the offset changes,
+    the field statistics are learned anew (seen through the new offset)."""
+    MC.calib_step(
+        mc, mx, my, mz, h, prm[MAG_CAL_WINDOW], prm[MAG_CAL_FAST_WINDOW],
+        prm[MAG_CAL_FIT_TH], prm[MAG_CAL_MIN_SPREAD], prm[MAG_CAL_MIN_GAIN],
+        aux[A_MREF_N] if aux[A_MAG_INIT] != 0.0 else 0.0, prm[MAG_NORM_TH], mwin,
+    )  # fmt: skip
+    if mc[MC.C_CHANGED] != 0.0:
+        mc[MC.C_CHANGED] = 0.0
+        aux[A_MAG_INIT] = 0.0
+
+
+@njit(cache=True, inline="always")
+def mag_chi2_reject(aux, prm, p_zz, innov, r, k, h, chi2, disturbed):  # noqa: ANN001, ANN201
+    """The χ² test (``mag_chi2``): low-pass the heading innovation ``innov`` (gain ``k``) and,
+    unless ``disturbed`` already, reject the sample when its square exceeds ``chi2`` times its
+    predicted variance ``p_zz + r k/(2 − k)`` (for at most ``mag_max_reject`` s); returns the new
+    ``disturbed``."""
+    aux[A_MINNOV] += k * (innov - aux[A_MINNOV])
     if not disturbed:
-        aux[A_MDIST_T] = 0.0
-        aux[A_MCAND_N] = cn
-        aux[A_MCAND_D] = cd
-        aux[A_MCAND_T] = 0.0
-        # reference: running mean at first, then an exponential one (ref_tau)
-        aux[A_MREF_T] += h
-        k_ref = h / min(aux[A_MREF_T], prm[MAG_REF_TAU])
-        aux[A_MREF_N] += k_ref * (cn - aux[A_MREF_N])
-        aux[A_MREF_D] += k_ref * (cd - aux[A_MREF_D])
-    if hh > 1e-9 * mn:
-        # rotation about Earth up taking the field's heading to the declination
-        zh = _atan2(ex_, ey_) - prm[DECLINATION]
-        if zh > math.pi:
-            zh -= 2.0 * math.pi
-        elif zh < -math.pi:
-            zh += 2.0 * math.pi
-        if aux[A_HEAD_INIT] == 0.0:
-            if not disturbed:
-                dx = (dx[0], dx[1], zh, dx[3], dx[4], dx[5])
-                aux[A_HEAD_INIT] = 1.0
-                aux[A_MINNOV] = 0.0
+        s = p_zz + r * k / (2.0 - k)
+        if aux[A_MINNOV] ** 2 > chi2 * s and aux[A_MCHI_T] < prm[MAG_MAX_REJECT]:
+            aux[A_MCHI_T] += h
+            disturbed = True
         else:
-            rat = mn / hh
-            r = r_mag0 * rat * rat
-            innov = zh - dx[2]
-            chi2 = prm[MAG_CHI2]
-            if chi2 < math.inf:
-                aux[A_MINNOV] += k_inn * (innov - aux[A_MINNOV])
-                if not disturbed:
-                    s = pf[14] + r * k_inn / (2.0 - k_inn)
-                    if aux[A_MINNOV] ** 2 > chi2 * s and aux[A_MCHI_T] < prm[MAG_MAX_REJECT]:
-                        aux[A_MCHI_T] += h
-                        disturbed = True
-                    else:
-                        aux[A_MCHI_T] = 0.0
-            if not disturbed:
-                t_ret = prm[MAG_RETURN_TIME]
-                if t_ret > 0.0:
-                    aux[A_MRET_T] += h
-                    if aux[A_MRET_T] < t_ret:
-                        r *= t_ret / aux[A_MRET_T]
-                dx = _scalar_update(pf, dx, 2, innov, r, 2)
-    if disturbed:
-        flags |= F_MAG_DISTURBED
-        aux[A_MRET_T] = 0.0  # (read only with mag_return_time > 0)
-    return dx, flags
+            aux[A_MCHI_T] = 0.0
+    return disturbed
+
+
+@njit(cache=True, inline="always")
+def mag_return_scale(aux, r, h, t_ret):  # noqa: ANN001, ANN201
+    """The gradual return (``mag_return_time`` = ``t_ret``): ``r`` scaled by ``T/t``, t the time
+    since the last rejection (advanced by ``h``), while t < T."""
+    aux[A_MRET_T] += h
+    if aux[A_MRET_T] < t_ret:
+        r *= t_ret / aux[A_MRET_T]
+    return r

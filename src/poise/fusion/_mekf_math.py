@@ -1,5 +1,6 @@
 """Small numba helpers of the MEKF kernels (private): the accelerometer low-pass coefficients,
-the scalar Joseph-form update, the quaternion exponential and rotation-matrix entries.
+the scalar Joseph-form update, the quaternion exponential and rotation-matrix entries, the
+injection of the error state.
 """
 
 from __future__ import annotations
@@ -9,7 +10,8 @@ import math
 import numpy as np
 from numba import njit
 
-from poise.rotation.kernels import qexp_rotvec, qnormalize
+from poise.fusion._mekf_layout import A_IM, A_IT
+from poise.rotation.kernels import qexp_rotvec, qmul, qnormalize
 
 
 @njit(cache=True)
@@ -21,7 +23,12 @@ def butter2_coefficients(tau, dt):  # noqa: ANN001, ANN201
     kk = math.tan(math.pi * fc * dt)
     nrm = 1.0 / (1.0 + math.sqrt(2.0) * kk + kk * kk)
     b0 = kk * kk * nrm
-    return b0, 2.0 * b0, 2.0 * (kk * kk - 1.0) * nrm, (1.0 - math.sqrt(2.0) * kk + kk * kk) * nrm
+    return (
+        b0,
+        2.0 * b0,
+        2.0 * (kk * kk - 1.0) * nrm,
+        (1.0 - math.sqrt(2.0) * kk + kk * kk) * nrm,
+    )
 
 
 @njit(cache=True, inline="always")
@@ -197,3 +204,35 @@ def _scalar_update_schmidt(p, dx, i, innov, r):  # noqa: ANN001, ANN201
         dx[4],
         dx[5],
     )
+
+
+@njit(cache=True, inline="always")
+def _clip(v, c):  # noqa: ANN001, ANN201
+    """``v`` clipped to ``[-c, c]``."""
+    if v > c:
+        return c
+    if v < -c:
+        return -c
+    return v
+
+
+@njit(cache=True, inline="always")
+def _inject(q, b, dx, clip, s1, s2, aux):  # noqa: ANN001, ANN201
+    """``(q, b, s1, s2)`` after q ← exp(δθ) ⊗ q (Earth-frame error), b ← b + δb (clipped per
+    axis), all 3- and 4-tuples.
+
+    The Earth-frame accelerometer low-pass states ``s1, s2`` are rotated with the attitude, so
+    they stay expressed in the (corrected) estimated Earth frame.
+    """
+    ew, ex, ey, ez = _qexp(dx[0], dx[1], dx[2])
+    w, x, y, z = qmul(ew, ex, ey, ez, q[0], q[1], q[2], q[3])
+    rm = _rotq(ew, ex, ey, ez)
+    if aux[A_IT] >= 0.0:  # the initial averaging phase's mean (unused after it)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = rm
+        _rotate_aux(aux, A_IM, r00, r01, r02, r10, r11, r12, r20, r21, r22)
+    bx, by, bz = (
+        _clip(b[0] + dx[3], clip),
+        _clip(b[1] + dx[4], clip),
+        _clip(b[2] + dx[5], clip),
+    )
+    return _qnormalize_near(w, x, y, z), (bx, by, bz), _rot3(rm, s1), _rot3(rm, s2)

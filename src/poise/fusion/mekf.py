@@ -247,6 +247,9 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
     ) -> None:
         super().__init__(params, dt, frame=frame, max_gap=max_gap, gyr_hold_max=gyr_hold_max)
         self._prm = self.params.packed()
+        # the forward pass compiled with the protections left out when all are off (the
+        # defaults: they then cost nothing), else with them (_mekf_kernels.mekf_batch_impl)
+        self._prot = self._prm if K.protections_on(self._prm) else None
 
     def _initial_state(self) -> MekfState:
         s = MekfState()
@@ -303,10 +306,10 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
         # prior and posterior covariances as their upper triangles (21 of 36 numbers)
         st = (np.empty(ns), np.empty((ns, 4)), np.empty((ns, 21)), np.empty((ns, 21)))
         s = self._state
-        K.mekf_batch_impl(
+        K.forward_impl(
             gyr, acc, m, use_mag, dt, self.dt, self.max_gap, self.gyr_hold_max,
             self._prm, s.q, s.bias, s.P, s.aux, s.mag_cal,
-            out_q, out_b, bits, pd, moff, poff, *st,
+            out_q, out_b, bits, pd, moff, poff, *st, self._prot,
         )  # fmt: skip
         return out_q, out_b, bits, pd, moff, poff, st
 
