@@ -284,6 +284,22 @@ class Thrusters:
         """The mean body torque (N·m, shape (3,)) for duty cycles ``on_fraction`` in [0, 1] (k,).
 
         ``τ = Σ_j τ_j u_j``: pass 0/1 for the torque with those thrusters on.
+
+        Parameters
+        ----------
+        on_fraction : array_like, shape (k,)
+            Each thruster's duty cycle ``u_j`` over the averaging interval, dimensionless, in
+            [0, 1] (1: on throughout).
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            The mean torque about the bearing's centre in N·m, body frame.
+
+        Raises
+        ------
+        ParameterError
+            A duty cycle outside [0, 1].
         """
         u = self._on(on_fraction, "on_fraction", "1")
         if np.any(u > 1.0):
@@ -291,19 +307,69 @@ class Thrusters:
         return self.torque_matrix @ u
 
     def net_force(self, on_fraction: ArrayLike) -> Array:
-        """The net force ``Σ_j F d_j u_j`` (N, shape (3,)) that the bearing takes; 0 for couples."""
+        """The net force ``Σ_j F d_j u_j`` (N, shape (3,)) that the bearing takes; 0 for couples.
+
+        Parameters
+        ----------
+        on_fraction : array_like, shape (k,)
+            Each thruster's duty cycle ``u_j``, dimensionless, ≥ 0 (1: on throughout; pass
+            0/1 for the force with those thrusters on).
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            The mean net force in N, body frame.
+
+        Raises
+        ------
+        ParameterError
+            A negative duty cycle.
+        """
         u = self._on(on_fraction, "on_fraction", "1")
         return self.force_matrix @ u
 
     def impulse(self, on_time: ArrayLike) -> Array:
-        """The angular impulse ``Σ_j τ_j t_j`` (N·m·s, shape (3,)) of on-times (s, shape (k,))."""
+        """The angular impulse ``Σ_j τ_j t_j`` (N·m·s, shape (3,)) of on-times (s, shape (k,)).
+
+        Parameters
+        ----------
+        on_time : array_like, shape (k,)
+            Each thruster's on-time ``t_j`` in s (≥ 0), e.g. from :meth:`allocate` or
+            :meth:`pulse_width_modulate`.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            The angular impulse about the bearing's centre in N·m·s, body frame.
+
+        Raises
+        ------
+        ParameterError
+            A negative on-time.
+        """
         t = self._on(on_time, "on_time", "s")
         out = np.empty(3)
         thruster_impulse_impl(t, self._kernel[0], out)
         return out
 
     def fuel(self, on_time: ArrayLike) -> float:
-        """Fuel used (kg) by on-times ``t_j`` (s, shape (k,)): ``Σ_j ṁ_j t_j``."""
+        """Fuel used (kg) by on-times ``t_j`` (s, shape (k,)): ``Σ_j ṁ_j t_j``.
+
+        Parameters
+        ----------
+        on_time : array_like, shape (k,)
+            Each thruster's on-time ``t_j`` in s (≥ 0).
+
+        Returns
+        -------
+        float
+            The gas mass used in kg, with the mass flows :attr:`mass_flow` (kg/s).
+
+        Raises
+        ------
+        ParameterError
+            A negative on-time.
+        """
         return float(thruster_fuel_impl(self._on(on_time, "on_time", "s"), self.mass_flow))
 
     def allocate(self, impulse: ArrayLike) -> Array:
@@ -311,6 +377,17 @@ class Thrusters:
 
         The fuel-optimal non-negative least-squares allocation over the groups, with no
         period limit and no quantisation (see the module notes).
+
+        Parameters
+        ----------
+        impulse : array_like, shape (3,)
+            The wanted angular impulse ``h`` in N·m·s, body frame.
+
+        Returns
+        -------
+        ndarray, shape (k,)
+            On-times in s (≥ 0); the thrusters of a group get the group's on-time. When ``h``
+            is out of reach of the groups' torques the result is the least-squares closest.
         """
         h = _vec(impulse, (3,), "impulse", "N·m·s")
         u = np.empty(self.n_groups)
@@ -322,6 +399,24 @@ class Thrusters:
 
         Allocation, saturation at the period and quantisation to :attr:`min_on_time` as in
         the module notes; the realised impulse is :meth:`impulse` of the result.
+
+        Parameters
+        ----------
+        command_torque : array_like, shape (3,)
+            The commanded body torque ``τ_c`` in N·m, body frame, held over the period.
+        period : float
+            The control (PWM) period ``P`` in s (> 0).
+
+        Returns
+        -------
+        ndarray, shape (k,)
+            On-times in s from the start of the period: each is 0 or at least
+            :attr:`min_on_time`, and all are capped at ``period``.
+
+        Raises
+        ------
+        ParameterError
+            ``period`` is not a finite positive number.
         """
         tc = _vec(command_torque, (3,), "command_torque", "N·m")
         p = _positive_scalar(period, "period", "s")
@@ -354,7 +449,27 @@ class Thrusters:
         return np.diff(np.concatenate([[0.0], ends[:s]])), tq[:, :s].T.copy()
 
     def max_torque(self, direction: ArrayLike) -> float:
-        """The largest mean torque (N·m) along ``direction`` with every group on at most 100 %."""
+        """The largest mean torque (N·m) along ``direction`` with every group on at most 100 %.
+
+        Found by linear programming over the groups' duty cycles (scipy ``linprog``).
+
+        Parameters
+        ----------
+        direction : array_like, shape (3,)
+            Direction in the body frame (non-zero; normalised here, so only its direction
+            matters).
+
+        Returns
+        -------
+        float
+            The largest mean torque magnitude in N·m along ``direction`` (0 when no mix of
+            the groups makes a torque along it).
+
+        Raises
+        ------
+        ParameterError
+            ``direction`` is the zero vector.
+        """
         from scipy.optimize import linprog
 
         dv = _vec(direction, (3,), "direction", "1")

@@ -321,7 +321,31 @@ class AirBearingPlatform:
         rate: ArrayLike = (0.0, 0.0, 0.0),
         wheel_speed: ArrayLike | None = None,
     ) -> Array:
-        """A state from an attitude ``q`` (normalised here), body rate (rad/s) and wheel speeds."""
+        """A state ``[q, ω, Ω]`` from an attitude, a body rate and wheel speeds.
+
+        Parameters
+        ----------
+        q : array_like, shape (4,)
+            Attitude quaternion ``[w, x, y, z]``, body to Earth (finite and non-zero; it is
+            normalised here). Default ``(1, 0, 0, 0)``: the body frame on the Earth frame.
+        rate : array_like, shape (3,)
+            Body rate ``ω`` in rad/s, body frame. Default ``(0, 0, 0)`` rad/s.
+        wheel_speed : array_like, shape (n,), optional
+            Wheel speeds ``Ω`` in rad/s, relative to the body. Default ``None``: all at rest.
+
+        Returns
+        -------
+        ndarray, shape (7 + n,)
+            The state ``[q (4), ω (3), Ω (n)]``.
+
+        Raises
+        ------
+        InputShapeError
+            ``q`` is not a finite non-zero 4-vector, or ``rate`` or ``wheel_speed`` has the
+            wrong shape.
+        NonFiniteInputError
+            ``rate`` or ``wheel_speed`` holds NaN or Inf.
+        """
         qa = np.asarray(q, dtype=np.float64)
         if qa.shape != (4,) or not np.all(np.isfinite(qa)) or np.linalg.norm(qa) == 0.0:
             raise InputShapeError(f"q must be a finite non-zero quaternion [w, x, y, z]; got {q}")
@@ -338,7 +362,37 @@ class AirBearingPlatform:
         dipole: ArrayLike | None = None,
         tau_e: ArrayLike | None = None,
     ) -> Array:
-        """``ẋ`` at state ``x`` for the inputs (see the class notes), shape ``(7 + n,)``."""
+        """The state derivative ``ẋ`` at state ``x`` for the inputs (see the class notes).
+
+        Parameters
+        ----------
+        x : array_like, shape (7 + n,)
+            State ``[q (4), ω (3), Ω (n)]``: the attitude quaternion (body to Earth, unit norm
+            to 1e-6), the body rate in rad/s and the wheel speeds relative to the body in rad/s.
+        tau_m : array_like, shape (n,), optional
+            Wheel motor torques in N·m as applied (pass commands through
+            :meth:`wheel_torque` first); a positive torque speeds wheel ``i`` up and pushes
+            the body with ``−a_i τ_m,i``. Default ``None``: zero.
+        dipole : array_like, shape (3,), optional
+            Magnetorquer dipole ``m`` in A·m², body frame; the body feels ``m × B_B`` in the
+            lab field. Not saturated here. Default ``None``: zero.
+        tau_e : array_like, shape (3,), optional
+            Any other torque on the body in N·m, body frame (thrusters, disturbances).
+            Default ``None``: zero.
+
+        Returns
+        -------
+        ndarray, shape (7 + n,)
+            ``[q̇ (4), ω̇ (3), Ω̇ (n)]``: quaternion rate in 1/s, body and wheel angular
+            accelerations in rad/s².
+
+        Raises
+        ------
+        InputShapeError
+            A state or input of the wrong shape, or a quaternion off unit norm.
+        NonFiniteInputError
+            A state or input holding NaN or Inf.
+        """
         xs = self._state(x)
         out = np.empty(self.n_states)
         rhs_impl(xs, *self._inputs(tau_m, dipole, tau_e), *self.kernel_args, out)
@@ -353,7 +407,38 @@ class AirBearingPlatform:
         tau_e: ArrayLike | None = None,
         substeps: int = 1,
     ) -> Array:
-        """Advance ``x`` by ``dt`` s with the inputs held (``substeps`` RK4 steps)."""
+        """Advance ``x`` by ``dt`` with the inputs held (``substeps`` classical RK4 steps).
+
+        Parameters
+        ----------
+        x : array_like, shape (7 + n,)
+            State ``[q (4), ω (3) in rad/s, Ω (n) in rad/s]`` at the start of the step
+            (quaternion of unit norm to 1e-6).
+        dt : float
+            Step length in s (finite, > 0).
+        tau_m : array_like, shape (n,), optional
+            Applied wheel motor torques in N·m, held over the step (see :meth:`dynamics`).
+            Default ``None``: zero.
+        dipole : array_like, shape (3,), optional
+            Magnetorquer dipole in A·m², body frame, held over the step. Default ``None``:
+            zero.
+        tau_e : array_like, shape (3,), optional
+            Other body-frame torque in N·m, held over the step. Default ``None``: zero.
+        substeps : int
+            Number of RK4 steps of ``dt / substeps`` s each (≥ 1). Default 1.
+
+        Returns
+        -------
+        ndarray, shape (7 + n,)
+            The state after ``dt``, its quaternion renormalised after every RK4 step.
+
+        Raises
+        ------
+        ParameterError
+            ``dt`` is not finite and positive, or ``substeps`` < 1.
+        InputShapeError, NonFiniteInputError
+            As in :meth:`dynamics`.
+        """
         if not (math.isfinite(dt) and dt > 0.0):
             raise ParameterError(f"dt must be a finite positive time in s; got {dt!r}")
         if int(substeps) < 1:
@@ -364,7 +449,27 @@ class AirBearingPlatform:
         )
 
     def wheel_torque(self, command: ArrayLike, wheel_speed: ArrayLike) -> Array:
-        """The torques the wheel drives deliver for commanded torques (N·m), shape (n,)."""
+        """The motor torques the wheel drives deliver for commanded torques.
+
+        Per wheel, the command is clipped to the torque limit, the current to the current
+        limit and to what the supply voltage can push against the back-EMF ``k_t Ω``, and
+        torque that would speed a wheel past its speed limit is cut (module notes of
+        :mod:`poise.plants.wheel_array`).
+
+        Parameters
+        ----------
+        command : array_like, shape (n,)
+            Commanded wheel motor torques in N·m.
+        wheel_speed : array_like, shape (n,)
+            Wheel speeds ``Ω`` in rad/s relative to the body (for the back-EMF and the speed
+            limit), e.g. ``x[7:]``.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            The applied torques in N·m, the ``tau_m`` input of :meth:`dynamics` and
+            :meth:`step`.
+        """
         cmd = self._vec(command, self.n_wheels, "command", "N·m")
         spd = self._vec(wheel_speed, self.n_wheels, "wheel_speed", "rad/s")
         out = np.empty(self.n_wheels)
@@ -389,13 +494,37 @@ class AirBearingPlatform:
         return _rotation_matrix(xs[:4]) @ h
 
     def wheel_momentum(self, x: ArrayLike) -> Array:
-        """The wheels' momentum in the body frame, ``A I_w Ω`` (N·m·s)."""
+        """The wheels' momentum in the body frame, ``A I_w Ω`` (N·m·s).
+
+        Parameters
+        ----------
+        x : array_like, shape (7 + n,)
+            State ``[q (4), ω (3) in rad/s, Ω (n) in rad/s]``; only the wheel speeds
+            (relative to the body) enter.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            N·m·s, body frame.
+        """
         xs = self._state(x)
         w = self.params.wheels
         return w.axes @ (w.inertias * xs[7:])
 
     def energy(self, x: ArrayLike) -> float:
-        """Kinetic plus gravitational potential energy (J); see the module notes."""
+        """Kinetic plus gravitational potential energy (J); see the module notes.
+
+        Parameters
+        ----------
+        x : array_like, shape (7 + n,)
+            State ``[q (4), ω (3) in rad/s, Ω (n) in rad/s]`` (quaternion of unit norm).
+
+        Returns
+        -------
+        float
+            ``E = ½ ωᵀ J ω + ωᵀ A I_w Ω + ½ Ωᵀ I_w Ω + g e_zᵀ R(q) (M r)`` in J; the
+            potential is zero with the centre of mass level with the bearing's centre.
+        """
         xs = self._state(x)
         w = self.params.wheels
         om, sp = xs[4:7], xs[7:]
@@ -406,7 +535,19 @@ class AirBearingPlatform:
         return float(kin + pot)
 
     def gravity_torque(self, q: ArrayLike) -> Array:
-        """``τ_g = (M r) × g_B`` in N·m, body frame, at attitude ``q``."""
+        """``τ_g = (M r) × g_B`` in N·m, body frame, at attitude ``q``.
+
+        Parameters
+        ----------
+        q : array_like, shape (4,)
+            Attitude quaternion ``[w, x, y, z]``, body to Earth (normalised here), e.g.
+            ``x[:4]``.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            The gravity torque about the bearing's centre in N·m, body frame.
+        """
         qa = np.asarray(q, dtype=np.float64)
         g_b = _rotation_matrix(qa).T @ np.array([0.0, 0.0, -self.params.gravity])
         return np.cross(self.params.unbalance, g_b)

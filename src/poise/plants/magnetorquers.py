@@ -128,8 +128,26 @@ class Magnetorquers:
     def dipole_for_torque(torque: ArrayLike, field_body: ArrayLike) -> Array:
         r"""The smallest dipole whose torque is the part of ``torque`` normal to the field.
 
-        ``m = B × τ / |B|²`` (A·m²) gives ``m × B = τ − (τ·B̂) B̂``: the component along the
-        field cannot be made. The field must be non-zero.
+        ``m = B × τ / ‖B‖²`` (A·m²) gives ``m × B = τ − (τ·B̂) B̂``: the component along the
+        field cannot be made. The field must be non-zero. No saturation is applied (see
+        :meth:`saturate`).
+
+        Parameters
+        ----------
+        torque : array_like, shape (3,)
+            The wanted torque ``τ`` in N·m, body frame.
+        field_body : array_like, shape (3,)
+            The magnetic field ``B_B`` in T, body frame (``Rᵀ(q) B_E``; non-zero).
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            The dipole ``m`` in A·m², body frame, perpendicular to the field.
+
+        Raises
+        ------
+        ParameterError
+            ``field_body`` is zero.
         """
         t = _vec(torque, (3,), "torque", "N·m")
         b = _vec(field_body, (3,), "field_body", "T")

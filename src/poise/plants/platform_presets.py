@@ -104,5 +104,23 @@ def cubesat_platform_params(
 
 
 def cubesat_platform(wheels: str = "orthogonal") -> AirBearingPlatform:
-    """The CubeSat-class air-bearing platform (see :func:`cubesat_platform_params`)."""
+    """The CubeSat-class air-bearing platform (see :func:`cubesat_platform_params`).
+
+    Parameters
+    ----------
+    wheels : {"orthogonal", "pyramid", "3+1"}
+        Wheel geometry: three wheels on the body axes, four in a 35.26° pyramid about +z, or
+        three on the axes plus a fourth along ``(1, 1, 1)/√3``. Default ``"orthogonal"``.
+
+    Returns
+    -------
+    AirBearingPlatform
+        The platform with the preset's parameters (module notes), its centre of mass at the
+        default offset ``(0.5, −0.3, −20) µm`` from the bearing's centre.
+
+    Raises
+    ------
+    ParameterError
+        ``wheels`` is none of the three geometries.
+    """
     return AirBearingPlatform(cubesat_platform_params(wheels))

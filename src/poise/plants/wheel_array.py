@@ -136,7 +136,18 @@ class WheelArray:
 
     @classmethod
     def orthogonal(cls, spec: WheelSpec) -> WheelArray:
-        """Three wheels on the body axes x, y, z."""
+        """Three wheels on the body axes x, y, z.
+
+        Parameters
+        ----------
+        spec : WheelSpec
+            The wheel and drive used for all three wheels.
+
+        Returns
+        -------
+        WheelArray
+            ``A`` the 3 × 3 identity.
+        """
         return cls(np.eye(3), spec)
 
     @classmethod
@@ -147,6 +158,24 @@ class WheelArray:
 
         The default ``atan(1/√2) ≈ 35.26°`` gives equal momentum capacity on every body axis.
         Azimuths 45°, 135°, 225°, 315°.
+
+        Parameters
+        ----------
+        spec : WheelSpec
+            The wheel and drive used for all four wheels.
+        elevation : float
+            Angle of each spin axis above the body's xy plane in rad, in (0, π/2). Default
+            ``atan(1/√2) ≈ 0.6155`` rad (35.26°).
+
+        Returns
+        -------
+        WheelArray
+            Four wheels, ``A`` of shape (3, 4).
+
+        Raises
+        ------
+        ParameterError
+            ``elevation`` outside (0, π/2).
         """
         if not (0.0 < elevation < math.pi / 2):
             raise ParameterError(f"pyramid elevation must be in (0, π/2) rad; got {elevation!r}")
@@ -156,7 +185,18 @@ class WheelArray:
 
     @classmethod
     def skew_3p1(cls, spec: WheelSpec) -> WheelArray:
-        """Three orthogonal wheels plus a fourth along ``(1, 1, 1)/√3`` (NASA standard)."""
+        """Three orthogonal wheels plus a fourth along ``(1, 1, 1)/√3`` (NASA standard).
+
+        Parameters
+        ----------
+        spec : WheelSpec
+            The wheel and drive used for all four wheels.
+
+        Returns
+        -------
+        WheelArray
+            Four wheels, ``A = [I₃, (1, 1, 1)ᵀ/√3]`` of shape (3, 4).
+        """
         return cls(np.hstack([np.eye(3), np.ones((3, 1)) / math.sqrt(3.0)]), spec)
 
     # ------------------------------------------------------------ properties
@@ -231,10 +271,21 @@ class WheelArray:
 
         The minimum-norm solution ``τ_m = −A⁺ τ_b``; limits are not applied here.
 
+        Parameters
+        ----------
+        body_torque : array_like, shape (3,)
+            The wanted torque on the body ``τ_b`` in N·m, body frame.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            Wheel motor torques ``τ_m`` in N·m (the reaction on the body is ``−A τ_m``).
+
         Raises
         ------
         ParameterError
-            The array cannot make a torque about every axis (rank ``A`` < 3).
+            The array cannot make a torque about every axis (rank ``A`` < 3), or
+            ``body_torque`` is not of shape (3,).
         """
         if not self.full_rank:
             raise ParameterError(
@@ -262,11 +313,49 @@ class WheelArray:
 
         Found by linear programming over the wheel torques (scipy ``linprog``), so redundant
         arrays use all their wheels.
+
+        Parameters
+        ----------
+        direction : array_like, shape (3,)
+            Direction in the body frame (finite, non-zero; normalised here, so only its
+            direction matters).
+
+        Returns
+        -------
+        float
+            The largest torque magnitude in N·m along ``direction`` with every wheel within
+            its torque limit (0 when the wheels cannot make a torque along it).
+
+        Raises
+        ------
+        ParameterError
+            ``direction`` is not a finite non-zero 3-vector.
         """
         return _envelope(self.axes, self.torque_limits, direction)
 
     def momentum_envelope(self, direction: ArrayLike) -> float:
-        """The largest body momentum (N·m·s) along ``direction`` within every wheel's limit."""
+        """The largest body momentum (N·m·s) along ``direction`` within every wheel's limit.
+
+        The same linear programme as :meth:`torque_envelope` with the momentum limits
+        ``I_w Ω_max`` in place of the torque limits.
+
+        Parameters
+        ----------
+        direction : array_like, shape (3,)
+            Direction in the body frame (finite, non-zero; normalised here, so only its
+            direction matters).
+
+        Returns
+        -------
+        float
+            The largest wheel momentum magnitude in N·m·s along ``direction`` with every wheel
+            within its speed limit (0 when the wheels cannot store momentum along it).
+
+        Raises
+        ------
+        ParameterError
+            ``direction`` is not a finite non-zero 3-vector.
+        """
         return _envelope(self.axes, self.momentum_limits, direction)
 
 

@@ -52,7 +52,20 @@ def _title(run: object, what: str) -> str:
 
 
 def attitude_error_figure(run: object) -> plt.Figure:
-    """Pointing error (true against reference), estimation error and the MEKF's 1σ, in °."""
+    """Pointing error (true against reference), estimation error and the MEKF's 1σ, in °.
+
+    Parameters
+    ----------
+    run : PlatformRun
+        The run to plot (:class:`~poise.sim.platform_run.PlatformRun`): its tick times
+        ``t`` (s), ``attitude_error`` and, with the MEKF, ``estimation_error`` and
+        ``att_sigma`` (rad; plotted in ° on a log scale, floored at 1e-4°).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes against time, the slew's start and end marked.
+    """
     fig, ax = plt.subplots(figsize=(8, 4.2), layout="constrained")
     t = run.t  # type: ignore[attr-defined]
     floor = 1e-4
@@ -75,7 +88,20 @@ def attitude_error_figure(run: object) -> plt.Figure:
 
 
 def wheel_speed_figure(run: object) -> plt.Figure:
-    """True and encoder wheel speeds (rpm) with the speed limit."""
+    """True and encoder wheel speeds (rpm) with the speed limit.
+
+    Parameters
+    ----------
+    run : PlatformRun
+        The run to plot (:class:`~poise.sim.platform_run.PlatformRun`): its ``wheel_speed``
+        and ``wheel_speed_meas`` (rad/s, shape (N, n)) and ``info["speed_limit"]`` (rad/s),
+        shown in rpm.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One line per wheel (thin: the encoder's), the limits ``±Ω_max`` dashed.
+    """
     fig, ax = plt.subplots(figsize=(8, 4.2), layout="constrained")
     t = run.t  # type: ignore[attr-defined]
     ws, wm = run.wheel_speed, run.wheel_speed_meas  # type: ignore[attr-defined]
@@ -95,7 +121,20 @@ def wheel_speed_figure(run: object) -> plt.Figure:
 
 
 def torque_figure(run: object) -> plt.Figure:
-    """Applied wheel motor torques and the body torque they make, mN·m."""
+    """Applied wheel motor torques and the body torque they make, mN·m.
+
+    Parameters
+    ----------
+    run : PlatformRun
+        The run to plot (:class:`~poise.sim.platform_run.PlatformRun`): its applied
+        ``wheel_torque`` (N·m, shape (N, n)) and ``body_torque`` (N·m, shape (N, 3), body
+        frame), drawn as steps held over each control period.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two axes: the motor torques (top) and their torque on the body (bottom).
+    """
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5.4), sharex=True, layout="constrained")
     t = run.t  # type: ignore[attr-defined]
     tau, tb = run.wheel_torque, run.body_torque  # type: ignore[attr-defined]
@@ -115,7 +154,21 @@ def torque_figure(run: object) -> plt.Figure:
 
 
 def momentum_figure(run: object) -> plt.Figure:
-    """Total angular momentum about the bearing's centre (Earth frame) and the wheels'."""
+    """Total angular momentum about the bearing's centre (Earth frame) and the wheels'.
+
+    Parameters
+    ----------
+    run : PlatformRun
+        The run to plot (:class:`~poise.sim.platform_run.PlatformRun`): its ``momentum``
+        (N·m·s, Earth frame), the wheels' ``A I_w Ω`` from ``wheel_speed``,
+        ``wheel_inertia`` and ``axes`` (body frame), and ``momentum_limits`` (N·m·s; one
+        wheel's capacity is drawn when unloading is on or a wheel fills past 30 %).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two axes in mN·m·s: the total momentum (top) and the wheels' (bottom).
+    """
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5.4), sharex=True, layout="constrained")
     t = run.t  # type: ignore[attr-defined]
     h = run.momentum  # type: ignore[attr-defined]
@@ -146,6 +199,20 @@ def thruster_figure(run: object) -> plt.Figure:
 
     The torque is the mean over each PWM period per body axis (mN·m): each period's pulses
     are exact in the plant, shown averaged so that a long run stays readable.
+
+    Parameters
+    ----------
+    run : PlatformRun
+        A run with thrusters (:class:`~poise.sim.platform_run.PlatformRun`, a thruster slew
+        or a thruster desaturation): its ``fuel`` (kg), ``thruster_torque`` (N·m, body
+        frame), ``info["thruster_period"]`` (s) and, for a slew, ``info["ideal_fuel"]``
+        (kg).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two axes: the fuel used in mg (top) and the mean thruster torque per PWM period in
+        mN·m (bottom).
     """
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5.4), sharex=True, layout="constrained")
     t, info = run.t, run.info  # type: ignore[attr-defined]
