@@ -11,6 +11,13 @@
 # CALIB_DIR=dir takes calib.h from dir (poise firmware build --calib writes one there) instead
 # of generated/calib.h (the identity); LOOP_HZ=500 sets the default loop rate (config.h);
 # BOOT_STANDALONE=1 starts in standalone mode (a board without a host).
+#
+# The application layer (APP below: start-up and main loop, frame dispatch, the two sample
+# sources, the shared estimator/controller step, arming) is one concept per file but one unit
+# for the compiler: its objects are compiled with -flto and optimised together at the link, so
+# the split costs no calls and no register saves (as one main.c it was inlined into main(),
+# which avr-gcc lets use the call-saved registers without saving them). The drivers and filters
+# are compiled as separate units without LTO, so the steps the firmware times are unchanged.
 
 MCU     ?= atmega328p
 F_CPU   ?= 16000000UL
@@ -25,6 +32,9 @@ PKG_CONFIG  ?= pkg-config
 
 CALIB_DIR ?= generated
 SRCS    := $(wildcard src/*.c)
+APP     := main commands host_sensor standalone control_step arming
+APP_OBJS := $(APP:%=$(BUILD)/obj/%.o)
+LIB_OBJS := $(patsubst src/%.c,$(BUILD)/obj/%.o,$(filter-out $(APP:%=src/%.c),$(SRCS)))
 HDRS    := $(wildcard src/*.h) generated/gains.h $(CALIB_DIR)/calib.h
 WERROR  ?= -Werror
 DEFS    := $(if $(LOOP_HZ),-DPOISE_LOOP_HZ=$(LOOP_HZ)) \
@@ -53,8 +63,15 @@ OPTS := CALIB_DIR=$(CALIB_DIR) LOOP_HZ=$(LOOP_HZ) BOOT_STANDALONE=$(BOOT_STANDAL
 $(BUILD)/options: FORCE | $(BUILD)
 	@echo '$(OPTS)' | cmp -s - $@ || echo '$(OPTS)' > $@
 
-$(BUILD)/poise.elf: $(SRCS) $(HDRS) $(BUILD)/options | $(BUILD)
-	$(AVR_CC) $(CFLAGS) $(LDFLAGS) -o $@ $(SRCS) $(LDLIBS)
+$(BUILD)/obj: | $(BUILD)
+	mkdir -p $@
+
+$(APP_OBJS): LTO := -flto -flto-partition=one
+$(BUILD)/obj/%.o: src/%.c $(HDRS) $(BUILD)/options | $(BUILD)/obj
+	$(AVR_CC) $(CFLAGS) $(LTO) -c -o $@ $<
+
+$(BUILD)/poise.elf: $(APP_OBJS) $(LIB_OBJS)
+	$(AVR_CC) $(CFLAGS) -flto -flto-partition=one $(LDFLAGS) -o $@ $^ $(LDLIBS)
 
 $(BUILD)/poise.hex: $(BUILD)/poise.elf
 	$(AVR_OBJCOPY) -O ihex -R .eeprom $< $@

@@ -43,7 +43,7 @@
 #define POISE_KF_P0_BIAS (0.035f * 0.035f)
 
 /*
- * Link watchdog (main.c): disarm when no SENSOR frame came for about 64 ms (WDP1: 2K cycles of
+ * Link watchdog (arming.c): disarm when no SENSOR frame came for about 64 ms (WDP1: 2K cycles of
  * the 128 kHz watchdog oscillator), 6 periods of the 100 Hz loop. The oscillator is not exact
  * (datasheet: it varies with voltage and temperature), so this is a safety net, not a clock.
  */

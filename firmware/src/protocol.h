@@ -8,6 +8,7 @@
 #define POISE_PROTOCOL_H
 
 #include <stdint.h>
+#include <string.h>
 
 #define PROTO_START 0xA5
 #define PROTO_MAX_PAYLOAD 64
@@ -76,6 +77,16 @@ typedef struct {
     uint16_t rx_crc;
     uint8_t payload[PROTO_MAX_PAYLOAD];
 } proto_parser_t;
+
+/* Payload fields, little endian (the AVR's own byte order). */
+static inline void put_f32(uint8_t *b, float v) { memcpy(b, &v, 4); }
+static inline void put_u16(uint8_t *b, uint16_t v) { memcpy(b, &v, 2); }
+static inline float get_f32(const uint8_t *b)
+{
+    float v;
+    memcpy(&v, b, 4);
+    return v;
+}
 
 uint16_t proto_crc16(uint16_t crc, uint8_t byte);
 void proto_reset(proto_parser_t *p);

@@ -275,9 +275,9 @@ def test_protocol_header_and_python_enums_agree() -> None:
     config = (REPO_FIRMWARE / "src" / "config.h").read_text()
     dt_min = re.search(r"#define POISE_STANDALONE_DT_MIN ([0-9.e-]+)f", config)
     assert dt_min and float(dt_min.group(1)) == STANDALONE_DT_MIN
-    main_c = (REPO_FIRMWARE / "src" / "main.c").read_text()
-    for flag in (StateFlag.SENSOR_FAULT, StateFlag.STANDALONE):
-        assert re.search(rf"#define FLAG_{flag.name} 0x{flag.value:02X}", main_c), flag
+    arming_h = (REPO_FIRMWARE / "src" / "arming.h").read_text()
+    for flag in StateFlag:
+        assert re.search(rf"#define FLAG_{flag.name} 0x{flag.value:02X}", arming_h), flag
 
 
 def test_boot_standalone_build_starts_its_loop(tmp_path) -> None:

@@ -3,8 +3,9 @@
 :class:`FirmwareModel` parses the byte stream with the firmware's state machine and runs the
 firmware's cycle on every SENSOR frame — dual-accelerometer tilt (5.5), the thesis's Kalman
 filter on [θ, bias] (5.6–5.9) or the complementary filter (3.39), LQR ``u = −K x`` saturated
-— with the arming rules of ``firmware/src/main.c``. It computes in double precision (the
-firmware in float32: results agree to float32 rounding) and reports zero cycle counts.
+— with the arming rules of ``firmware/src/arming.c`` and ``commands.c``. It computes in double
+precision (the firmware in float32: results agree to float32 rounding) and reports zero cycle
+counts.
 :class:`poise.hardware.VirtualDevice` talks to it; use it where avr-gcc/simavr are missing.
 """
 
