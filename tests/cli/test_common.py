@@ -37,7 +37,7 @@ def _leaves(
 LEAVES = _leaves(main)
 #: Commands with results (tables, a report) and the ones drawing PNG figures by default.
 WITH_RESULTS = {
-    ("demo",), ("design", "lqr"), ("design", "pid"), ("noise",), ("fuse",),
+    ("demo",), ("design", "lqr"), ("design", "pid"), ("noise",), ("fuse",), ("firmware", "fil"),
     ("bench", "broad"), ("bench", "synthetic"), ("tune", "broad"), ("tune", "loto"),
     ("firmware", "bench"), ("firmware", "sil"), ("firmware", "monitor"), ("record",),
     ("replay",), ("study", "pid-vs-lqr"), ("study", "capture"), ("study", "estimators"),

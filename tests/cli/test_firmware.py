@@ -1,4 +1,4 @@
-"""``poise firmware build | bench | sil | monitor``: help, outputs against the library, the
+"""``poise firmware build | bench | sil | fil | monitor``: help, outputs against the library, the
 arming defaults, and errors. Serial ports are pseudo-terminals served by PtyFirmwareServer;
 the simavr commands skip (with the reason) without the AVR toolchain."""
 
@@ -15,6 +15,7 @@ from click.testing import CliRunner
 
 from poise.cli import main
 from poise.hardware import (
+    ErrorCode,
     FrameDecoder,
     FrameError,
     MsgType,
@@ -61,7 +62,7 @@ def server():
         yield srv
 
 
-@pytest.mark.parametrize("sub", [[], ["build"], ["bench"], ["sil"], ["monitor"]])
+@pytest.mark.parametrize("sub", [[], ["build"], ["bench"], ["sil"], ["fil"], ["monitor"]])
 def test_help(sub: list[str]) -> None:
     r = _run(*sub, "--help")
     assert r.exit_code == 0 and "Usage:" in r.output
@@ -222,6 +223,37 @@ def test_sil_json_and_checked_numbers(tmp_path: Path) -> None:
     for opt, value in (("--duration", "nan"), ("--tilt-deg", "inf"), ("--timeout", "nan")):
         r = _run("sil", "--device", "virtual", opt, value)
         assert r.exit_code == 2 and f"Invalid value for '{opt}'" in r.output
+
+
+@needs_toolchain
+def test_fil_json_holds_the_metrics_faults_and_errors(tmp_path: Path) -> None:
+    """fil --json: the recovery metrics, the loop's cycles, the faults injected and every ERROR
+    frame, the same as the text; ``--json -`` puts the JSON on stdout instead of the text."""
+    build, js = tmp_path / "b", tmp_path / "fil.json"
+    r = _run("fil", "--duration", 0.4, "--fault", "dead@0.1:1", "--build-dir", build,
+             "--json", js)  # fmt: skip
+    assert r.exit_code == 0, r.output
+    d = json.loads(js.read_text())
+    assert f"wrote {js}" in r.stderr
+    assert d["estimator"] == "kalman" and d["rate_hz"] == 100 and d["seed"] == 0
+    assert d["faults"] == [{"kind": "dead", "at": 0.1, "imu": 1, "count": 1000}]
+    errors = [(e["code"], e["detail"]) for e in d["errors"]]
+    assert errors[:2] == [("I2C_NACK", 0x69), ("IMU_MISSING", 0x69)]
+    text = re.findall(r"ERROR (\w+) \(detail 0x([0-9A-F]{2})\)", r.stdout)
+    assert errors == [(c, int(x, 16)) for c, x in text]
+    assert all(e["value"] == ErrorCode[e["code"]] for e in d["errors"])
+    loop = d["loop"]
+    worst = int(re.search(r"loop step worst (\d+) cycles of 160000", r.stdout).group(1))
+    assert loop["period_cycles"] == 160_000 and loop["worst_step_cycles"] == worst
+    assert 0 < worst < 160_000 and loop["worst_step_of_period"] == pytest.approx(worst / 160e3)
+    assert set(d["metrics"]) >= {"fallen", "overshoot_pct", "u_peak", "est_rmse_deg"}
+    assert d["pwm_hz"] == pytest.approx(16e6 / 510, rel=1e-3) and len(d["imu_reads"]) == 2
+
+    r = _run("fil", "--duration", 0.4, "--build-dir", build, "--json")  # alone: stdout
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)  # the JSON only, no text
+    assert d["faults"] == [] and d["errors"] == [] and d["loop"]["overruns"] == 0
+    assert not d["metrics"]["fallen"] and d["loop"]["telemetry_frames"] >= 100
 
 
 def test_monitor_quiet_with_csv_prints_nothing(server, tmp_path: Path) -> None:

@@ -329,9 +329,10 @@ def _parse_fault(text: str):
     "--build-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
     help="Build directory for the twin-calibrated firmware [default: firmware/build/fil].",
 )  # fmt: skip
+@json_option("the recovery metrics, the loop's cycles, the faults injected and the ERROR frames")
 def fil_cmd(
     filter_name: str, tilt_deg: float, duration: float, rate_hz: str, seed: int,
-    faults: tuple[str, ...], build_dir: Path | None,
+    faults: tuple[str, ...], build_dir: Path | None, json_path: Path | None,
 ) -> None:  # fmt: skip
     """Firmware in the loop: the firmware in standalone mode on simulated hardware (two I2C
     IMUs, the encoder, the PWM read back) balancing the digital twin; prints the recovery, the
@@ -342,6 +343,7 @@ def fil_cmd(
     from poise.sim.twin import DigitalTwin, TwinConfig, recovery
 
     injected = tuple(_parse_fault(f) for f in faults)
+    _check_json(json_path)
     twin = DigitalTwin(TwinConfig(imu_rate_hz=float(rate_hz)))
     progress("building the firmware with the twin's calibration (calib.h) ...")
     build = build_fil_firmware(build_dir or firmware_dir() / "build" / "fil", twin)
@@ -353,6 +355,8 @@ def fil_cmd(
     period = 16e6 / float(rate_hz)
     tel = run.telemetry
     worst = max((t.cycles_loop_max for t in tel), default=0)
+    overruns = tel[-1].overruns if tel else 0
+    bus = max((t.cycles_imu for t in tel), default=0)
     echo_result(f"firmware in the loop: {filter_name}, {rate_hz} Hz, {tilt_deg:g} deg, seed {seed}")
     if m.fallen:
         echo_result(f"FELL: peak tilt {m.peak_tilt_deg:.1f} deg")
@@ -361,11 +365,25 @@ def fil_cmd(
                     f"{_fmt(m.settling_5pct, 's')}; overshoot {m.overshoot_pct:.1f} %; peak "
                     f"|u| {m.u_peak:.2f} V; residual {m.residual_tilt_rms_deg:.3f}°")  # fmt: skip
     echo_result(f"  loop step worst {worst} cycles of {period:.0f} ({100 * worst / period:.0f} %),"
-                f" overruns {tel[-1].overruns if tel else 0}, two IMU bursts "
-                f"{max((t.cycles_imu for t in tel), default=0)} cycles of bus time, PWM "
+                f" overruns {overruns}, two IMU bursts {bus} cycles of bus time, PWM "
                 f"{run.pwm_hz / 1e3:.1f} kHz")  # fmt: skip
     for e in run.errors:
         echo_result(f"  ERROR {e.code.name} (detail 0x{e.detail:02X})")
+    emit_json(json_path, {
+        "estimator": filter_name, "rate_hz": int(rate_hz), "tilt_deg": tilt_deg,
+        "duration_s": duration, "seed": seed,
+        "faults": [dataclasses.asdict(f) for f in injected],
+        "metrics": dataclasses.asdict(m),
+        "loop": {
+            "period_cycles": round(period), "worst_step_cycles": worst,
+            "worst_step_of_period": worst / period, "overruns": overruns,
+            "bus_cycles_max": bus, "telemetry_frames": len(tel),
+        },
+        "pwm_hz": run.pwm_hz, "imu_reads": list(run.imu_reads),
+        "encoder_edges": run.encoder_edges, "noise_pulses": run.noise_pulses,
+        "errors": [{"code": e.code.name, "value": int(e.code), "detail": e.detail}
+                   for e in run.errors],
+    })  # fmt: skip
 
 
 # ---------------------------------------------------------------------------------- monitor
