@@ -168,7 +168,26 @@ class BalanceResult:
         return dj
 
     def apply_to(self, params: AirBearingParams) -> AirBearingParams:
-        """The platform ``params`` (the truth, in simulation) after the moves."""
+        """The platform ``params`` (the truth, in simulation) after the moves.
+
+        The added masses join the floating mass, the unbalance changes by
+        :meth:`unbalance_change` and the inertia by :meth:`inertia_change`; everything else
+        (wheels, lab field, drag, gravity) is kept.
+
+        Parameters
+        ----------
+        params : AirBearingParams
+            The platform before the moves: ``mass`` in kg, ``com_offset`` in m and
+            ``inertia`` in kg·m² about the bearing's centre, body frame (e.g. the truth the
+            excitation was simulated on).
+
+        Returns
+        -------
+        AirBearingParams
+            A copy with ``mass`` ``M' = M + Σ μ_j`` (kg), ``com_offset``
+            ``r' = (M r + Σ m_i a_i s_i + Σ μ_j p_j)/M'`` (m, shape (3,)) and ``inertia``
+            ``J + ΔJ`` (kg·m², shape (3, 3)).
+        """
         new_mass = params.mass + float(np.sum(self.added))
         r = (params.unbalance + self.unbalance_change()) / new_mass
         return dataclasses.replace(

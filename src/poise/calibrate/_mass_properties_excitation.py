@@ -64,6 +64,12 @@ def equilibrium_attitude(params: AirBearingParams) -> Array:
     identity when the offset is zero or the platform is top-heavy (``r_z ≥ 0``: no stable
     equilibrium near level).
 
+    Parameters
+    ----------
+    params : AirBearingParams
+        The platform; only its ``com_offset`` ``r`` (m, shape (3,), body frame, from the
+        bearing's centre) is used.
+
     Returns
     -------
     ndarray, shape (4,)
@@ -218,8 +224,30 @@ def estimate_attitude(
     whose rates are a few hundredths of a rad/s, for rest and learns the motion as gyro bias;
     here it is tuned for the platform: rest below 0.003 rad/s, and a small initial bias
     uncertainty (1e-3 rad/s) because the bias measured at the run's start rest has been taken
-    off ``gyr``. ``smooth``: the forward-backward smoother
-    (:class:`~poise.fusion.mekf.MekfSmoother`), for a recorded run.
+    off ``gyr``.
+
+    Parameters
+    ----------
+    gyr : ndarray, shape (N, 3)
+        Body rate in rad/s, body frame, with the gyro bias measured at the run's start rest
+        already subtracted.
+    acc : ndarray, shape (N, 3)
+        Specific force in m/s², body frame (the accelerometer).
+    mag : ndarray, shape (N, 3), or None
+        Magnetic field in µT, body frame (the magnetometer, as
+        :func:`~poise.sensors.imu.simulate_imu` gives it); None for a 6-D estimate (no
+        heading reference).
+    rate_hz : float
+        Sample rate of the readings in Hz (the MEKF's step is ``1/rate_hz`` s).
+    smooth : bool, default True
+        Run the forward-backward smoother (:class:`~poise.fusion.mekf.MekfSmoother`), for a
+        recorded run; False for the forward pass of :class:`~poise.fusion.mekf.Mekf` only
+        (what a real-time loop would have).
+
+    Returns
+    -------
+    ndarray, shape (N, 4)
+        Estimated attitude ``[w, x, y, z]``, body → Earth (ENU), one per sample.
     """
     from poise.fusion.mekf import Mekf, MekfParams, MekfSmoother
 

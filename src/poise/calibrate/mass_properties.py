@@ -153,13 +153,39 @@ class MassPropertiesEstimate:
         return np.sqrt(np.clip(np.diag(self.covariance), 0.0, None))
 
     def quantile(self, level: float = 0.95) -> float:
-        """The two-sided t quantile for a ``level`` interval."""
+        """The two-sided Student-t quantile for a ``level`` interval.
+
+        Parameters
+        ----------
+        level : float, default 0.95
+            Coverage probability of the interval, in (0, 1).
+
+        Returns
+        -------
+        float
+            ``t_{(1 + level)/2, ν}`` with ``ν`` = :attr:`dof` (dimensionless): the number of
+            standard deviations either side of the estimate.
+        """
         from scipy.stats import t as student_t
 
         return float(student_t.ppf(0.5 + level / 2.0, self.dof))
 
     def interval(self, level: float = 0.95) -> tuple[Array, Array]:
-        """Lower and upper bounds of :attr:`theta` at ``level``, each shape (10,)."""
+        """Lower and upper bounds of :attr:`theta` at ``level``, each shape (10,).
+
+        ``θ̂ ± t σ̂`` with ``t`` from :meth:`quantile` and ``σ̂`` = :attr:`std`.
+
+        Parameters
+        ----------
+        level : float, default 0.95
+            Coverage probability of the interval, in (0, 1).
+
+        Returns
+        -------
+        lower, upper : ndarray, shape (10,)
+            Bounds of each unknown in the order of :attr:`names`, in its unit (kg·m² for the
+            inertia entries, kg·m for the unbalance, N·m·s/rad for the drag).
+        """
         half = self.quantile(level) * self.std
         return self.theta - half, self.theta + half
 
@@ -203,7 +229,23 @@ class MassPropertiesEstimate:
         return np.sqrt(np.clip(np.diag(cov), 0.0, None))
 
     def to_dict(self, level: float = 0.95) -> dict[str, Any]:
-        """A JSON-ready summary (SI units, ``level`` intervals)."""
+        """A JSON-ready summary (SI units, ``level`` intervals).
+
+        Parameters
+        ----------
+        level : float, default 0.95
+            Coverage probability of the confidence intervals it lists (``com_offset_ci_m``
+            and each parameter's ``ci``), in (0, 1).
+
+        Returns
+        -------
+        dict
+            Plain floats and lists: the method, mass (kg), inertia and its standard deviations
+            (kg·m²), principal moments (kg·m²) and axes, unbalance (kg·m), centre-of-mass
+            offset and its interval (m), drag (N·m·s/rad), each unknown's value, standard
+            deviation and interval under ``parameters``, and ``level``, ``dof``,
+            ``condition``, ``residual_rms`` and ``n_windows``.
+        """
         lo, hi = self.interval(level)
         k = self.quantile(level)
         return {
@@ -399,8 +441,25 @@ def identify_mass_properties(
 def identify_from_run(run: ExcitationRun, **kwargs: Any) -> MassPropertiesEstimate:
     """:func:`identify_mass_properties` on a simulated run, as a lab would see it.
 
-    The gyro less the rest bias, the encoder speeds, the MEKF attitude, the weighed mass;
-    keyword arguments go to :func:`identify_mass_properties`.
+    The gyro less the rest bias, the encoder speeds, the MEKF attitude, the weighed mass
+    and the plant's gravity, with the momentum method by default.
+
+    Parameters
+    ----------
+    run : ExcitationRun
+        From :func:`simulate_excitation`: its ``t`` (s), :attr:`~ExcitationRun.gyr` (rad/s,
+        rest bias removed), encoder ``wheel_speed`` (rad/s), ``wheel_torque_command`` (N·m)
+        and ``q_est`` are passed on, with the wheels, ``mass`` (kg) and ``gravity`` (m/s²)
+        of ``run.params``.
+    **kwargs
+        Forwarded unchanged to :func:`identify_mass_properties` as its keyword arguments
+        (``method``, ``window_s``, ``lag``, ``sg_window_s``, ``encoder_centred``,
+        ``fit_drag``, ``cond_warn``, ``gravity_body``); not ``mass`` or ``gravity``, which
+        come from the run.
+
+    Returns
+    -------
+    MassPropertiesEstimate
     """
     p = run.params
     return identify_mass_properties(

@@ -118,7 +118,25 @@ def _local_slew_reference(
 
 
 def slew_duration(angle: float, acc_max: float, rate_max: float) -> float:
-    """Length in s of the profile of :func:`slew_reference_impl` (NumPy side)."""
+    """Length in s of the profile of :func:`slew_reference_impl` (NumPy side).
+
+    Trapezoidal ``ω_max/α_max + θ/ω_max`` when the rate limit is reached
+    (``θ α_max ≥ ω_max²``), triangular ``2 √(θ/α_max)`` otherwise.
+
+    Parameters
+    ----------
+    angle : float
+        Slew angle ``θ`` in rad (either sign: only its magnitude counts).
+    acc_max : float
+        Angular acceleration limit ``α_max`` of the profile in rad/s² (> 0).
+    rate_max : float
+        Angular rate limit ``ω_max`` of the profile in rad/s (> 0).
+
+    Returns
+    -------
+    float
+        Time from the slew's start to its end (rest to rest) in s.
+    """
     th = abs(angle)
     if th * acc_max < rate_max * rate_max:
         return 2.0 * math.sqrt(th / acc_max)

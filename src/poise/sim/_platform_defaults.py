@@ -51,7 +51,9 @@ def default_platform_imu() -> ImuModel:
 
 
 def platform_mekf_params(params: AirBearingParams, imu: ImuModel):  # type: ignore[no-untyped-def]  # noqa: ANN201
-    """The MEKF's tuning for the platform: :class:`~poise.fusion.mekf.MekfParams` with
+    """The MEKF's tuning for the platform.
+
+    A :class:`~poise.fusion.mekf.MekfParams` with
 
     - ``gravity`` the plant's, ``declination`` the lab field's (``atan2(B_E,x, B_E,y)``) and
       ``acc_range`` the accelerometer's full scale;
@@ -63,6 +65,21 @@ def platform_mekf_params(params: AirBearingParams, imu: ImuModel):  # type: igno
       detector takes such motion for rest, whose zero-rate update then puts the true rate
       into the bias estimate (0.2–0.5 °/s on the preset's 90° slew with the default
       thresholds, a heading drift of degrees over the slew).
+
+    Parameters
+    ----------
+    params : AirBearingParams
+        The plant: its ``gravity`` (m/s²) and ``lab_field`` (T, shape (3,), Earth frame ENU)
+        are used.
+    imu : ImuModel
+        The IMU the MEKF reads: its accelerometer's ``range`` (m/s²) and its gyro's
+        ``noise_density`` (rad/s/√Hz, the largest axis) are used.
+
+    Returns
+    -------
+    MekfParams
+        The tuning, for :class:`~poise.fusion.mekf.Mekf` (the default of
+        ``PlatformConfig.mekf``).
     """
     from poise.fusion.mekf import MekfParams
 

@@ -86,7 +86,34 @@ def _triad(P: Array, base: int, m: TriadErrorModel, rate_hz: float, n: int, off:
 
 
 def pack(twin: object, angle: float, axis: Array, duration: float, ctrl: str, est: str) -> Packed:
-    """The arrays of one run of ``twin`` (a :class:`~poise.sim.platform_twin.PlatformTwin`)."""
+    """The arrays of one run of ``twin`` (a :class:`~poise.sim.platform_twin.PlatformTwin`).
+
+    The arguments are not checked here: :meth:`PlatformTwin.run
+    <poise.sim.platform_twin.PlatformTwin.run>` checks and normalises them first.
+
+    Parameters
+    ----------
+    twin : PlatformTwin
+        The twin: its configuration, plant, gains, slew profile and a fresh MEKF are packed.
+    angle : float
+        Slew angle in rad (either sign).
+    axis : ndarray, shape (3,)
+        Eigen-axis of the slew, body frame, already a unit vector (written as given).
+    duration : float
+        Simulated time in s; the run has ``round(duration · rate_hz)`` control periods of
+        the IMU's sample period.
+    ctrl : {"pd", "lqr"}
+        The controller: the quaternion PD, or the LQR (whose gain is then packed).
+    est : {"mekf", "truth"}
+        The attitude and rate the controller sees: the MEKF's, or the plant's true ones.
+
+    Returns
+    -------
+    Packed
+        The parameter vector, initial state, allocation and LQR gain, the MEKF's parameters
+        and starting state, the thruster arrays, and the layout of the random stream that
+        :func:`draw_noise` fills.
+    """
     cfg = twin.config  # type: ignore[attr-defined]
     plant = twin.plant  # type: ignore[attr-defined]
     imu = cfg.imu
@@ -171,7 +198,19 @@ def _pack_thrusters(P: Array, twin: object, angle: float, axis: Array, dt: float
 
 
 def noise_rng(seed: int) -> np.random.Generator:
-    """The twin's generator for ``seed``: ``default_rng([seed, NOISE_SEED_TAG])``."""
+    """The twin's generator for ``seed``: ``default_rng([seed, NOISE_SEED_TAG])``.
+
+    Parameters
+    ----------
+    seed : int
+        The run's noise seed (as :meth:`PlatformTwin.run
+        <poise.sim.platform_twin.PlatformTwin.run>` takes it); converted with ``int``.
+
+    Returns
+    -------
+    numpy.random.Generator
+        A fresh generator, for :func:`draw_noise`: the same ``seed`` gives the same stream.
+    """
     return np.random.default_rng([int(seed), NOISE_SEED_TAG])
 
 

@@ -316,8 +316,25 @@ class PlatformTwin:
     def slew_profile(self, angle: float, axis: ArrayLike) -> dict[str, float]:
         """The reference profile's limits and length for a slew (module docstring).
 
-        Returns :func:`slew_time_bounds` plus ``acc_max``/``rate_max`` of the profile
-        (``slew_margin`` of the bounds') and its ``duration`` in s.
+        With ``actuator="thrusters"``, the profile of :meth:`thruster_slew` instead: the same
+        keys on the thrusters' torque envelope and coast rate, plus ``impulsive_time`` (s),
+        ``ideal_fuel`` and ``l1_fuel`` (kg), ``gamma`` (kg/(N·m·s)), ``burn_time`` (s),
+        ``torque_envelope`` (N·m) and ``thruster_period`` (s).
+
+        Parameters
+        ----------
+        angle : float
+            Slew angle in rad (either sign; only its magnitude sets the profile).
+        axis : array_like, shape (3,)
+            Eigen-axis, body frame (normalised here).
+
+        Returns
+        -------
+        dict
+            :func:`slew_time_bounds` (``inertia_axis`` in kg·m², ``t_torque`` and
+            ``t_torque_momentum`` in s) with ``acc_max`` (rad/s²) and ``rate_max`` (rad/s)
+            now the profile's (``slew_margin`` of the bounds), ``acc_bound`` and
+            ``rate_bound`` the bounds themselves, and the profile's ``duration`` in s.
         """
         from poise.sim._platform_control import slew_duration
 
@@ -334,8 +351,23 @@ class PlatformTwin:
         return out
 
     def thruster_slew(self, angle: float, axis: ArrayLike):  # type: ignore[no-untyped-def]  # noqa: ANN201
-        """The :class:`~poise.control.thruster_slew.ThrusterSlew` of a slew by ``angle`` (rad,
-        ``|angle| ≤ π``) about body ``axis`` from ``q_start`` with the configured thrusters."""
+        """The :class:`~poise.control.thruster_slew.ThrusterSlew` of a slew with the thrusters.
+
+        From ``q_start`` to ``q_start ⊗ exp(angle · axis / 2)`` with the configured thrusters,
+        PWM period, coast rate, torque margin, attitude gain and dead band.
+
+        Parameters
+        ----------
+        angle : float
+            Slew angle in rad, at most π in magnitude (a thruster slew turns the short way).
+        axis : array_like, shape (3,)
+            Eigen-axis, body frame (normalised here).
+
+        Returns
+        -------
+        ThrusterSlew
+            The bang–coast–bang slew; needs ``thrusters`` in the configuration.
+        """
         from poise.sim._platform_thrusters import make_thruster_slew
 
         return make_thruster_slew(self, angle, _axis(axis))
