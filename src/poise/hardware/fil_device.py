@@ -289,39 +289,134 @@ class FilDevice(Device):
         self._tap("tx", frame)
 
     def ranges(self, imu: int) -> tuple[int, int]:
-        """``(AFS_SEL, FS_SEL)`` the firmware configured in IMU ``imu`` (0 or 1)."""
+        """``(AFS_SEL, FS_SEL)`` the firmware configured in IMU ``imu`` (0 or 1).
+
+        Parameters
+        ----------
+        imu : int
+            Which IMU model: 0 (address 0x68) or 1 (0x69).
+
+        Returns
+        -------
+        tuple of int
+            ``(AFS_SEL, FS_SEL)``, each 0 … 3, from bits 4:3 of ACCEL_CONFIG (0x1C) and
+            GYRO_CONFIG (0x1B): ±2/4/8/16 g and ±250/500/1000/2000 °/s.
+        """
         h = self._handle
         return (self._lib.fil_imu_reg(h, imu, 0x1C) >> 3) & 3, (
             self._lib.fil_imu_reg(h, imu, 0x1B) >> 3
         ) & 3
 
     def imu_register(self, imu: int, reg: int) -> int:
-        """Register ``reg`` of IMU model ``imu`` (0 or 1), as the firmware left it."""
+        """Register ``reg`` of IMU model ``imu`` (0 or 1), as the firmware left it.
+
+        Parameters
+        ----------
+        imu : int
+            Which IMU model: 0 (address 0x68) or 1 (0x69).
+        reg : int
+            Register address, 0x00 … 0x7F (e.g. 0x6B PWR_MGMT_1, 0x75 WHO_AM_I).
+
+        Returns
+        -------
+        int
+            The register's byte, 0 … 255.
+        """
         return int(self._lib.fil_imu_reg(self._handle, imu, reg))
 
     def set_imu_register(self, imu: int, reg: int, value: int) -> None:
-        """Overwrite a register of IMU model ``imu`` (e.g. WHO_AM_I 0x75 to fake another chip)."""
+        """Overwrite a register of IMU model ``imu`` (e.g. WHO_AM_I 0x75 to fake another chip).
+
+        Parameters
+        ----------
+        imu : int
+            Which IMU model: 0 (address 0x68) or 1 (0x69).
+        reg : int
+            Register address, 0x00 … 0x7F.
+        value : int
+            The new byte (only its low 8 bits are kept).
+        """
         self._lib.fil_set_imu_reg(self._handle, imu, reg, value)
 
     def set_imu(self, imu: int, acc: ArrayLike, gyr: ArrayLike) -> None:
-        """Put a reading (m/s², rad/s) into IMU ``imu``'s sample registers at its ranges."""
+        """Put a reading (m/s², rad/s) into IMU ``imu``'s sample registers at its ranges.
+
+        Encoded by :func:`mpu_registers` at the ranges the firmware configured
+        (:meth:`ranges`): rounded to the LSB and clipped at full scale, as the chip does.
+
+        Parameters
+        ----------
+        imu : int
+            Which IMU model: 0 (address 0x68) or 1 (0x69).
+        acc : array_like, shape (3,)
+            Specific force in m/s², sensor axes.
+        gyr : array_like, shape (3,)
+            Angular rate in rad/s, sensor axes.
+        """
         self._lib.fil_set_imu(self._handle, imu, mpu_registers(acc, gyr, *self.ranges(imu)))
 
     def imu_fault(self, imu: int, *, present: bool = True, nack_next: int = 0) -> None:
-        """A dead IMU (``present=False``) or one that NACKs its next ``nack_next`` transfers."""
+        """A dead IMU (``present=False``) or one that NACKs its next ``nack_next`` transfers.
+
+        Parameters
+        ----------
+        imu : int
+            Which IMU model: 0 (address 0x68) or 1 (0x69).
+        present : bool, default True
+            False: the IMU does not answer at all (a dead or unplugged chip) until set True
+            again.
+        nack_next : int, default 0
+            Number of the next address phases (transfers) not acknowledged, ≥ 0; 0 for none.
+        """
         self._lib.fil_imu_fault(self._handle, imu, int(present), int(nack_next))
 
     def imu_reads(self, imu: int) -> int:
-        """Burst reads of IMU ``imu``'s sample registers so far."""
+        """Burst reads of IMU ``imu``'s sample registers so far.
+
+        Parameters
+        ----------
+        imu : int
+            Which IMU model: 0 (address 0x68) or 1 (0x69).
+
+        Returns
+        -------
+        int
+            Number of burst reads of the sample registers since the simulator was loaded
+            (a :meth:`power_cycle` does not reset it: the IMU models have their own supply).
+        """
         return int(self._lib.fil_imu_reads(self._handle, imu))
 
     def encoder_to(self, count: int, span_cycles: int) -> None:
-        """Move the encoder to ``count`` with its edges spread over the next ``span_cycles``."""
+        """Move the encoder to ``count`` with its edges spread over the next ``span_cycles``.
+
+        The quadrature edges come at even intervals of ``span_cycles / (n + 1)`` cycles, ``n``
+        the number of counts to go; a new call replaces a move still under way.
+
+        Parameters
+        ----------
+        count : int
+            Target position in encoder counts (quadrature edges), signed.
+        span_cycles : int
+            CPU cycles (at :data:`F_CPU`, 16 MHz) over which the edges are spread, ≥ 0.
+        """
         self._lib.fil_encoder_to(self._handle, int(count), int(span_cycles))
 
     def encoder_noise(self, pulses: int, span_cycles: int) -> None:
-        """``pulses`` noise pulses of 24 cycles over the next ``span_cycles``: odd ones on
-        channels A and B at once, even ones on A alone."""
+        """Glitches on the encoder's lines, spread over the next ``span_cycles``.
+
+        Odd pulses hit channels A and B at once, even ones A alone; two in four last 24
+        cycles (gone before the firmware's pin-change interrupt reads the pins), the other
+        two 200 cycles (it reads them inside the pulse). The encoder's true position
+        (:attr:`encoder_position`) does not change. A new call replaces pulses still to come.
+
+        Parameters
+        ----------
+        pulses : int
+            Number of noise pulses, ≥ 0 (0 stops them).
+        span_cycles : int
+            CPU cycles (at :data:`F_CPU`, 16 MHz) over which they are spread evenly (at
+            least 201 cycles apart).
+        """
         self._lib.fil_encoder_noise(self._handle, int(pulses), int(span_cycles))
 
     @property
@@ -330,8 +425,15 @@ class FilDevice(Device):
         return int(self._lib.fil_encoder_noise_pulses(self._handle))
 
     def twi_real_timing(self, on: bool) -> None:
-        """TWI bit time as TWBR sets it (True, default: 40 cycles at 400 kHz) or simavr's own
-        16 cycles (False)."""
+        """Choose the TWI bit time: as TWBR sets it, or simavr's own (module docstring).
+
+        Parameters
+        ----------
+        on : bool
+            True (the state after loading): each bus timer stretched to the bit time TWBR
+            sets, 40 cycles at 400 kHz (:data:`TWI_CYCLES_PER_BIT`); False: simavr's own 16
+            cycles a bit.
+        """
         self._lib.fil_twi_real_timing(self._handle, int(on))
 
     @property
@@ -340,7 +442,18 @@ class FilDevice(Device):
         return int(self._lib.fil_encoder_pos(self._handle))
 
     def sda_stuck(self, stuck: bool, release_after: int = 0) -> None:
-        """A slave holding SDA low; released after ``release_after`` SCL clocks (0: never)."""
+        """A slave holding SDA low; released after ``release_after`` SCL clocks (0: never).
+
+        Each call restarts the count of :attr:`scl_clocks`.
+
+        Parameters
+        ----------
+        stuck : bool
+            True: SDA is held low from now on; False: SDA is released.
+        release_after : int, default 0
+            SCL clocks the firmware must give (its bus recovery) before the slave lets go;
+            0: it never lets go by itself.
+        """
         self._lib.fil_sda_stuck(self._handle, int(stuck), int(release_after))
 
     @property
@@ -355,7 +468,18 @@ class FilDevice(Device):
         return d.value, r.value, f.value
 
     def motor_voltage(self, u_max: float) -> float:
-        """The H-bridge output in V: ``±duty/255 · u_max`` (negative with direction high)."""
+        """The H-bridge output in V: ``±duty/255 · u_max`` (negative with direction high).
+
+        Parameters
+        ----------
+        u_max : float
+            The H-bridge's supply voltage in V: the output at full duty (255).
+
+        Returns
+        -------
+        float
+            Mean output voltage in V, in ``[−u_max, u_max]``.
+        """
         duty, direction, _ = self.motor()
         return (-1.0 if direction else 1.0) * duty / 255.0 * u_max
 
@@ -367,14 +491,38 @@ class FilDevice(Device):
         self._lib.fil_watch(self._handle, self._tick)
 
     def eeprom(self, addr: int, value: int | None = None) -> int:
-        """Read (``value`` None) or write one byte of the simulated EEPROM at ``addr``."""
+        """Read (``value`` None) or write one byte of the simulated EEPROM at ``addr``.
+
+        Parameters
+        ----------
+        addr : int
+            Byte address, 0 … 1023 (the ATmega328P's 1 KiB EEPROM).
+        value : int or None, default None
+            Byte to write, 0 … 255; None to read.
+
+        Returns
+        -------
+        int
+            The byte at ``addr`` (read, or just written), 0 … 255; −1 when ``addr`` is outside
+            0 … 1023.
+        """
         return int(self._lib.fil_eeprom(self._handle, int(addr), -1 if value is None else value))
 
     def profile(self, slot: int, symbol: str) -> None:
         """Count the cycles spent inside function ``symbol`` (slot 0 … 3; ``"*"``: anywhere).
 
         Time asleep is not counted; a function's callees are not part of it (count them in
-        another slot)."""
+        another slot). The slot's counts start over from zero; read them with
+        :meth:`profiled`.
+
+        Parameters
+        ----------
+        slot : int
+            Counter slot, 0 … 3.
+        symbol : str
+            Function name in the firmware ELF (looked up with :func:`elf_symbol`, so
+            ``avr-nm`` is needed), or ``"*"`` for all of the program memory.
+        """
         if symbol == "*":
             self._lib.fil_profile(self._handle, slot, 0, 0x8000)
             return
@@ -382,7 +530,18 @@ class FilDevice(Device):
         self._lib.fil_profile(self._handle, slot, s.address, s.address + s.size)
 
     def profiled(self, slot: int) -> tuple[int, int]:
-        """``(cycles, entries)`` counted in ``slot`` since :meth:`profile`."""
+        """``(cycles, entries)`` counted in ``slot`` since :meth:`profile`.
+
+        Parameters
+        ----------
+        slot : int
+            Counter slot, 0 … 3, as given to :meth:`profile`.
+
+        Returns
+        -------
+        tuple of int
+            CPU cycles spent inside the profiled range, and the number of entries into it.
+        """
         c, e = _U64(), _U64()
         self._lib.fil_profile_get(self._handle, slot, ctypes.byref(c), ctypes.byref(e))
         return int(c.value), int(e.value)
