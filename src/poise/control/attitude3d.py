@@ -237,7 +237,28 @@ class QuaternionPD(_WheelController):
         damping: ArrayLike = SQRT_HALF,
         gravity_compensation: bool = False,
     ) -> QuaternionPD:
-        """Gains from ``ω_n`` (rad/s) and ``ζ`` per axis and the platform's inertia."""
+        """Gains from ``ω_n`` (rad/s) and ``ζ`` per axis and the platform's inertia.
+
+        ``K_p = J_ii ω_n²`` and ``K_d = 2 ζ J_ii ω_n`` with ``J_ii`` the diagonal of the
+        platform's total inertia (:func:`gains_from_bandwidth`).
+
+        Parameters
+        ----------
+        platform : AirBearingPlatform
+            The plant: its inertia sets the gains; it is also the controller's plant.
+        bandwidth : float or array_like, shape (3,)
+            Natural frequency ``ω_n`` per body axis in rad/s (> 0); a scalar is used on all
+            three axes.
+        damping : float or array_like, shape (3,)
+            Damping ratio ``ζ`` per body axis (dimensionless, > 0). Default 1/√2.
+        gravity_compensation : bool
+            Cancel the model's gravity torque (see the class parameters). Default False.
+
+        Returns
+        -------
+        QuaternionPD
+            The controller with those gains.
+        """
         kp, kd = gains_from_bandwidth(platform.params.inertia, bandwidth, damping)
         return cls(platform, kp, kd, gravity_compensation)
 
@@ -248,8 +269,29 @@ class QuaternionPD(_WheelController):
         w_ref: ArrayLike | None = None,
         wdot_ref: ArrayLike | None = None,
     ) -> Array:
-        """``τ_b`` (N·m, shape (3,)) at plant state ``x`` for the reference (default: hold
-        the identity attitude at rest). ``w_ref`` rad/s, ``wdot_ref`` rad/s², reference frame.
+        """The body torque ``τ_b`` the PD asks for (module notes).
+
+        Parameters
+        ----------
+        x : array_like, shape (7 + n,)
+            Plant state ``[q (4), ω (3) in rad/s, Ω (n) in rad/s]``: attitude (unit
+            quaternion ``[w, x, y, z]``, body to Earth), body rate (body frame) and wheel
+            speeds, as in :mod:`poise.plants.air_bearing`.
+        q_ref : array_like, shape (4,), optional
+            Reference attitude, unit quaternion ``[w, x, y, z]`` (body to Earth; norm within
+            1e-6 of 1). Default the identity.
+        w_ref : array_like, shape (3,), optional
+            Reference body rate in rad/s, reference body frame (brought into the body frame
+            here). Default 0.
+        wdot_ref : array_like, shape (3,), optional
+            Reference angular acceleration in rad/s², reference body frame: the feedforward
+            ``J ω̇_r``. Default 0.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            ``τ_b`` in N·m, body frame (including ``−τ_g(q)`` when the controller was built
+            with ``gravity_compensation``).
         """
         xs = self._state(x)
         qr = _quat(q_ref, "q_ref")
@@ -269,7 +311,26 @@ class QuaternionPD(_WheelController):
         w_ref: ArrayLike | None = None,
         wdot_ref: ArrayLike | None = None,
     ) -> AttitudeCommand:
-        """Body torque, wheel commands ``−A⁺ τ_b`` and the torques the drives deliver."""
+        """Body torque, wheel commands ``−A⁺ τ_b`` and the torques the drives deliver.
+
+        Parameters
+        ----------
+        x : array_like, shape (7 + n,)
+            Plant state ``[q (4), ω (3) in rad/s, Ω (n) in rad/s]`` (see :meth:`body_torque`);
+            the wheel speeds also set the drives' back-EMF and speed limits.
+        q_ref : array_like, shape (4,), optional
+            Reference attitude, unit quaternion ``[w, x, y, z]``. Default the identity.
+        w_ref : array_like, shape (3,), optional
+            Reference body rate in rad/s, reference body frame. Default 0.
+        wdot_ref : array_like, shape (3,), optional
+            Reference angular acceleration in rad/s², reference body frame. Default 0.
+
+        Returns
+        -------
+        AttitudeCommand
+            ``τ_b`` (3,) in N·m, the commanded wheel torques (n,) and the torques the drives
+            deliver (n,) in N·m, the plant's ``tau_m``.
+        """
         xs = self._state(x)
         tau_b = self.body_torque(xs, q_ref, w_ref, wdot_ref)
         cmd = np.empty(self.n_wheels)
@@ -309,6 +370,8 @@ class AttitudeLqr(_WheelController):
     Parameters
     ----------
     platform : AirBearingPlatform
+        The plant: linearised for the design; its wheels' torque and speed limits set the
+        Bryson weights and its drives limit the applied torques.
     q0 : array_like, shape (4,)
         Attitude to linearise about (default identity). The gain is used for any reference
         near it; with gravity, the tilt of ``q0`` sets the gravity stiffness.
@@ -385,7 +448,26 @@ class AttitudeLqr(_WheelController):
     def error_state(
         self, x: ArrayLike, q_ref: ArrayLike | None = None, w_ref: ArrayLike | None = None
     ) -> Array:
-        """``[δθ, ω − ω_r, Ω − Ω_ref]`` (shape (6 + n,)) at plant state ``x``."""
+        """``[δθ, ω − ω_r, Ω − Ω_ref]`` at plant state ``x``: what the gain ``K`` acts on.
+
+        Parameters
+        ----------
+        x : array_like, shape (7 + n,)
+            Plant state ``[q (4), ω (3) in rad/s, Ω (n) in rad/s]``: attitude (unit
+            quaternion ``[w, x, y, z]``, body to Earth), body rate and wheel speeds.
+        q_ref : array_like, shape (4,), optional
+            Reference attitude, unit quaternion ``[w, x, y, z]``. Default ``q0`` (the
+            linearisation attitude).
+        w_ref : array_like, shape (3,), optional
+            Reference body rate in rad/s, reference body frame (``ω_r`` is it brought into the
+            body frame). Default 0.
+
+        Returns
+        -------
+        ndarray, shape (6 + n,)
+            ``δθ`` (3) in rad (body frame, ``q = q_ref ⊗ exp(δθ/2)``), ``ω − ω_r`` (3) in
+            rad/s and ``Ω − Ω_ref`` (n) in rad/s, ``Ω_ref`` the ``wheel_speed_ref``.
+        """
         xs = self._state(x)
         out = np.empty(6 + self.n_wheels)
         qr = self.q0 if q_ref is None else _quat(q_ref, "q_ref")
@@ -402,7 +484,28 @@ class AttitudeLqr(_WheelController):
     ) -> AttitudeCommand:
         """Wheel commands ``−K x_err`` plus, for tracking, ``distribute(J ω̇_r + ω × H)``
         (the PD's compensation and feedforward); the body torque ``−A τ_m`` they make and the
-        applied torques. The reference defaults to ``q0`` at rest."""
+        applied torques. The reference defaults to ``q0`` at rest.
+
+        Parameters
+        ----------
+        x : array_like, shape (7 + n,)
+            Plant state ``[q (4), ω (3) in rad/s, Ω (n) in rad/s]`` (see :meth:`error_state`);
+            the wheel speeds also set the drives' back-EMF and speed limits.
+        q_ref : array_like, shape (4,), optional
+            Reference attitude, unit quaternion ``[w, x, y, z]``. Default ``q0``.
+        w_ref : array_like, shape (3,), optional
+            Reference body rate in rad/s, reference body frame. Default 0. When given (or
+            ``wdot_ref`` is), the compensation and feedforward are added.
+        wdot_ref : array_like, shape (3,), optional
+            Reference angular acceleration in rad/s², reference body frame, for the
+            feedforward ``J ω̇_r``. Default 0.
+
+        Returns
+        -------
+        AttitudeCommand
+            The body torque ``−A τ_m`` (3,) of the commanded wheel torques in N·m, the
+            commanded wheel torques (n,) and the torques the drives deliver (n,) in N·m.
+        """
         xs = self._state(x)
         err = self.error_state(xs, q_ref, w_ref)
         cmd = np.empty(self.n_wheels)

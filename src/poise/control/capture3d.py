@@ -47,7 +47,24 @@ Array = NDArray[np.float64]
 
 
 def gravity_stiffness(platform: AirBearingPlatform, q: ArrayLike = (1.0, 0.0, 0.0, 0.0)) -> Array:
-    """``k_g`` per body axis in N·m/rad at attitude ``q``: > 0 destabilises (top-heavy)."""
+    """``k_g`` per body axis in N·m/rad at attitude ``q``: > 0 destabilises (top-heavy).
+
+    The diagonal of ``[M r ×][g_B ×]`` (module notes), ``M r`` the model's unbalance and
+    ``g_B`` gravity in the body frame at ``q``.
+
+    Parameters
+    ----------
+    platform : AirBearingPlatform
+        The plant (its unbalance ``M r`` in kg·m and its gravity in m/s² are used).
+    q : array_like, shape (4,)
+        Attitude, quaternion ``[w, x, y, z]`` (body to Earth; normalised here). Default the
+        identity (level).
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        ``k_g`` per body axis (x, y, z) in N·m/rad.
+    """
     p = platform.params
     x = platform.initial_state(q)
     g_b = np.linalg.solve(_rot(x[:4]), np.array([0.0, 0.0, -p.gravity]))
@@ -98,7 +115,24 @@ class AxisLoop:
 def axis_loops(
     platform: AirBearingPlatform, pd: QuaternionPD, q: ArrayLike = (1.0, 0.0, 0.0, 0.0)
 ) -> list[AxisLoop]:
-    """Per-axis loop transfers and margins of a :class:`QuaternionPD` (module notes)."""
+    """Per-axis loop transfers and margins of a :class:`QuaternionPD` (module notes).
+
+    Parameters
+    ----------
+    platform : AirBearingPlatform
+        The plant: its reduced inertia ``J_s`` (kg·m², diagonal used) and its gravity
+        stiffness at ``q``.
+    pd : QuaternionPD
+        The controller; its gains ``kp`` (N·m/rad) and ``kd`` (N·m·s/rad) per axis are used.
+    q : array_like, shape (4,)
+        Attitude at which the gravity stiffness is evaluated, quaternion ``[w, x, y, z]``
+        (body to Earth). Default the identity (level).
+
+    Returns
+    -------
+    list of AxisLoop
+        Three loops, for the body axes x, y and z in order.
+    """
     js = np.diag(platform.params.reduced_inertia)
     kg = gravity_stiffness(platform, q)
     out = []
@@ -126,6 +160,23 @@ def closed_loop_eigenvalues(
     the momentum-free states ``[δθ, ω, Nᵀ Ω]``. The wheels' friction is linearised without
     the smoothed Coulomb term's slope (``coulomb_slope=False``): at rest that slope would act
     as a strong artificial damper between wheel and body.
+
+    Parameters
+    ----------
+    platform : AirBearingPlatform
+        The plant, linearised at ``q`` at rest (wheels at rest).
+    pd : QuaternionPD
+        The controller; its gains ``kp`` (N·m/rad), ``kd`` (N·m·s/rad) and its allocation
+        ``−A⁺`` are used (the gravity compensation, if any, is not modelled).
+    q : array_like, shape (4,)
+        Attitude to linearise about, quaternion ``[w, x, y, z]`` (body to Earth). Default the
+        identity (level).
+
+    Returns
+    -------
+    ndarray of complex, shape (3 + n,)
+        Closed-loop eigenvalues in 1/s on the reduced state ``[δθ (3), ω (3), Nᵀ Ω (n − 3)]``,
+        ``n`` the number of wheels.
     """
     n = platform.n_wheels
     a, b = platform.linearize(platform.initial_state(q), coulomb_slope=False)
@@ -225,7 +276,10 @@ def capture_table(
     Parameters
     ----------
     platform : AirBearingPlatform
+        The nonlinear plant simulated (its inertia and wheels' momentum envelope give the rate
+        bound).
     controller : QuaternionPD
+        The controller closed round it every ``dt``, holding the identity attitude.
     kind : {"rate", "angle"}
         Initial body rate (rad/s) at the identity, or initial rotation (rad) at rest.
     search_max : float, optional

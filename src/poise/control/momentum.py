@@ -105,25 +105,78 @@ class MagneticUnloader:
         self.h_target = _target(h_target)
 
     def field_body(self, x: ArrayLike) -> Array:
-        """The lab field in the body frame, ``Rᵀ(q) B_E`` (T)."""
+        """The lab field in the body frame, ``Rᵀ(q) B_E`` (T).
+
+        Parameters
+        ----------
+        x : array_like, shape (7 + n,)
+            Plant state ``[q (4), ω (3) in rad/s, Ω (n) in rad/s]``; only the attitude
+            ``q`` (unit quaternion ``[w, x, y, z]``, body to Earth) is used.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            ``B`` in the body frame, T.
+        """
         return _rot_t(np.asarray(x, dtype=np.float64)[:4], self.platform.params.lab_field)
 
     def dipole(self, x: ArrayLike) -> Array:
-        """The unloading dipole (A·m², shape (3,)) at plant state ``x``."""
+        """The unloading dipole at plant state ``x``.
+
+        ``m = k (B × Δh) / ‖B‖²`` with ``Δh = h_target − A I_w Ω``, scaled as a whole to
+        ``max_dipole`` (module notes).
+
+        Parameters
+        ----------
+        x : array_like, shape (7 + n,)
+            Plant state ``[q (4), ω (3) in rad/s, Ω (n) in rad/s]`` of the platform: its
+            attitude sets the body-frame field, its wheel speeds the wheel momentum.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            The dipole in A·m², body frame.
+        """
         dh = self.h_target - self.platform.wheel_momentum(x)
         out = np.empty(3)
         magnetic_unload_impl(self.field_body(x), dh, self.gain, self.max_dipole, out)
         return out
 
     def undumpable(self, x: ArrayLike) -> Array:
-        """The part of ``Δh`` along the field (N·m·s, body frame) that no dipole reaches."""
+        """The part of ``Δh`` along the field (N·m·s, body frame) that no dipole reaches.
+
+        Parameters
+        ----------
+        x : array_like, shape (7 + n,)
+            Plant state ``[q (4), ω (3) in rad/s, Ω (n) in rad/s]`` of the platform: its
+            attitude sets the body-frame field, its wheel speeds the wheel momentum.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            ``B̂ (B̂ · Δh)`` in N·m·s, body frame.
+        """
         b = self.field_body(x)
         bh = b / np.linalg.norm(b)
         dh = self.h_target - self.platform.wheel_momentum(x)
         return bh * float(bh @ dh)
 
     def apply(self, x: ArrayLike) -> tuple[dict[str, Array], Array]:
-        """Plant inputs ``{"dipole": m}`` and the torque they make, ``m × B`` (N·m)."""
+        """Plant inputs ``{"dipole": m}`` and the torque they make, ``m × B`` (N·m).
+
+        Parameters
+        ----------
+        x : array_like, shape (7 + n,)
+            Plant state ``[q (4), ω (3) in rad/s, Ω (n) in rad/s]`` of the platform.
+
+        Returns
+        -------
+        inputs : dict of str to ndarray
+            ``{"dipole": m}``, ``m`` (3,) in A·m²: keyword inputs of
+            :meth:`~poise.plants.air_bearing.AirBearingPlatform.step`.
+        torque : ndarray, shape (3,)
+            The magnetic torque ``m × B`` in N·m, body frame.
+        """
         m = self.dipole(x)
         return {"dipole": m}, np.cross(m, self.field_body(x))
 
@@ -134,7 +187,9 @@ class ThrusterDesaturator:
     Parameters
     ----------
     platform : AirBearingPlatform
+        The plant (its wheels' momentum is what is unloaded).
     thrusters : poise.plants.actuators3d.Thrusters
+        The thrusters (``torque_matrix``, ``pulse_width_modulate``, ``fuel``).
     gain : float
         ``k`` in 1/s. Default 0.2 1/s.
     torque_max : float
@@ -165,7 +220,19 @@ class ThrusterDesaturator:
         self.last_on_times = np.zeros(0)
 
     def torque(self, x: ArrayLike) -> Array:
-        """The commanded external torque (N·m, shape (3,))."""
+        """The commanded external torque ``τ = k Δh``, limited in norm to ``torque_max``.
+
+        Parameters
+        ----------
+        x : array_like, shape (7 + n,)
+            Plant state ``[q (4), ω (3) in rad/s, Ω (n) in rad/s]`` of the platform; its
+            wheel speeds give the wheel momentum.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            ``τ`` in N·m, body frame.
+        """
         dh = self.h_target - self.platform.wheel_momentum(x)
         out = np.empty(3)
         desaturation_torque_impl(dh, self.gain, self.torque_max, out)
@@ -176,7 +243,18 @@ class ThrusterDesaturator:
 
         The impulse the quantisation left out is carried to the next period (first-order
         sigma-delta), so the mean torque is ``k Δh`` even where one period's impulse is below
-        the minimum bit.
+        the minimum bit. Each call advances that carry: call it once per period.
+
+        Parameters
+        ----------
+        x : array_like, shape (7 + n,)
+            Plant state ``[q (4), ω (3) in rad/s, Ω (n) in rad/s]`` of the platform; its
+            wheel speeds give the wheel momentum.
+
+        Returns
+        -------
+        ndarray, shape (k,)
+            On-time of each of the ``k`` thrusters in s, within ``[0, period]``.
         """
         want = self.torque(x) * self.period + self._carry
         u = self.thrusters.pulse_width_modulate(want / self.period, self.period)  # type: ignore[attr-defined]
@@ -185,7 +263,25 @@ class ThrusterDesaturator:
         return u
 
     def apply(self, x: ArrayLike) -> tuple[dict[str, Array], Array]:
-        """Plant inputs for the period, ``{"tau_e": mean thruster torque}``, and that torque."""
+        """Plant inputs for the period, ``{"tau_e": mean thruster torque}``, and that torque.
+
+        Calls :meth:`on_times` (so advances its carry; once per period) and keeps the result
+        in ``last_on_times``.
+
+        Parameters
+        ----------
+        x : array_like, shape (7 + n,)
+            Plant state ``[q (4), ω (3) in rad/s, Ω (n) in rad/s]`` of the platform; its
+            wheel speeds give the wheel momentum.
+
+        Returns
+        -------
+        inputs : dict of str to ndarray
+            ``{"tau_e": τ}``, keyword inputs of
+            :meth:`~poise.plants.air_bearing.AirBearingPlatform.step`.
+        torque : ndarray, shape (3,)
+            ``τ``, the thrusters' torque averaged over the period, in N·m, body frame.
+        """
         u = self.on_times(x)
         self.last_on_times = u
         tau = self.thrusters.torque_matrix @ (u / self.period)  # type: ignore[attr-defined]
@@ -219,6 +315,31 @@ def simulate_unloading(
     which should equal ``dt``). The unloading torque is known, so the wheels are also told to
     cancel it (``distribute(−τ)`` added to the controller's command), and the attitude barely
     moves. Plain Python loop.
+
+    Parameters
+    ----------
+    platform : AirBearingPlatform
+        The nonlinear plant.
+    controller : QuaternionPD or AttitudeLqr
+        Any object with ``command(x, q_ref)`` returning an
+        :class:`~poise.control.attitude3d.AttitudeCommand`; run every ``dt`` s on the true
+        state.
+    unloader : MagneticUnloader or ThrusterDesaturator
+        Its ``apply(x)`` gives the extra plant inputs and their torque every ``dt`` s.
+    x0 : array_like, shape (7 + n,)
+        Initial plant state ``[q (4), ω (3) in rad/s, Ω (n) in rad/s]``; the attitude
+        ``x0[:4]`` is the one held.
+    t_end : float
+        Simulated time in s (rounded up to a whole number of ``dt``).
+    dt : float
+        Control period in s, inputs held over it. Default 0.1 s.
+    substeps : int
+        RK4 steps per ``dt`` (≥ 1). Default 5.
+
+    Returns
+    -------
+    UnloadRun
+        The sampled run (``ceil(t_end / dt) + 1`` samples from 0) and the thrusters' fuel.
     """
     x = np.asarray(x0, dtype=np.float64).copy()
     q_hold = x[:4].copy()

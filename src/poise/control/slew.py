@@ -76,12 +76,43 @@ def _positive(v: float, name: str, unit: str) -> float:
 
 
 def bang_bang_time(angle: float, acc_max: float) -> float:
-    """``2√(θ/a)`` s: the least rest-to-rest time about an axis for ``|θ̈| ≤ a`` (rad/s²)."""
+    """``2√(θ/a)`` s: the least rest-to-rest time about an axis for ``|θ̈| ≤ a`` (rad/s²).
+
+    Parameters
+    ----------
+    angle : float
+        Turn ``θ`` in rad (its absolute value is used).
+    acc_max : float
+        Angular acceleration limit ``a`` in rad/s² (finite, > 0).
+
+    Returns
+    -------
+    float
+        The bang–bang time in s.
+    """
     return 2.0 * math.sqrt(abs(angle) / _positive(acc_max, "acc_max", "rad/s²"))
 
 
 def trapezoid_time(angle: float, acc_max: float, rate_max: float) -> float:
-    """Least rest-to-rest time (s) with ``|θ̈| ≤ a`` and ``|θ̇| ≤ ω_max``."""
+    """Least rest-to-rest time (s) with ``|θ̈| ≤ a`` and ``|θ̇| ≤ ω_max``.
+
+    ``2√(θ/a)`` (triangle) when ``θ ≤ ω_max²/a``, else ``θ/ω_max + ω_max/a`` (module notes).
+
+    Parameters
+    ----------
+    angle : float
+        Turn ``θ`` in rad (its absolute value is used).
+    acc_max : float
+        Angular acceleration limit ``a`` in rad/s² (finite, > 0).
+    rate_max : float
+        Rate limit ``ω_max`` in rad/s (finite, > 0; for no rate limit use
+        :func:`bang_bang_time`).
+
+    Returns
+    -------
+    float
+        The time in s.
+    """
     a = _positive(acc_max, "acc_max", "rad/s²")
     w = _positive(rate_max, "rate_max", "rad/s")
     th = abs(angle)
@@ -169,7 +200,33 @@ class EigenAxisSlew:
         momentum_margin: float = 0.8,
         rate_max: float = math.inf,
     ) -> EigenAxisSlew:
-        """Limits from the wheels: ``margin ×`` the torque and momentum envelopes (notes)."""
+        """Limits from the wheels: ``margin ×`` the torque and momentum envelopes (notes).
+
+        The unmargined limits are kept as ``envelope_acc`` (rad/s²) and ``envelope_rate``
+        (rad/s) for :meth:`time_optimal_bound`.
+
+        Parameters
+        ----------
+        platform : AirBearingPlatform
+            The plant: its inertia, reduced inertia and wheel array's torque and momentum
+            envelopes set the limits.
+        q0, q1 : array_like, shape (4,)
+            Start and end attitudes, unit quaternions ``[w, x, y, z]`` (body to Earth).
+        torque_margin : float
+            Fraction of the torque envelope along ``J_s ê`` used to accelerate, in (0, 1].
+            Default 0.8.
+        momentum_margin : float
+            Fraction of the momentum envelope along ``J ê`` the wheels may take at the peak
+            rate, in (0, 1]. Default 0.8.
+        rate_max : float
+            A further rate limit in rad/s (the smaller of it and the margined momentum limit
+            is used). Default ``inf`` (none).
+
+        Returns
+        -------
+        EigenAxisSlew
+            The slew, with ``inertia_axis = êᵀJê`` in kg·m² set.
+        """
         for name, v in (("torque_margin", torque_margin), ("momentum_margin", momentum_margin)):
             if not (0.0 < v <= 1.0):
                 raise ParameterError(f"{name} must be in (0, 1]; got {v!r}")
@@ -218,6 +275,18 @@ class EigenAxisSlew:
 
         Defaults: the unmargined wheel envelopes when built by :meth:`for_platform`, else this
         slew's own limits. With ``rate_max = inf`` it is the bang–bang ``2√(θ/a)``.
+
+        Parameters
+        ----------
+        acc_max : float, optional
+            Angular acceleration limit in rad/s² (> 0).
+        rate_max : float, optional
+            Rate limit in rad/s (> 0, or ``inf`` for none).
+
+        Returns
+        -------
+        float
+            The least time in s (0 for a null turn).
         """
         a = acc_max if acc_max is not None else getattr(self, "envelope_acc", self.acc_max)
         w = rate_max if rate_max is not None else getattr(self, "envelope_rate", self.rate_max)
@@ -228,11 +297,41 @@ class EigenAxisSlew:
         )
 
     def profile(self, t: float) -> tuple[float, float, float]:
-        """``(θ, θ̇, θ̈)`` about the axis at ``t`` s (rad, rad/s, rad/s²)."""
+        """``(θ, θ̇, θ̈)`` about the axis at ``t`` s (rad, rad/s, rad/s²).
+
+        Parameters
+        ----------
+        t : float
+            Time in s from the start of the slew. Before 0 the profile is at rest at 0, after
+            :attr:`duration` at rest at :attr:`angle`.
+
+        Returns
+        -------
+        angle, rate, acceleration : float
+            ``θ`` in rad, ``θ̇`` in rad/s and ``θ̈`` in rad/s² about :attr:`axis`.
+        """
         return slew_profile_impl(float(t), self.angle, self.acc_max, self.rate_max)
 
     def reference(self, t: float) -> tuple[Array, Array, Array]:
-        """``(q_ref (4,), ω_ref (3,) rad/s, ω̇_ref (3,) rad/s²)`` at ``t`` s."""
+        """``(q_ref (4,), ω_ref (3,) rad/s, ω̇_ref (3,) rad/s²)`` at ``t`` s.
+
+        ``q_ref = q0 ⊗ exp(ê θ/2)``, ``ω_ref = ê θ̇``, ``ω̇_ref = ê θ̈`` (:meth:`profile`).
+
+        Parameters
+        ----------
+        t : float
+            Time in s from the start of the slew (at rest at ``q0`` before 0, at ``q1`` after
+            :attr:`duration`).
+
+        Returns
+        -------
+        q_ref : ndarray, shape (4,)
+            Reference attitude, unit quaternion ``[w, x, y, z]``.
+        w_ref : ndarray, shape (3,)
+            Reference body rate in rad/s, body (= reference) frame.
+        wdot_ref : ndarray, shape (3,)
+            Reference angular acceleration in rad/s², body (= reference) frame.
+        """
         q = np.empty(4)
         w = np.empty(3)
         a = np.empty(3)
@@ -242,7 +341,18 @@ class EigenAxisSlew:
         return q, w, a
 
     def sample(self, t: ArrayLike) -> SlewReference:
-        """The reference at the times ``t`` (s), shape (N,)."""
+        """The reference at the times ``t`` (s), shape (N,).
+
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+            Times in s from the start of the slew.
+
+        Returns
+        -------
+        SlewReference
+            :meth:`reference` and the angle of :meth:`profile` at each time.
+        """
         ts = np.atleast_1d(np.asarray(t, dtype=np.float64))
         n = ts.shape[0]
         q, w, a, ang = np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
@@ -315,7 +425,7 @@ def slew_metrics(
     t : array_like, shape (N,)
         Times in s from the slew's start.
     q : array_like, shape (N, 4)
-        Attitudes.
+        Attitudes, unit quaternions ``[w, x, y, z]``.
     wheel_speed : array_like, shape (N, n)
         Wheel speeds in rad/s.
     slew : EigenAxisSlew
@@ -370,6 +480,31 @@ def simulate_slew(
     the true state (the compiled twin in :mod:`poise.sim` closes it through the IMU and the
     MEKF); the wheel torques are held between samples. ``t_end`` defaults to the slew's
     duration + 15 s.
+
+    Parameters
+    ----------
+    platform : AirBearingPlatform
+        The nonlinear plant.
+    controller : QuaternionPD or AttitudeLqr
+        Any object with ``command(x, q_ref, w_ref, wdot_ref)`` returning an
+        :class:`~poise.control.attitude3d.AttitudeCommand`.
+    slew : EigenAxisSlew
+        The reference followed (and scored by :func:`slew_metrics`).
+    dt : float
+        Control period in s (> 0). Default 0.01 s.
+    t_end : float, optional
+        Simulated time in s (> 0; rounded up to a whole number of ``dt``). Default
+        ``slew.duration`` + 15 s.
+    substeps : int
+        RK4 steps of the plant per ``dt`` (≥ 1). Default 1.
+    x0 : array_like, shape (7 + n,), optional
+        Initial plant state ``[q (4), ω (3) in rad/s, Ω (n) in rad/s]``. Default at rest at
+        ``slew.q0`` with the wheels stopped.
+
+    Returns
+    -------
+    SlewRun
+        The sampled run and its metrics.
     """
     dt = _positive(dt, "dt", "s")
     t_end = slew.duration + 15.0 if t_end is None else _positive(t_end, "t_end", "s")

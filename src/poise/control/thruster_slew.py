@@ -212,7 +212,28 @@ class ThrusterSlew:
         band: float = math.radians(0.1),
         max_segment: float = 0.02,
     ) -> ThrusterSlewRun:
-        """Simulate the slew on the nonlinear plant; ``t_end`` defaults to duration + 20 s."""
+        """Simulate the slew on the nonlinear plant; ``t_end`` defaults to duration + 20 s.
+
+        Starts at rest at ``q0`` with the wheels stopped; every PWM period the impulse of the
+        module notes is turned into on-times, and the plant is integrated over each interval
+        of constant thrust.
+
+        Parameters
+        ----------
+        t_end : float, optional
+            Simulated time in s (> 0; rounded up to a whole number of periods). Default the
+            slew's duration + 20 s.
+        band : float
+            Settling band on the error to ``q1`` in rad. Default 0.1°.
+        max_segment : float
+            Longest RK4 step in s within an interval of constant thrust (each interval gets
+            ``ceil(length / max_segment)`` steps). Default 0.02 s.
+
+        Returns
+        -------
+        ThrusterSlewRun
+            The sampled run, its fuel and its figures.
+        """
         p = self.period
         t_end = self.slew.duration + 20.0 if t_end is None else _pos(t_end, "t_end", "s")
         n = int(math.ceil(t_end / p))
