@@ -20,6 +20,8 @@ from poise.plants.actuators3d import *  # noqa: F403
 from poise.plants.actuators3d import __all__ as _act_all
 from poise.plants.air_bearing import *  # noqa: F403
 from poise.plants.air_bearing import __all__ as _ab_all
+from poise.plants.air_bearing_params import *  # noqa: F403
+from poise.plants.air_bearing_params import __all__ as _abp_all
 from poise.plants.base import *  # noqa: F403
 from poise.plants.base import __all__ as _base_all
 from poise.plants.integrate import *  # noqa: F403
@@ -43,6 +45,7 @@ from poise.plants.wheel_array import __all__ as _wa_all
 
 __all__ = [
     *_ab_all,
+    *_abp_all,
     *_act_all,
     *_mag_all,
     *_pp_all,
