@@ -1,18 +1,22 @@
 """The fast paths of :func:`poise.io._csv_parse.read_columns`: the numba kernel and pyarrow.
 
-:func:`read_kernel` reads 16 MB chunks split at newlines and has
-:func:`poise.io._csv_kernels.parse_rows` write every field into its block, on two GIL-free
-threads, with no counting pass (the rows are estimated from the first MB; the blocks grow if
-that is short). :func:`read_arrow` streams the file through ``pyarrow.csv`` (it skips blank
+:func:`read_kernel` maps the file (no copy into a buffer; each 16 MB chunk's pages are given
+back once parsed, so the memory is the blocks') and has
+:func:`poise.io._csv_kernels.parse_rows` write every field of each chunk of whole lines into
+its block, on two GIL-free threads, with no counting pass (the rows are estimated from the
+first MB; the blocks grow if that is short). A file that cannot be mapped is read in 16 MB
+buffers instead. :func:`read_arrow` streams the file through ``pyarrow.csv`` (it skips blank
 lines, which the kernel leaves alone to keep line numbers right). Both return None for a file
 they cannot take, and the careful reader takes over.
 """
 
 from __future__ import annotations
 
+import contextlib
+import mmap
 import os
 from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -129,7 +133,7 @@ def _float_values(arr: Any) -> Array:
     return out
 
 
-#: Bytes read per chunk by the kernel path (the memory above the arrays while reading).
+#: Bytes per chunk of the kernel path (the memory above the arrays while reading).
 CHUNK_BYTES = 1 << 24
 
 
@@ -175,45 +179,117 @@ def read_kernel(
     args = [*blocks, *pad]
     delim = ord(hdr.delimiter)
     dec = ord(",") if hdr.delimiter != "," else ord(".")
-    buf = np.empty(CHUNK_BYTES, dtype=np.uint8)
-    carry = 0
-    row = 0
+    fmt = (delim, dec, ncol, hdr.trailing, col_block, col_axis)
     threads = max(1, min(_THREADS, os.cpu_count() or 1))
+
+    def parse(buf: NDArray[np.uint8], end: int, row: int) -> int:
+        """Rows of ``buf[:end]`` from row ``row`` (the blocks grown if short), or < 0."""
+        nonlocal cap, blocks, args
+        rows = _collect(K, _submit(K, pool, threads, buf, end, row, fmt, args), row)
+        while rows == _FULL:  # more rows than estimated: grow, parse the chunk again
+            cap = int(cap * 1.5) + K.count_newlines(buf, 0, end) + 2
+            blocks = [_grown(b, row, cap) for b in blocks]
+            args = [*blocks, *pad]
+            rows = _collect(K, _submit(K, pool, threads, buf, end, row, fmt, args), row)
+        return rows
+
+    row = 0
     with open(path, "rb") as f, ThreadPoolExecutor(threads) as pool:
-        f.seek(hdr.offset)
-        while True:
-            if carry == len(buf):  # one line longer than the buffer
-                buf = np.concatenate([buf, np.empty(len(buf), dtype=np.uint8)])
-            got = f.readinto(memoryview(buf)[carry:])
-            total = carry + (got or 0)
-            eof = not got
-            end = total if eof else K.last_newline(buf, total) + 1
-            if end <= 0 and not eof:
-                carry = total
-                continue
-            fmt = (delim, dec, ncol, hdr.trailing, col_block, col_axis)
-            rows = _parse_parallel(K, pool, threads, buf, end, row, fmt, args)
-            while rows == _FULL:  # more rows than estimated: grow, parse the chunk again
-                cap = int(cap * 1.5) + K.count_newlines(buf, 0, end) + 2
-                blocks = [_grown(b, row, cap) for b in blocks]
-                args = [*blocks, *pad]
-                rows = _parse_parallel(K, pool, threads, buf, end, row, fmt, args)
-            if rows < 0:
+        mm = _map(f)
+        if mm is not None:  # the file's pages themselves: no copy, each released once parsed
+            try:
+                row = _read_mapped(K, mm, hdr.offset, parse)
+            finally:
+                with contextlib.suppress(BufferError):  # a view in an exception's frame
+                    mm.close()
+            if row < 0:
                 return None
-            row += rows
-            if eof:
-                break
-            carry = total - end
-            buf[:carry] = buf[end:total].copy()
+        else:
+            row = _read_buffered(K, f, hdr.offset, parse)
+            if row < 0:
+                return None
     lines: Sequence[int] = range(hdr.next_line, hdr.next_line + row)
     return Table([b[:row] for b in blocks], row, lines, [])
+
+
+def _map(f: Any) -> mmap.mmap | None:
+    """The file mapped copy-on-write (writable views, never written), or None when it cannot
+    be (empty, not a regular file, no MADV_DONTNEED): the buffered reader takes it."""
+    if not hasattr(mmap, "MADV_DONTNEED"):  # pragma: no cover - Linux and macOS have it
+        return None
+    try:
+        if os.fstat(f.fileno()).st_size == 0:
+            return None
+        return mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_COPY)
+    except (OSError, ValueError):  # pragma: no cover - a pipe, a special file
+        return None
+
+
+def _read_mapped(K: Any, mm: mmap.mmap, offset: int, parse: Any) -> int:
+    """:func:`_read_buffered` on the mapped file: chunks of whole lines parsed in place, and
+    their pages given back once parsed (the memory stays that of the blocks)."""
+    data = np.frombuffer(mm, dtype=np.uint8)
+    size = len(data)
+    pos = offset
+    released = 0
+    row = 0
+    while pos < size:
+        stop = pos
+        end = 0
+        while end <= 0:  # whole lines (more than a chunk for a longer line)
+            stop = min(stop + CHUNK_BYTES, size)
+            end = stop - pos if stop == size else K.last_newline(data[pos:stop], stop - pos) + 1
+        rows = parse(data[pos : pos + end], end, row)
+        if rows < 0:
+            return -1
+        row += rows
+        pos += end
+        done = pos // mmap.PAGESIZE * mmap.PAGESIZE
+        if done > released:
+            mm.madvise(mmap.MADV_DONTNEED, released, done - released)
+            released = done
+    return row
+
+
+def _read_buffered(K: Any, f: Any, offset: int, parse: Any) -> int:
+    """Read ``f`` from ``offset`` in chunks of whole lines; ``parse(buf, end, row)`` each
+    (rows, or < 0 to stop). Returns the rows, or -1."""
+    buf = np.empty(CHUNK_BYTES, dtype=np.uint8)
+    spare = np.empty(CHUNK_BYTES, dtype=np.uint8)
+    row = 0
+    f.seek(offset)
+
+    def fill(b: NDArray[np.uint8], carry: int) -> tuple[int, bool]:
+        got = f.readinto(memoryview(b)[carry:])
+        return carry + (got or 0), not got
+
+    total, eof = fill(buf, 0)
+    while True:
+        end = total if eof else K.last_newline(buf, total) + 1
+        if end <= 0 and not eof:  # no newline yet: a line longer than the buffer
+            if total == len(buf):
+                buf = np.concatenate([buf, np.empty(len(buf), dtype=np.uint8)])
+            total, eof = fill(buf, total)
+            continue
+        rows = parse(buf, end, row)
+        if rows < 0:
+            return -1
+        row += rows
+        if eof:
+            return row
+        carry = total - end
+        if len(spare) < len(buf):
+            spare = np.empty(len(buf), dtype=np.uint8)
+        spare[:carry] = buf[end:total]
+        buf, spare = spare, buf
+        total, eof = fill(buf, carry)
 
 
 #: Threads of the kernel path (the kernel releases the GIL; each parses part of a chunk).
 _THREADS = 2
 
 
-def _parse_parallel(
+def _submit(
     K: Any,
     pool: ThreadPoolExecutor,
     n: int,
@@ -222,12 +298,12 @@ def _parse_parallel(
     row: int,
     fmt: tuple[Any, ...],
     args: list[Array],
-) -> int:
-    """Parse ``buf[:end]`` in ``n`` pieces split at newlines, one per thread of ``pool``.
+) -> list[Future[tuple[int, int, int]]]:
+    """Start parsing ``buf[:end]`` in ``n`` pieces split at newlines, one per thread of
+    ``pool`` (results: :func:`_collect`).
 
     Each piece's task first counts the newlines before its piece (in parallel with the other
-    pieces' parsing) to know its first row. Returns the rows parsed, :data:`_FULL` when the
-    blocks are too short, or -1 when the kernel gave up (the caller takes another path).
+    pieces' parsing) to know its first row.
     """
     cuts = [0]
     for k in range(1, n):
@@ -240,16 +316,24 @@ def _parse_parallel(
         rows, status, _pos = K.parse_rows(buf[a:b], b - a, *fmt, r0, *args)
         return r0, rows, status
 
-    futs = [pool.submit(task, a, b) for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b > a]
-    total, nxt, full = 0, row, False
+    return [pool.submit(task, a, b) for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b > a]
+
+
+def _collect(K: Any, futs: list[Future[tuple[int, int, int]]], row: int) -> int:
+    """The rows parsed by the tasks of :func:`_submit` from row ``row``: :data:`_FULL` when
+    the blocks are too short, or -1 when the kernel gave up (the caller takes another path)."""
+    total, nxt, full, bad = 0, row, False, False
     for fut in futs:
         r0, rows, status = fut.result()
         full = full or status == K.FULL
-        if (status != K.OK and status != K.FULL) or r0 != nxt:
-            return -1
+        bad = bad or (status != K.OK and status != K.FULL) or r0 != nxt
         nxt = r0 + rows
         total += rows
-    return _FULL if full else total
+    if full and not any(f.result()[2] not in (K.OK, K.FULL) for f in futs):
+        return _FULL  # (a piece after a full one starts beyond the blocks: its rows are off)
+    if bad:
+        return -1
+    return total
 
 
 _FULL = -2
