@@ -10,6 +10,7 @@ import struct
 
 import pytest
 
+from poise.hardware.commands import decode_reply
 from poise.hardware.device import Device, DeviceError, VirtualDevice
 from poise.hardware.protocol import (
     STATE_FMT,
@@ -56,4 +57,4 @@ def test_the_device_layer_raises_device_error() -> None:
     with pytest.raises(DeviceError, match="malformed ERROR reply"):
         VirtualDevice()._check(Frame(MsgType.ERROR, bytes((250, 6))), MsgType.STATE)
     with pytest.raises(DeviceError, match="malformed PARAMS reply"):
-        Device._params(Frame(MsgType.PARAMS, b"\x00" * 3))
+        decode_reply(DeviceParams, Frame(MsgType.PARAMS, b"\x00" * 3))

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from poise.errors import InputShapeError
-from poise.hardware.commands import DeviceCommands
+from poise.hardware.commands import DeviceCommands, decode_reply
 from poise.hardware.errors import DeviceError, DeviceTimeout
 from poise.hardware.linkstats import LatencyHistogram, LinkStats
 from poise.hardware.protocol import (
@@ -395,10 +395,8 @@ class Device(DeviceCommands, ABC):
 
     @staticmethod
     def _state(frame: Frame) -> DeviceState:
-        try:
-            return DeviceState.from_payload(frame.payload)
-        except FrameError as exc:  # CRC-valid but malformed: the link's documented error
-            raise DeviceError(f"malformed STATE reply from the device: {exc}") from None
+        # CRC-valid but malformed: the link's documented error
+        return decode_reply(DeviceState, frame)
 
 
 _DEADLINE = "deadline passed"

@@ -8,9 +8,10 @@ malformed reply raises :class:`~poise.hardware.DeviceError`.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 
 from poise.hardware.errors import DeviceError
+from poise.hardware.framing import type_name
 from poise.hardware.protocol import (
     CalibTriad,
     DeviceGains,
@@ -26,6 +27,19 @@ from poise.hardware.protocol import (
 
 __all__ = ["DeviceCommands"]
 
+_T = TypeVar("_T")
+
+
+def decode_reply(kind: type[_T], frame: Frame) -> _T:
+    """``kind.from_payload`` of a reply, or :class:`DeviceError` naming the reply's type
+    (a CRC-valid but malformed reply)."""
+    try:
+        return kind.from_payload(frame.payload)  # type: ignore[attr-defined]
+    except FrameError as exc:
+        raise DeviceError(
+            f"malformed {type_name(frame.type)} reply from the device: {exc}"
+        ) from None
+
 
 class DeviceCommands:
     """GET_STATE, ARM, DISARM, SET_MODE, SET/GET_PARAMS, SET/GET_GAINS and RESET.
@@ -39,13 +53,6 @@ class DeviceCommands:
         def _ask(self, msg_type: int, payload: bytes, expect: MsgType, tag: int = 0) -> Frame: ...
 
         def _state_of(self, frame: Frame) -> DeviceState: ...
-
-    @staticmethod
-    def _params(frame: Frame) -> DeviceParams:
-        try:
-            return DeviceParams.from_payload(frame.payload)
-        except FrameError as exc:
-            raise DeviceError(f"malformed PARAMS reply from the device: {exc}") from None
 
     def get_state(self) -> DeviceState:
         """The current state (no cycle is run)."""
@@ -106,7 +113,7 @@ class DeviceCommands:
             ARMED, or BAD_VALUE for out-of-range values.
         """
         f = self._ask(MsgType.SET_PARAMS, params.payload(), MsgType.PARAMS)
-        return self._params(f)
+        return decode_reply(DeviceParams, f)
 
     def set_source(self, source: Source | str, telemetry_div: int = 10) -> DeviceState:
         """Select where the sensor samples come from: the host or the firmware's own sensors.
@@ -160,7 +167,9 @@ class DeviceCommands:
             ARMED; WRONG_SOURCE in standalone mode (the EEPROM write would stall the loop);
             BAD_VALUE for a value out of range.
         """
-        return self._calib(self._ask(MsgType.SET_CALIB, triad.payload(), MsgType.CALIB))
+        return decode_reply(
+            CalibTriad, self._ask(MsgType.SET_CALIB, triad.payload(), MsgType.CALIB)
+        )
 
     def get_calib(self, triad: int) -> CalibTriad:
         """The calibration triad ``triad`` (0 acc1, 1 acc2, 2 gyr) the driver applies.
@@ -170,23 +179,18 @@ class DeviceCommands:
         triad : int
             0, 1 or 2.
         """
-        return self._calib(self._ask(MsgType.GET_CALIB, bytes([triad & 0xFF]), MsgType.CALIB))
+        return decode_reply(
+            CalibTriad, self._ask(MsgType.GET_CALIB, bytes([triad & 0xFF]), MsgType.CALIB)
+        )
 
     def clear_calib(self) -> DeviceState:
         """Erase the EEPROM calibration: back to the build's ``calib.h`` (host mode, disarmed)."""
         return self._state_of(self._ask(MsgType.CLEAR_CALIB, b"", MsgType.STATE))
 
-    @staticmethod
-    def _calib(frame: Frame) -> CalibTriad:
-        try:
-            return CalibTriad.from_payload(frame.payload)
-        except FrameError as exc:
-            raise DeviceError(f"malformed CALIB reply from the device: {exc}") from None
-
     def get_params(self) -> DeviceParams:
         """The run-time parameters."""
         f = self._ask(MsgType.GET_PARAMS, b"", MsgType.PARAMS)
-        return self._params(f)
+        return decode_reply(DeviceParams, f)
 
     def set_gains(self, gains: DeviceGains) -> DeviceGains:
         """Replace the LQR law's gains and saturation (disarmed only).
@@ -207,18 +211,13 @@ class DeviceCommands:
         DeviceError
             ARMED, or BAD_VALUE for a non-finite gain or ``u_max`` out of range.
         """
-        return self._gains(self._ask(MsgType.SET_GAINS, gains.payload(), MsgType.GAINS))
+        return decode_reply(
+            DeviceGains, self._ask(MsgType.SET_GAINS, gains.payload(), MsgType.GAINS)
+        )
 
     def get_gains(self) -> DeviceGains:
         """The LQR law's gains and saturation in use."""
-        return self._gains(self._ask(MsgType.GET_GAINS, b"", MsgType.GAINS))
-
-    @staticmethod
-    def _gains(frame: Frame) -> DeviceGains:
-        try:
-            return DeviceGains.from_payload(frame.payload)
-        except FrameError as exc:
-            raise DeviceError(f"malformed GAINS reply from the device: {exc}") from None
+        return decode_reply(DeviceGains, self._ask(MsgType.GET_GAINS, b"", MsgType.GAINS))
 
     def set_kf_gain(self, gain: KalmanGain) -> KalmanGain:
         """Replace the steady-state Kalman gain of the ``kalman_ss`` mode (disarmed only).
@@ -242,18 +241,11 @@ class DeviceCommands:
             ARMED, or BAD_VALUE for a gain out of range.
         """
         f = self._ask(MsgType.SET_KF_GAIN, gain.payload(), MsgType.KF_GAIN)
-        return self._kf_gain(f)
+        return decode_reply(KalmanGain, f)
 
     def get_kf_gain(self) -> KalmanGain:
         """The steady-state Kalman gain in use."""
-        return self._kf_gain(self._ask(MsgType.GET_KF_GAIN, b"", MsgType.KF_GAIN))
-
-    @staticmethod
-    def _kf_gain(frame: Frame) -> KalmanGain:
-        try:
-            return KalmanGain.from_payload(frame.payload)
-        except FrameError as exc:
-            raise DeviceError(f"malformed KF_GAIN reply from the device: {exc}") from None
+        return decode_reply(KalmanGain, self._ask(MsgType.GET_KF_GAIN, b"", MsgType.KF_GAIN))
 
     def reset(self) -> DeviceState:
         """Disarm, reset the estimator, the flags and the sample counter."""
