@@ -41,10 +41,7 @@ import numpy as np
 from numba import prange
 from numpy.typing import NDArray
 
-from poise.fusion._mekf_kernels import mekf_batch_impl
-from poise.plants._actuator_kernels import pwm_on_times_impl, thruster_segments_impl
-from poise.plants._rigid_body_kernels import rhs_impl, rk4_impl, wheel_torque_impl
-from poise.sim._platform_control import (
+from poise.control._attitude_kernels import (
     distribute_impl,
     lqr_apply_impl,
     lqr_error_state_impl,
@@ -52,6 +49,9 @@ from poise.sim._platform_control import (
     pd_torque_impl,
     slew_reference_impl,
 )
+from poise.fusion._mekf_kernels import mekf_batch_impl
+from poise.plants._actuator_kernels import pwm_on_times_impl, thruster_segments_impl
+from poise.plants._rigid_body_kernels import rhs_impl, rk4_impl, wheel_torque_impl
 from poise.sim._platform_thrusters import (
     carry_update_impl,
     desaturation_want_impl,

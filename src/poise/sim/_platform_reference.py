@@ -21,9 +21,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from poise.rotation.dcm import matrix_from_quaternion
-from poise.sim import _platform_kernels as K
-from poise.sim._platform_control import (
+from poise.control._attitude_kernels import (
     distribute_impl,
     lqr_apply_impl,
     lqr_error_state_impl,
@@ -31,6 +29,8 @@ from poise.sim._platform_control import (
     pd_torque_impl,
     slew_reference_impl,
 )
+from poise.rotation.dcm import matrix_from_quaternion
+from poise.sim import _platform_kernels as K
 from poise.sim._platform_pack import T_TO_UT, Packed
 
 Array = NDArray[np.float64]

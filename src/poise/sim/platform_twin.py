@@ -241,9 +241,10 @@ def slew_time_bounds(params: AirBearingParams, axis: ArrayLike, angle: float) ->
     w = params.wheels
     acc = w.torque_envelope(ja) / nja
     rate = w.momentum_envelope(ja) / nja
-    th = abs(float(angle))
-    t_tau = 2.0 * math.sqrt(th / acc)
-    t_h = th / rate + rate / acc if th > rate * rate / acc else t_tau
+    from poise.control.slew import bang_bang_time, trapezoid_time
+
+    t_tau = bang_bang_time(angle, acc)
+    t_h = trapezoid_time(angle, acc, rate)
     return {"acc_max": acc, "rate_max": rate, "inertia_axis": nja, "t_torque": t_tau,
             "t_torque_momentum": t_h}  # fmt: skip
 
@@ -336,7 +337,7 @@ class PlatformTwin:
             now the profile's (``slew_margin`` of the bounds), ``acc_bound`` and
             ``rate_bound`` the bounds themselves, and the profile's ``duration`` in s.
         """
-        from poise.sim._platform_control import slew_duration
+        from poise.control.slew import trapezoid_time
 
         if self.config.actuator == "thrusters":
             from poise.sim._platform_thrusters import thruster_profile
@@ -347,7 +348,7 @@ class PlatformTwin:
         out = dict(b)
         out["acc_bound"], out["rate_bound"] = b["acc_max"], b["rate_max"]
         out["acc_max"], out["rate_max"] = m * b["acc_max"], m * b["rate_max"]
-        out["duration"] = slew_duration(angle, out["acc_max"], out["rate_max"])
+        out["duration"] = trapezoid_time(angle, out["acc_max"], out["rate_max"])
         return out
 
     def thruster_slew(self, angle: float, axis: ArrayLike):  # type: ignore[no-untyped-def]  # noqa: ANN201
