@@ -32,6 +32,7 @@ from poise.control._attitude_kernels import quat_error_impl
 from poise.control.attitude3d import QuaternionPD, _reduction
 from poise.plants.air_bearing import AirBearingPlatform, skew
 from poise.plants.base import ParameterError
+from poise.rotation.dcm import matrix_from_quaternion
 
 __all__ = [
     "AxisLoop",
@@ -67,19 +68,8 @@ def gravity_stiffness(platform: AirBearingPlatform, q: ArrayLike = (1.0, 0.0, 0.
     """
     p = platform.params
     x = platform.initial_state(q)
-    g_b = np.linalg.solve(_rot(x[:4]), np.array([0.0, 0.0, -p.gravity]))
+    g_b = matrix_from_quaternion(x[:4]).T @ np.array([0.0, 0.0, -p.gravity])
     return np.diag(skew(p.unbalance) @ skew(g_b)).copy()
-
-
-def _rot(q: Array) -> Array:
-    w, x, y, z = q
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 @dataclass(frozen=True)

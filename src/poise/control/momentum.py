@@ -43,22 +43,11 @@ from poise.control._attitude_kernels import (
 from poise.errors import InputShapeError
 from poise.plants.air_bearing import AirBearingPlatform
 from poise.plants.base import ParameterError
+from poise.rotation.dcm import matrix_from_quaternion
 
 __all__ = ["MagneticUnloader", "ThrusterDesaturator", "UnloadRun", "simulate_unloading"]
 
 Array = NDArray[np.float64]
-
-
-def _rot_t(q: Array, v: Array) -> Array:
-    w, x, y, z = q
-    r = np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-    return r.T @ v
 
 
 def _target(h: ArrayLike | None) -> Array:
@@ -118,7 +107,8 @@ class MagneticUnloader:
         ndarray, shape (3,)
             ``B`` in the body frame, T.
         """
-        return _rot_t(np.asarray(x, dtype=np.float64)[:4], self.platform.params.lab_field)
+        q = np.asarray(x, dtype=np.float64)[:4]
+        return matrix_from_quaternion(q).T @ self.platform.params.lab_field
 
     def dipole(self, x: ArrayLike) -> Array:
         """The unloading dipole at plant state ``x``.

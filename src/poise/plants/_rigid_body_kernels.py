@@ -26,6 +26,8 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from poise.rotation.kernels import qrot_inv
+
 Array = NDArray[np.float64]
 
 # env layout
@@ -33,21 +35,6 @@ _MRX, _MRY, _MRZ, _G, _BX, _BY, _BZ, _CB = range(8)
 ENV_SIZE = 8
 # wheel rows
 _IW, _CV, _CC, _WC = range(4)
-
-
-@numba.njit(cache=True, inline="always")
-def _rot_t(q: Array, vx: float, vy: float, vz: float) -> tuple[float, float, float]:
-    """``Rᵀ(q) v``: an Earth-frame vector in the body frame."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    # R^T = rotation by the conjugate
-    tx = 2.0 * (-y * vz + z * vy)
-    ty = 2.0 * (-z * vx + x * vz)
-    tz = 2.0 * (-x * vy + y * vx)
-    return (
-        vx + w * tx + (-y * tz + z * ty),
-        vy + w * ty + (-z * tx + x * tz),
-        vz + w * tz + (-x * ty + y * tx),
-    )
 
 
 @numba.njit(cache=True)
@@ -78,12 +65,12 @@ def rhs_impl(
     qw, qx, qy, qz = x[0], x[1], x[2], x[3]
     wx, wy, wz = x[4], x[5], x[6]
     g = env[_G]
-    gbx, gby, gbz = _rot_t(x, 0.0, 0.0, -g)
+    gbx, gby, gbz = qrot_inv(qw, qx, qy, qz, 0.0, 0.0, -g)
     mrx, mry, mrz = env[_MRX], env[_MRY], env[_MRZ]
     tx = mry * gbz - mrz * gby
     ty = mrz * gbx - mrx * gbz
     tz = mrx * gby - mry * gbx
-    bbx, bby, bbz = _rot_t(x, env[_BX], env[_BY], env[_BZ])
+    bbx, bby, bbz = qrot_inv(qw, qx, qy, qz, env[_BX], env[_BY], env[_BZ])
     tx += dipole[1] * bbz - dipole[2] * bby + tau_e[0] - env[_CB] * wx
     ty += dipole[2] * bbx - dipole[0] * bbz + tau_e[1] - env[_CB] * wy
     tz += dipole[0] * bby - dipole[1] * bbx + tau_e[2] - env[_CB] * wz

@@ -71,6 +71,7 @@ from poise.errors import InputShapeError, NonFiniteInputError
 from poise.plants._rigid_body_kernels import ENV_SIZE, rhs_impl, rk4_impl, wheel_torque_impl
 from poise.plants.air_bearing_params import AirBearingParams, skew
 from poise.plants.base import ParameterError
+from poise.rotation.dcm import matrix_from_quaternion
 
 # AirBearingParams and skew live in poise.plants.air_bearing_params; imported here too.
 __all__ = ["AirBearingPlatform"]
@@ -348,7 +349,7 @@ class AirBearingPlatform:
             return h
         if frame != "earth":
             raise ValueError(f"frame must be 'earth' or 'body'; got {frame!r}")
-        return _rotation_matrix(xs[:4]) @ h
+        return matrix_from_quaternion(xs[:4]) @ h
 
     def wheel_momentum(self, x: ArrayLike) -> Array:
         """The wheels' momentum in the body frame, ``A I_w Ω`` (N·m·s).
@@ -387,7 +388,7 @@ class AirBearingPlatform:
         om, sp = xs[4:7], xs[7:]
         kin = 0.5 * om @ self._jt @ om + om @ w.axes @ (w.inertias * sp)
         kin += 0.5 * float(np.sum(w.inertias * sp * sp))
-        r = _rotation_matrix(xs[:4])
+        r = matrix_from_quaternion(xs[:4])
         pot = self.params.gravity * float(r[2] @ self.params.unbalance)
         return float(kin + pot)
 
@@ -406,7 +407,8 @@ class AirBearingPlatform:
             The gravity torque about the bearing's centre in N·m, body frame.
         """
         qa = np.asarray(q, dtype=np.float64)
-        g_b = _rotation_matrix(qa).T @ np.array([0.0, 0.0, -self.params.gravity])
+        r = matrix_from_quaternion(qa / np.linalg.norm(qa))
+        g_b = r.T @ np.array([0.0, 0.0, -self.params.gravity])
         return np.cross(self.params.unbalance, g_b)
 
     def linearize(
@@ -442,7 +444,7 @@ class AirBearingPlatform:
         p, w = self.params, self.params.wheels
         n = w.n
         om, sp = xs[4:7], xs[7:]
-        r = _rotation_matrix(xs[:4])
+        r = matrix_from_quaternion(xs[:4])
         g_b = r.T @ np.array([0.0, 0.0, -p.gravity])
         b_b = r.T @ p.lab_field
         h = self._jt @ om + w.axes @ (w.inertias * sp)
@@ -476,14 +478,3 @@ class AirBearingPlatform:
         b_mat[6:, 0:n] += iw_inv
         del tm, te
         return a_mat, b_mat
-
-
-def _rotation_matrix(q: Array) -> Array:
-    w, x, y, z = q / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )

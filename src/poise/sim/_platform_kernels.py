@@ -52,6 +52,7 @@ from poise.control._attitude_kernels import (
 from poise.fusion._mekf_kernels import mekf_batch_impl
 from poise.plants._actuator_kernels import pwm_on_times_impl, thruster_segments_impl
 from poise.plants._rigid_body_kernels import rhs_impl, rk4_impl, wheel_torque_impl
+from poise.rotation.kernels import qrot_inv
 from poise.sim._platform_thrusters import (
     carry_update_impl,
     desaturation_want_impl,
@@ -139,19 +140,6 @@ def triad_impl(P: Array, base: int, k: int, x: Array, drift: Array, noise: Array
 
 
 @numba.njit(cache=True)
-def _rot_t(q: Array, v: Array, out: Array) -> None:
-    """``out = Rᵀ(q) v`` (Earth → body)."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    tx = 2.0 * (y * v[2] - z * v[1])
-    ty = 2.0 * (z * v[0] - x * v[2])
-    tz = 2.0 * (x * v[1] - y * v[0])
-    # rotation by the conjugate (w, -u): v' = v - w t + u × t with t = 2 u × v
-    out[0] = v[0] - w * tx + (y * tz - z * ty)
-    out[1] = v[1] - w * ty + (z * tx - x * tz)
-    out[2] = v[2] - w * tz + (x * ty - y * tx)
-
-
-@numba.njit(cache=True)
 def run_impl(  # noqa: PLR0913, PLR0915
     x0: Array, P: Array, noise: Array, js_inv: Array, jt: Array, axes: Array, wheel: Array,
     env: Array, limits: Array, dist: Array, gain: Array, q_start: Array, mprm: Array,
@@ -231,13 +219,13 @@ def run_impl(  # noqa: PLR0913, PLR0915
         cx = w[1] * lever[2] - w[2] * lever[1]
         cy = w[2] * lever[0] - w[0] * lever[2]
         cz = w[0] * lever[1] - w[1] * lever[0]
-        _rot_t(x, g_e, rd)
+        rd[0], rd[1], rd[2] = qrot_inv(x[0], x[1], x[2], x[3], g_e[0], g_e[1], g_e[2])
         tru[0] = rd[0] + (xd[5] * lever[2] - xd[6] * lever[1]) + (w[1] * cz - w[2] * cy)
         tru[1] = rd[1] + (xd[6] * lever[0] - xd[4] * lever[2]) + (w[2] * cx - w[0] * cz)
         tru[2] = rd[2] + (xd[4] * lever[1] - xd[5] * lever[0]) + (w[0] * cy - w[1] * cx)
         triad_impl(P, _TRI, k, w, drift[0], noise, gyr)
         triad_impl(P, _TRI + _TB, k, tru, drift[1], noise, acc)
-        _rot_t(x, b_e, rd)
+        rd[0], rd[1], rd[2] = qrot_inv(x[0], x[1], x[2], x[3], b_e[0], b_e[1], b_e[2])
         for i in range(3):
             rd[i] *= P[_MAGSCALE]
         triad_impl(P, _TRI + 2 * _TB, k, rd, drift[2], noise, mag)
