@@ -83,6 +83,7 @@ from poise.sim._loop_parts import (
     _SENS,
     _SETTLE_BAND,
     _SUB,
+    _T_SHARP,
     _TB,
     _TRI,
     _X0,
@@ -96,6 +97,9 @@ from poise.sim._loop_parts import (
     _theta_metrics,
     _triad,
     _wrap_pi,
+    pid_consts,
+    plant_consts,
+    triad_consts,
 )
 
 Array = NDArray[np.float64]
@@ -108,7 +112,14 @@ def _loop_core(
     t_tk: Array, x_tk: Array, u_tk: Array, cmd_tk: Array, arm_tk: Array, est_tk: Array,
     t_s: Array, meas_s: Array, est_s: Array, x_s: Array, metrics: Array,
 ) -> tuple[int, int, int, bool]:  # fmt: skip
-    """One closed-loop run; returns ``(ticks, samples, status, stopped)``."""
+    """One closed-loop run; returns ``(ticks, samples, status, stopped)``.
+
+    Written for speed as well as equality: every constant is read out of ``P`` into a local
+    (or a tuple) before the loop, the per-step functions take scalars and tuples only (no
+    reference counting, inlined), the FIFOs are skipped when their delay is zero and wrap
+    without an integer division otherwise, and the sample's measurement and estimate are
+    scalars.
+    """
     hs, h = P[_HS], P[_H]
     ratio, sub = int(P[_RATIO]), int(P[_SUB])
     n_samples, n_hold = int(P[_NSAMP]), int(P[_NHOLD])
@@ -117,12 +128,28 @@ def _loop_core(
     n_ev = int(P[_NEV])
     twin = P[_SENS] != 0.0
     est_kind, ctrl_kind = int(P[_EST]), int(P[_CTRL])
-    p_meas = 10 if twin else 3
     q_est = 5 if est_kind != 0 else 3
+    pc = plant_consts(pp)
+    # sensors: triad constants, and where each triad's normals sit in a sample's block
+    tc1, tc2, tcg = (
+        triad_consts(P, _TRI),
+        triad_consts(P, _TRI + _TB),
+        triad_consts(P, _TRI + 2 * _TB),
+    )
+    o1m = 3 if tc1[_T_SHARP] != 0.0 else 0  # a triad without motion noise draws none: its
+    o2 = o1m + 3  # motion normals are then read at its white ones and not used
+    o2m = o2 + 3 if tc2[_T_SHARP] != 0.0 else o2
+    o3 = o2m + 3
+    o3m = o3 + 3 if tcg[_T_SHARP] != 0.0 else o3
+    per_sample = o3m + 3
     d1, d2, grav = P[_D1], P[_D2], P[_GRAV]
     enc_h, cpr, phase = P[_ENC_H], P[_CPR], P[_PHASE]
     enc_q = 2 * math.pi / cpr if cpr > 0 else 0.0
     calibrated = P[_CAL] != 0.0
+    cb0, cb1, cb2, cb3 = P[_CALB], P[_CALB + 1], P[_CALB + 2], P[_CALB + 3]
+    cb4, cb5, cb7 = P[_CALB + 4], P[_CALB + 5], P[_CALB + 7]
+    cs0, cs1, cs2, cs3 = P[_CALS], P[_CALS + 1], P[_CALS + 2], P[_CALS + 3]
+    cs4, cs5, cs7 = P[_CALS + 4], P[_CALS + 5], P[_CALS + 7]
     mu = P[_MU]
     edt = P[_EDT]
     # estimator state
@@ -144,18 +171,25 @@ def _loop_core(
     cf_theta, cf_init, cf_wrap = P[_CF_TH0], P[_CF_INIT] != 0.0, P[_CF_WRAP] != 0.0
     if est_kind == 2:
         theta = cf_theta
+    # controller and actuator constants
+    nk0, nk1, nk2 = P[_LQR_NK], P[_LQR_NK + 1], P[_LQR_NK + 2]
+    xr0, xr1, xr2 = P[_LQR_XREF], P[_LQR_XREF + 1], P[_LQR_XREF + 2]
+    lqr_lo, lqr_hi = P[_LQR_LO], P[_LQR_HI]
+    pca, pcb = pid_consts(P, _PIDA), pid_consts(P, _PIDB)
+    zero4 = (0.0, 0.0, 0.0, 0.0)
+    sta, stb = zero4, zero4
+    act_on, act_lim, act_step = P[_ACT_ON] != 0.0, P[_ACT_LIM], P[_ACT_STEP]
     # encoder state
     enc_angle, enc_count, enc_has_count, enc_first = 0.0, 0.0, False, True
-    # FIFOs (deques) of measurements and commands
+    # FIFOs (deques) of measurements (10 columns) and commands
     cap_m = sdelay + 2
-    ring_m = np.zeros((cap_m, p_meas))
+    ring_m = np.zeros((cap_m, 10))
     m_head, m_len = 0, 0
     cap_c = adelay + 1
     ring_c = np.zeros(cap_c)
     c_head, c_len = 0, adelay
-    pid_st = np.zeros(8)
-    mrow = np.empty(p_meas)
-    est = np.zeros(q_est)
+    m0 = m1 = m2 = m3 = m4 = m5 = m6 = m7 = m8 = m9 = 0.0
+    e0 = e1 = e2 = e3 = e4 = 0.0
     # metrics
     max_th, sum_th2, max_u, energy = 0.0, 0.0, 0.0, 0.0
     band = P[_SETTLE_BAND]
@@ -167,29 +201,34 @@ def _loop_core(
     was_armed, armed = False, False
     stopped = False
     ev_i = 0
-    k_noise = 0
+    kb = 0  # first normal of the sample's block
     n_tk = 0
     n_s = 0
+    phase_c = 0  # j mod ratio
     status = STATUS_OK
     for jj in range(-n_hold, n_samples + 1):
         hold = jj < 0
         t = jj * hs
-        if hold:
-            xd1 = 0.0
-        else:
-            _, xd1, _ = _rhs3(x0, x1, x2, u_held, pp)
         # ---- sensor
         if twin:
+            xd1 = 0.0 if hold else _rhs3(x0, x1, x2, u_held, pc)[1]
             c, s = math.cos(x0), math.sin(x0)
             rate, accel = x1, xd1
             w2 = accel * accel
             fx0 = -s * grav + accel * d1
             fz0 = c * grav - rate * (rate * d1)
-            k_noise = _triad(P, _TRI, fx0, 0.0, fz0, w2, noise, k_noise, mrow, 0)
+            m0, m1, m2 = _triad(tc1, fx0, 0.0, fz0, w2, noise[kb], noise[kb + 1],
+                                noise[kb + 2], noise[kb + o1m], noise[kb + o1m + 1],
+                                noise[kb + o1m + 2])  # fmt: skip
             fx1 = -s * grav + accel * d2
             fz1 = c * grav - rate * (rate * d2)
-            k_noise = _triad(P, _TRI + _TB, fx1, 0.0, fz1, w2, noise, k_noise, mrow, 3)
-            k_noise = _triad(P, _TRI + 2 * _TB, 0.0, rate, 0.0, 0.0, noise, k_noise, mrow, 6)
+            m3, m4, m5 = _triad(tc2, fx1, 0.0, fz1, w2, noise[kb + o2], noise[kb + o2 + 1],
+                                noise[kb + o2 + 2], noise[kb + o2m], noise[kb + o2m + 1],
+                                noise[kb + o2m + 2])  # fmt: skip
+            m6, m7, m8 = _triad(tcg, 0.0, rate, 0.0, 0.0, noise[kb + o3], noise[kb + o3 + 1],
+                                noise[kb + o3 + 2], noise[kb + o3m], noise[kb + o3m + 1],
+                                noise[kb + o3m + 2])  # fmt: skip
+            kb += per_sample
             # encoder
             if not enc_first:
                 enc_angle += i2
@@ -201,46 +240,61 @@ def _loop_core(
                 enc_count, enc_has_count = count, True
                 speed = (count - prev) * enc_q / enc_h
             enc_first = False
-            mrow[9] = speed
+            m9 = speed
         else:
-            mrow[0] = x0
-            mrow[1] = x1
-            mrow[2] = x2
+            m0, m1, m2 = x0, x1, x2
         if rec and not hold:
             t_s[n_s] = t
-            x_s[n_s, 0] = x0
-            x_s[n_s, 1] = x1
-            x_s[n_s, 2] = x2
-            for i in range(p_meas):
-                meas_s[n_s, i] = mrow[i]
-        # ---- sensing FIFO
-        if not hold and m_len == 0:
-            for _ in range(sdelay):
-                ring_m[(m_head + m_len) % cap_m, :] = mrow
+            x_s[n_s, 0], x_s[n_s, 1], x_s[n_s, 2] = x0, x1, x2
+            meas_s[n_s, 0], meas_s[n_s, 1], meas_s[n_s, 2] = m0, m1, m2
+            if twin:
+                meas_s[n_s, 3], meas_s[n_s, 4], meas_s[n_s, 5] = m3, m4, m5
+                meas_s[n_s, 6], meas_s[n_s, 7], meas_s[n_s, 8] = m6, m7, m8
+                meas_s[n_s, 9] = m9
+        # ---- sensing FIFO (with no delay, the sample itself)
+        if sdelay != 0:
+            pushes = sdelay + 1 if (not hold and m_len == 0) else 1
+            for _ in range(pushes):
+                tail = m_head + m_len
+                if tail >= cap_m:
+                    tail -= cap_m
+                row = ring_m[tail]
+                row[0], row[1], row[2], row[3], row[4] = m0, m1, m2, m3, m4
+                row[5], row[6], row[7], row[8], row[9] = m5, m6, m7, m8, m9
                 m_len += 1
-        ring_m[(m_head + m_len) % cap_m, :] = mrow
-        m_len += 1
-        if hold and m_len <= sdelay:
-            continue
-        m = ring_m[m_head]
-        m_head = (m_head + 1) % cap_m
-        m_len -= 1
+            if hold and m_len <= sdelay:
+                continue
+            row = ring_m[m_head]
+            q0, q1, q2, q3, q4, q5, q7, q9 = (
+                row[0],
+                row[1],
+                row[2],
+                row[3],
+                row[4],
+                row[5],
+                row[7],
+                row[9],
+            )
+            m_head += 1
+            if m_head == cap_m:
+                m_head = 0
+            m_len -= 1
+        else:
+            q0, q1, q2, q3, q4, q5, q7, q9 = m0, m1, m2, m3, m4, m5, m7, m9
         # ---- estimator
         if est_kind == 0:
-            est[0] = m[0]
-            est[1] = m[1]
-            est[2] = m[2]
+            e0, e1, e2 = q0, q1, q2
         else:
             if calibrated:
-                a1x = (m[0] - P[_CALB]) / P[_CALS]
-                a1y = (m[1] - P[_CALB + 1]) / P[_CALS + 1]
-                a1z = (m[2] - P[_CALB + 2]) / P[_CALS + 2]
-                a2x = (m[3] - P[_CALB + 3]) / P[_CALS + 3]
-                a2y = (m[4] - P[_CALB + 4]) / P[_CALS + 4]
-                a2z = (m[5] - P[_CALB + 5]) / P[_CALS + 5]
-                rate_m = (m[7] - P[_CALB + 7]) / P[_CALS + 7]
+                a1x = (q0 - cb0) / cs0
+                a1y = (q1 - cb1) / cs1
+                a1z = (q2 - cb2) / cs2
+                a2x = (q3 - cb3) / cs3
+                a2y = (q4 - cb4) / cs4
+                a2z = (q5 - cb5) / cs5
+                rate_m = (q7 - cb7) / cs7
             else:
-                a1x, a1y, a1z, a2x, a2y, a2z, rate_m = m[0], m[1], m[2], m[3], m[4], m[5], m[7]
+                a1x, a1y, a1z, a2x, a2y, a2z, rate_m = q0, q1, q2, q3, q4, q5, q7
             kk = 1.0 / (1.0 - mu)
             gx = (a1x - mu * a2x) * kk
             gy = (a1y - mu * a2y) * kk
@@ -285,71 +339,65 @@ def _loop_core(
                     kf_wrap,
                 )  # fmt: skip
                 b_est = bias
-            est[0] = theta
-            est[1] = rate_m - b_est
-            est[2] = m[9]
-            est[3] = theta_acc
-            est[4] = b_est
+            e0, e1, e2, e3, e4 = theta, rate_m - b_est, q9, theta_acc, b_est
         if hold:
             continue
         j = jj
         if rec:
-            for i in range(q_est):
-                est_s[n_s, i] = est[i]
+            est_s[n_s, 0], est_s[n_s, 1], est_s[n_s, 2] = e0, e1, e2
+            if q_est == 5:
+                est_s[n_s, 3], est_s[n_s, 4] = e3, e4
         n_s += 1
         # ---- controller on ticks
-        if j % ratio == 0:
+        if phase_c == 0:
             armed = t >= arm_time
             if armed and not was_armed:
-                pid_st[:] = 0.0
+                sta, stb = zero4, zero4
             was_armed = armed
             if armed:
                 if ctrl_kind == 0:
-                    if not (
-                        math.isfinite(est[0]) and math.isfinite(est[1]) and math.isfinite(est[2])
-                    ):
+                    if not (math.isfinite(e0) and math.isfinite(e1) and math.isfinite(e2)):
                         status = STATUS_LQR_NONFINITE
                         break
-                    e0 = est[0] - P[_LQR_XREF]
-                    e1 = est[1] - P[_LQR_XREF + 1]
-                    e2 = est[2] - P[_LQR_XREF + 2]
-                    v = P[_LQR_NK] * e0 + P[_LQR_NK + 1] * e1 + P[_LQR_NK + 2] * e2 - 0.0
-                    cmd = min(max(v, P[_LQR_LO]), P[_LQR_HI])
+                    v = nk0 * (e0 - xr0) + nk1 * (e1 - xr1) + nk2 * (e2 - xr2) - 0.0
+                    cmd = min(max(v, lqr_lo), lqr_hi)
                 elif ctrl_kind == 1:
-                    if not (math.isfinite(est[2]) and math.isfinite(est[0])):
+                    if not (math.isfinite(e2) and math.isfinite(e0)):
                         status = STATUS_PID_NONFINITE
                         break
-                    ref = _pid_step(P, _PIDA, pid_st, 0, 0.0, est[2])
-                    cmd = _pid_step(P, _PIDB, pid_st, 4, ref, est[0])
+                    ref, sta = _pid_step(pca, sta, 0.0, e2)
+                    cmd, stb = _pid_step(pcb, stb, ref, e0)
                 else:
-                    if not math.isfinite(est[0]):
+                    if not math.isfinite(e0):
                         status = STATUS_PID_NONFINITE
                         break
-                    cmd = _pid_step(P, _PIDA, pid_st, 0, 0.0, est[0])
+                    cmd, sta = _pid_step(pca, sta, 0.0, e0)
             else:
                 cmd = 0.0
-            ring_c[(c_head + c_len) % cap_c] = cmd
-            c_len += 1
-            u_c = ring_c[c_head]
-            c_head = (c_head + 1) % cap_c
-            c_len -= 1
-            if P[_ACT_ON] != 0.0:
-                lim = P[_ACT_LIM]
-                vv = min(max(u_c, -lim), lim)
-                stp = P[_ACT_STEP]
-                u_held = vv if stp == 0.0 else np.rint(vv / stp) * stp
+            if adelay != 0:  # actuation FIFO
+                tail = c_head + c_len
+                if tail >= cap_c:
+                    tail -= cap_c
+                ring_c[tail] = cmd
+                u_c = ring_c[c_head]
+                c_head += 1
+                if c_head == cap_c:
+                    c_head = 0
+            else:
+                u_c = cmd
+            if act_on:
+                vv = min(max(u_c, -act_lim), act_lim)
+                u_held = vv if act_step == 0.0 else np.rint(vv / act_step) * act_step
             else:
                 u_held = u_c
             if rec:
                 t_tk[n_tk] = t
-                x_tk[n_tk, 0] = x0
-                x_tk[n_tk, 1] = x1
-                x_tk[n_tk, 2] = x2
-                u_tk[n_tk] = u_held
-                cmd_tk[n_tk] = cmd
+                x_tk[n_tk, 0], x_tk[n_tk, 1], x_tk[n_tk, 2] = x0, x1, x2
+                u_tk[n_tk], cmd_tk[n_tk] = u_held, cmd
                 arm_tk[n_tk] = 1.0 if armed else 0.0
-                for i in range(q_est):
-                    est_tk[n_tk, i] = est[i]
+                est_tk[n_tk, 0], est_tk[n_tk, 1], est_tk[n_tk, 2] = e0, e1, e2
+                if q_est == 5:
+                    est_tk[n_tk, 3], est_tk[n_tk, 4] = e3, e4
             # metrics of the tick (energy: the previous tick's input over the interval)
             max_th, sum_th2, settle, pending = _theta_metrics(x0, t, band, max_th, sum_th2,
                                                               settle, pending)  # fmt: skip
@@ -358,6 +406,9 @@ def _loop_core(
                 max_u = max(max_u, abs(prev_u))
             prev_t, prev_u = t, u_held
             n_tk += 1
+        phase_c += 1
+        if phase_c == ratio:
+            phase_c = 0
         if j == n_samples:
             break
         # ---- plant over one sensor period, events on step boundaries
@@ -368,7 +419,7 @@ def _loop_core(
                 x1 = x1 + events[ev_i, 1]
                 x2 = x2 + events[ev_i, 2]
                 ev_i += 1
-            n0, n1, n2 = _rk4_3(x0, x1, x2, u_held, pp, h)
+            n0, n1, n2 = _rk4_3(x0, x1, x2, u_held, pc, h)
             hh = 0.5 * h
             i2 += hh * (x2 + n2)
             x0, x1, x2 = n0, n1, n2
@@ -377,14 +428,12 @@ def _loop_core(
             t_stop = (j + 1) * hs
             if rec:
                 t_tk[n_tk] = t_stop
-                x_tk[n_tk, 0] = x0
-                x_tk[n_tk, 1] = x1
-                x_tk[n_tk, 2] = x2
-                u_tk[n_tk] = u_held
-                cmd_tk[n_tk] = cmd
+                x_tk[n_tk, 0], x_tk[n_tk, 1], x_tk[n_tk, 2] = x0, x1, x2
+                u_tk[n_tk], cmd_tk[n_tk] = u_held, cmd
                 arm_tk[n_tk] = arm_tk[n_tk - 1] if n_tk > 0 else 0.0
-                for i in range(q_est):
-                    est_tk[n_tk, i] = est[i]
+                est_tk[n_tk, 0], est_tk[n_tk, 1], est_tk[n_tk, 2] = e0, e1, e2
+                if q_est == 5:
+                    est_tk[n_tk, 3], est_tk[n_tk, 4] = e3, e4
             max_th, sum_th2, settle, pending = _theta_metrics(x0, t_stop, band, max_th, sum_th2,
                                                               settle, pending)  # fmt: skip
             energy += prev_u * prev_u * (t_stop - prev_t)

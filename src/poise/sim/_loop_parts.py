@@ -16,7 +16,24 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from poise.plants._rw_kernels import _CB, _CW, _FB, _FW, _IW, _J, _M, _WC, _motor_impl
+from poise.plants._rw_kernels import (
+    _CB,
+    _CW,
+    _FB,
+    _FW,
+    _IMAX,
+    _IW,
+    _J,
+    _KE,
+    _KT,
+    _L,
+    _M,
+    _MODE,
+    _R,
+    _VMAX,
+    _WC,
+    _WMAX,
+)
 
 Array = NDArray[np.float64]
 
@@ -86,26 +103,58 @@ def _tanh(a: float) -> float:
     return math.tanh(a)
 
 
+# The per-step functions below take scalars and tuples of floats, never an array: an array
+# argument costs numba an atomic reference-count increment and decrement per call (seen in the
+# LLVM IR: 9 pairs per RK4 step before) and keeps the call out of line.
+
+
 @numba.njit(cache=True)
-def _rhs3(th: float, om: float, wr: float, u: float, pp: Array) -> tuple[float, float, float]:
-    """``_rw_kernels._rhs_impl`` for the 3-state plant, as scalars (same operations)."""
-    tau, _ = _motor_impl(u, wr, 0.0, pp)
-    f_b = pp[_CB] * om + pp[_FB] * _tanh(om / pp[_WC])
-    f_w = pp[_CW] * wr + pp[_FW] * _tanh(wr / pp[_WC])
-    thdd = (pp[_M] * math.sin(th) - tau + f_w - f_b) / pp[_J]
-    return om, thdd, (tau - f_w) / pp[_IW] - thdd
+def plant_consts(pp: Array) -> tuple:
+    """The plant vector ``pp`` (16,) (:mod:`poise.plants._rw_kernels` layout) as a tuple of
+    16 floats: ``(J, I_w, m g l, c_b, c_w, f_b, f_w, ω_c, k_t, k_e, R, L, i_max, v_max, ω_max,
+    mode)``, SI units."""
+    return (pp[_J], pp[_IW], pp[_M], pp[_CB], pp[_CW], pp[_FB], pp[_FW], pp[_WC], pp[_KT],
+            pp[_KE], pp[_R], pp[_L], pp[_IMAX], pp[_VMAX], pp[_WMAX], pp[_MODE])  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _motor3(u: float, wr: float, c: tuple) -> float:
+    """``_rw_kernels._motor_impl`` with no current state (3-state plant): torque, N·m."""
+    kt, ke, r, ind, imax, vmax, wmax = c[8], c[9], c[10], c[11], c[12], c[13], c[14]
+    if c[15] == 0.0:
+        i = min(max(u, (-vmax - ke * wr) / r), (vmax - ke * wr) / r)
+        i = min(max(i, -imax), imax)
+    else:
+        v = min(max(u, -vmax), vmax)
+        # with inductance the current is a state; the 3-state plant holds it at 0
+        i = min(max((v - ke * wr) / r if ind == 0.0 else 0.0, -imax), imax)
+    tau = kt * i
+    if (wr >= wmax and tau > 0.0) or (wr <= -wmax and tau < 0.0):
+        tau = 0.0
+    return tau
+
+
+@numba.njit(cache=True)
+def _rhs3(th: float, om: float, wr: float, u: float, c: tuple) -> tuple[float, float, float]:
+    """``_rw_kernels._rhs_impl`` for the 3-state plant, as scalars (same operations);
+    ``c`` from :func:`plant_consts`."""
+    tau = _motor3(u, wr, c)
+    f_b = c[3] * om + c[5] * _tanh(om / c[7])
+    f_w = c[4] * wr + c[6] * _tanh(wr / c[7])
+    thdd = (c[2] * math.sin(th) - tau + f_w - f_b) / c[0]
+    return om, thdd, (tau - f_w) / c[1] - thdd
 
 
 @numba.njit(cache=True)
 def _rk4_3(
-    x0: float, x1: float, x2: float, u: float, pp: Array, h: float
+    x0: float, x1: float, x2: float, u: float, c: tuple, h: float
 ) -> tuple[float, float, float]:
     """One classical RK4 step of ``_rw_kernels._rk4_impl`` (``substeps = 1``), as scalars."""
     hh = 0.5 * h
-    a0, a1, a2 = _rhs3(x0, x1, x2, u, pp)
-    b0, b1, b2 = _rhs3(x0 + hh * a0, x1 + hh * a1, x2 + hh * a2, u, pp)
-    c0, c1, c2 = _rhs3(x0 + hh * b0, x1 + hh * b1, x2 + hh * b2, u, pp)
-    d0, d1, d2 = _rhs3(x0 + h * c0, x1 + h * c1, x2 + h * c2, u, pp)
+    a0, a1, a2 = _rhs3(x0, x1, x2, u, c)
+    b0, b1, b2 = _rhs3(x0 + hh * a0, x1 + hh * a1, x2 + hh * a2, u, c)
+    c0, c1, c2 = _rhs3(x0 + hh * b0, x1 + hh * b1, x2 + hh * b2, u, c)
+    d0, d1, d2 = _rhs3(x0 + h * c0, x1 + h * c1, x2 + h * c2, u, c)
     g = h / 6.0
     return (
         x0 + g * (a0 + 2.0 * b0 + 2.0 * c0 + d0),
@@ -115,64 +164,76 @@ def _rk4_3(
 
 
 @numba.njit(cache=True)
+def triad_consts(P: Array, base: int) -> tuple:
+    """One triad block of ``P`` (layout above) as a tuple of :data:`_TB` floats."""
+    return (P[base], P[base + 1], P[base + 2], P[base + 3], P[base + 4], P[base + 5],
+            P[base + 6], P[base + 7], P[base + 8], P[base + 9], P[base + 10], P[base + 11],
+            P[base + 12], P[base + 13], P[base + 14], P[base + 15], P[base + 16],
+            P[base + 17], P[base + 18], P[base + 19], P[base + 20])  # fmt: skip
+
+
+@numba.njit(cache=True)
 def _triad(
-    P: Array, base: int, t0: float, t1: float, t2: float, w2: float, noise: Array, k: int,
-    out: Array, o: int,
-) -> int:  # fmt: skip
-    """``apply_triad_errors`` on one sample (truth ``t``, ``|ω̇|² = w2``); returns the new
-    position in ``noise``."""
-    m = base + _T_M
-    y0 = t0 * P[m] + t1 * P[m + 1] + t2 * P[m + 2] + P[base + _T_B]
-    y1 = t0 * P[m + 3] + t1 * P[m + 4] + t2 * P[m + 5] + P[base + _T_B + 1]
-    y2 = t0 * P[m + 6] + t1 * P[m + 7] + t2 * P[m + 8] + P[base + _T_B + 2]
-    y0 += noise[k] * P[base + _T_SIG]
-    y1 += noise[k + 1] * P[base + _T_SIG + 1]
-    y2 += noise[k + 2] * P[base + _T_SIG + 2]
-    k += 3
-    if P[base + _T_SHARP] != 0.0:
-        sd = math.sqrt(P[base + _T_INTER] + P[base + _T_SLOPE] * w2)
-        y0 += noise[k] * sd
-        y1 += noise[k + 1] * sd
-        y2 += noise[k + 2] * sd
-        k += 3
-    q = P[base + _T_Q]
+    c: tuple, t0: float, t1: float, t2: float, w2: float, n0: float, n1: float, n2: float,
+    m0: float, m1: float, m2: float,
+) -> tuple[float, float, float]:  # fmt: skip
+    """``apply_triad_errors`` on one sample: truth ``t``, ``|ω̇|² = w2``, white normals ``n``
+    and motion normals ``m`` (used when the triad draws them); ``c`` from
+    :func:`triad_consts`."""
+    y0 = t0 * c[_T_M] + t1 * c[_T_M + 1] + t2 * c[_T_M + 2] + c[_T_B]
+    y1 = t0 * c[_T_M + 3] + t1 * c[_T_M + 4] + t2 * c[_T_M + 5] + c[_T_B + 1]
+    y2 = t0 * c[_T_M + 6] + t1 * c[_T_M + 7] + t2 * c[_T_M + 8] + c[_T_B + 2]
+    y0 += n0 * c[_T_SIG]
+    y1 += n1 * c[_T_SIG + 1]
+    y2 += n2 * c[_T_SIG + 2]
+    if c[_T_SHARP] != 0.0:
+        sd = math.sqrt(c[_T_INTER] + c[_T_SLOPE] * w2)
+        y0 += m0 * sd
+        y1 += m1 * sd
+        y2 += m2 * sd
+    q = c[_T_Q]
     if q > 0.0:
         y0 = np.rint(y0 / q) * q
         y1 = np.rint(y1 / q) * q
         y2 = np.rint(y2 / q) * q
-    rng = P[base + _T_RANGE]
+    rng = c[_T_RANGE]
     if math.isfinite(rng):
         y0 = min(max(y0, -rng), rng)
         y1 = min(max(y1, -rng), rng)
         y2 = min(max(y2, -rng), rng)
-    out[o] = y0
-    out[o + 1] = y1
-    out[o + 2] = y2
-    return k
+    return y0, y1, y2
 
 
 @numba.njit(cache=True)
-def _pid_step(P: Array, b: int, st: Array, s: int, r: float, y: float) -> float:
-    """:meth:`poise.control.pid.PID.step` (enabled, no feedforward); ``st[s:s+4]`` holds
-    ``[integral, derivative, previous e_d, has previous]``."""
-    e_d = P[b + _P_C] * r - y
-    prev = st[s + 2] if st[s + 3] != 0.0 else e_d
-    tf = P[b + _P_TF]
-    st[s + 1] = (tf * st[s + 1] + P[b + _P_KD] * (e_d - prev)) / (tf + P[b + _P_DT])
-    st[s + 2] = e_d
-    st[s + 3] = 1.0
-    prop = P[b + _P_KP] * (P[b + _P_B] * r - y)
-    v = prop + st[s] + st[s + 1] + 0.0
-    lo, hi = P[b + _P_LO], P[b + _P_HI]
+def pid_consts(P: Array, b: int) -> tuple:
+    """One PID block of ``P`` as a tuple of :data:`_PB` floats."""
+    return (P[b], P[b + 1], P[b + 2], P[b + 3], P[b + 4], P[b + 5], P[b + 6], P[b + 7],
+            P[b + 8], P[b + 9], P[b + 10], P[b + 11])  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _pid_step(
+    c: tuple, st: tuple[float, float, float, float], r: float, y: float
+) -> tuple[float, tuple[float, float, float, float]]:
+    """:meth:`poise.control.pid.PID.step` (enabled, no feedforward): ``(u, new state)``; the
+    state is ``(integral, derivative, previous e_d, has previous)``, ``c`` from
+    :func:`pid_consts`."""
+    integ, deriv, prev_ed, has_prev = st
+    e_d = c[_P_C] * r - y
+    prev = prev_ed if has_prev != 0.0 else e_d
+    tf = c[_P_TF]
+    deriv = (tf * deriv + c[_P_KD] * (e_d - prev)) / (tf + c[_P_DT])
+    prop = c[_P_KP] * (c[_P_B] * r - y)
+    v = prop + integ + deriv + 0.0
+    lo, hi = c[_P_LO], c[_P_HI]
     u = min(max(v, lo), hi)
-    inc = P[b + _P_KIDT] * (r - y)
-    aw = P[b + _P_AW]
+    inc = c[_P_KIDT] * (r - y)
+    aw = c[_P_AW]
     if aw == 2.0:
-        inc += P[b + _P_AWG] * (u - v)
+        inc += c[_P_AWG] * (u - v)
     elif aw == 1.0 and ((v > hi and inc > 0) or (v < lo and inc < 0)):
         inc = 0.0
-    st[s] += inc
-    return u
+    return u, (integ + inc, deriv, e_d, 1.0)
 
 
 @numba.njit(cache=True)
