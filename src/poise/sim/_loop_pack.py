@@ -20,6 +20,7 @@ from poise.control.pid import PID, AntiWindup
 from poise.plants.base import ParameterError
 from poise.plants.reaction_wheel import ReactionWheelParams, ReactionWheelPendulum
 from poise.sim import _loop_parts as K
+from poise.sim._loop_noise import standard_normals
 from poise.sim.twin import DigitalTwin, Scenario
 from poise.sim.twin_control import (
     CONTROLLERS,
@@ -327,11 +328,15 @@ def draw_sensor_noise(seed: int, cpr: int, n_normals: int) -> tuple[float, Array
     phase : float
         Encoder phase in rad (0 when ``cpr = 0``).
     normals : ndarray, shape (n_normals,)
-        The normals, in the order :class:`~poise.sim.twin_sensors.TwinSensors` consumes them.
+        The normals, in the order :class:`~poise.sim.twin_sensors.TwinSensors` consumes them:
+        the values of ``rng.standard_normal(n_normals)`` (and of the object loop's
+        ``normal(size=(1, 3))`` calls), drawn by :func:`poise.sim._loop_noise.standard_normals`.
     """
     rng = np.random.default_rng([int(seed), NOISE_SEED_TAG])
     phase = float(rng.uniform(0.0, 2 * math.pi / cpr)) if cpr else 0.0
-    return phase, rng.normal(size=n_normals)
+    normals = np.empty(n_normals)
+    standard_normals(rng, normals)  # rng.standard_normal's values, twice as fast
+    return phase, normals
 
 
 def _fill_noise(job: tuple[_Packed, int, Array]) -> float:
@@ -341,7 +346,7 @@ def _fill_noise(job: tuple[_Packed, int, Array]) -> float:
     phase = float(rng.uniform(0.0, 2 * math.pi / pk.cpr)) if pk.cpr else 0.0
     n = pk.per_sample * pk.n_total
     if n:
-        rng.standard_normal(out=row[:n])
+        standard_normals(rng, row[:n])
     return phase
 
 
