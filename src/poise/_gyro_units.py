@@ -54,6 +54,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from poise._gyro_units_kernels import (
+    _end_norms_impl,
     _end_tilts_impl,
     _tilt_residuals_impl,
     _window_sums_impl,
@@ -178,8 +179,13 @@ def _tilt_windows(gyr: Array, acc: Array, d: Array) -> tuple[Array, Array, Array
     empty = np.empty(0), np.empty((0, 3)), np.empty((0, 3))
     if not i.size:
         return empty
-    tilt = np.empty(len(i))
-    _end_tilts_impl(np.ascontiguousarray(acc), i, j, STATIC_TOLERANCE, tilt)
+    a = np.ascontiguousarray(acc)
+    m = len(i)
+    stride = max(1, (2 * m) // 512)  # the median of at most ~512 of the ends' |a|
+    norms, finite, tilt = np.empty(2 * m), np.empty(2 * m // stride + 1), np.empty(m)
+    nf = _end_norms_impl(a, i, j, stride, norms, finite)
+    g = float(np.median(finite[:nf])) if nf else math.nan
+    _end_tilts_impl(a, i, j, g, STATIC_TOLERANCE, norms, tilt)
     with np.errstate(invalid="ignore"):
         keep = _spread(np.flatnonzero(tilt >= MIN_TILT))
     if not keep.size:

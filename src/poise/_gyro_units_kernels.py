@@ -5,8 +5,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
+
+from poise._jit import njit
 
 __all__ = ["max_abs_finite"]
 
@@ -18,13 +19,12 @@ Array = NDArray[np.float64]
 IMPOSSIBLE_RATE = 1e4
 
 
-@njit(cache=True)
 def max_abs_finite(x: Array) -> float:
     """Largest possible |x| over all elements (-1.0 if none), one pass without temporaries.
 
     Parameters
     ----------
-    x : ndarray, any shape, C-contiguous float64
+    x : array_like, any shape
         Values; NaN, ±Inf and impossible rates beyond :data:`IMPOSSIBLE_RATE` (samples the
         filters reject as invalid) are skipped.
 
@@ -33,15 +33,21 @@ def max_abs_finite(x: Array) -> float:
     float
         The largest absolute value up to :data:`IMPOSSIBLE_RATE`, or -1.0 when there is none.
     """
+    return _max_abs_finite_impl(np.ascontiguousarray(x, dtype=np.float64).reshape(-1))
+
+
+@njit(cache=True)
+def _max_abs_finite_impl(x: Array) -> float:
+    """:func:`max_abs_finite` of a C-contiguous float64 array of one dimension."""
     m = -1.0
-    for v in x.ravel():  # a select the compiler can vectorise; NaN compares False
-        a = abs(v)
+    for i in range(x.shape[0]):  # a select the compiler can vectorise; NaN compares False
+        a = abs(x[i])
         m = a if a > m else m
     if m <= IMPOSSIBLE_RATE:
         return m
     m = -1.0  # an Inf or an impossible value was met: the slow pass that skips them
-    for v in x.ravel():
-        a = abs(v)
+    for i in range(x.shape[0]):
+        a = abs(x[i])
         if a > m and a <= IMPOSSIBLE_RATE:
             m = a
     return m
@@ -155,20 +161,18 @@ def _window_sums_impl(
 
 
 @njit(cache=True)
-def _end_tilts_impl(
-    acc: Array, starts: NDArray[np.int64], stops: NDArray[np.int64], tol: float, tilt: Array
-) -> None:
-    """Tilt change (rad) between the ends of each window whose ends are quasi-static, else NaN.
-
-    An end is quasi-static when its |a| is within ``tol`` (relative) of the median |a| over
-    all ends.
-    """
-    m = starts.shape[0]
-    norms = np.empty(2 * m)
-    stride = max(1, (2 * m) // 512)  # the median of at most ~512 of them
-    finite = np.empty(2 * m // stride + 1)
+def _end_norms_impl(
+    acc: Array,
+    starts: NDArray[np.int64],
+    stops: NDArray[np.int64],
+    stride: int,
+    norms: Array,
+    finite: Array,
+) -> int:
+    """|a| at both ends of each window into ``norms`` (2W,), and every ``stride``-th finite one
+    into ``finite``; returns how many were written there (the caller takes their median)."""
     nf = 0
-    for w in range(m):
+    for w in range(starts.shape[0]):
         for e in range(2):
             k = starts[w] if e == 0 else stops[w]
             x = acc[k, 0]
@@ -179,8 +183,25 @@ def _end_tilts_impl(
             if (2 * w + e) % stride == 0 and math.isfinite(r):
                 finite[nf] = r
                 nf += 1
-    g = np.median(finite[:nf]) if nf else np.nan
-    for w in range(m):
+    return nf
+
+
+@njit(cache=True)
+def _end_tilts_impl(
+    acc: Array,
+    starts: NDArray[np.int64],
+    stops: NDArray[np.int64],
+    g: float,
+    tol: float,
+    norms: Array,
+    tilt: Array,
+) -> None:
+    """Tilt change (rad) between the ends of each window whose ends are quasi-static, else NaN.
+
+    An end is quasi-static when its |a| (``norms`` of :func:`_end_norms_impl`) is within
+    ``tol`` (relative) of ``g``, the median |a| over the ends.
+    """
+    for w in range(starts.shape[0]):
         r0 = norms[2 * w]
         r1 = norms[2 * w + 1]
         if not (g > 0.0 and abs(r0 / g - 1.0) < tol and abs(r1 / g - 1.0) < tol):

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from poise.io import _csv_fast
-from poise.io._csv_kernels import BAD_FIELD, OK, SKIPPED_LINE, parse_rows
+from poise.io._csv_kernels import BAD_FIELD, OK, SKIPPED_LINE, STRTOD_BYTES, parse_rows
 from poise.io.read import read_imu
 
 
@@ -20,7 +20,8 @@ def _parse(text: str, ncol: int, delim: str = ",") -> tuple[np.ndarray, int, int
     dec = ord(",") if delim != "," else ord(".")
     rows, status, _ = parse_rows(
         buf, len(buf), ord(delim), dec, ncol, 0, np.zeros(ncol, np.int64), np.arange(ncol),
-        0, out, *pad,
+        0, np.zeros(max(ncol, 1), np.int64), np.zeros(max(ncol, 1), np.int64),
+        np.empty(STRTOD_BYTES, np.uint8), out, *pad,
     )  # fmt: skip
     return out, rows, status
 

@@ -27,9 +27,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
+from poise._jit import njit
 from poise.rotation.kernels import qexp_rotvec, qlog_rotvec, qmul, qrot_inv
 
 Array = NDArray[np.float64]

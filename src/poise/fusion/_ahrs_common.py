@@ -57,9 +57,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
+from poise._jit import njit
 from poise.conventions import GRAVITY
 from poise.fusion.base import (
     MAX_GYR_RATE,

@@ -16,10 +16,10 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from poise._gyro_units import GYRO_PEAK_LIMIT, angle_rate_unit_evidence, max_abs_finite
+from poise._jit import njit
 from poise.errors import InputShapeError, NonFiniteInputError, PoiseError, UnitsWarning
 
 __all__ = [

@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from poise._jit import njit
 
 #: Length in s of one block of sums (the windows are whole blocks; fits run once a block).
 BLOCK = 0.5

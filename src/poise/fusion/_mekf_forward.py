@@ -14,9 +14,7 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-from numba import njit
-
+from poise._jit import njit
 from poise.fusion import _mag_calib_kernels as MC
 from poise.fusion._ahrs_common import bounded3, held_quat, tilt_quat, unit_quat_ok
 from poise.fusion._mekf_bias import acc_repeated, bound_bias_step
@@ -52,22 +50,25 @@ _FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 @njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
 def forward_impl(  # noqa: ANN001, ANN201, PLR0912, PLR0913, PLR0915
     gyr, acc, mag, use_mag, dts, dt_nom, max_gap, hold_max, prm, q, b, p, aux, mc, out_q, out_b,
-    out_flags, out_pdiag, out_moff, out_poff, st_h, st_q_prior, st_p_prior, st_p_post, prot,
+    out_flags, out_pdiag, out_moff, out_poff, st_h, st_q_prior, st_p_prior, st_p_post, prot, pf,
+    mwin,
 ):  # fmt: skip
     """The forward pass of :func:`~poise.fusion._mekf_kernels.mekf_batch_impl` (arguments
     there), with the protections compiled in (``prot``: the packed parameters) or left out
-    (``prot=None``)."""
+    (``prot=None``). ``pf`` is ``p`` seen as 36 numbers (a view of the same memory) and
+    ``mwin`` scratch of ``MC.NW`` numbers, both from the caller, so that the loop allocates
+    nothing and calls no run-time helper (what :mod:`poise._native` needs to load it without
+    numba)."""
     n = gyr.shape[0]
     want_pdiag = out_pdiag.shape[0] == n
     want_moff = out_moff.shape[0] == n
     want_poff = out_poff.shape[0] == n
     store = st_q_prior.shape[0] == n
     vary = dts.shape[0] > 1
-    mwin = np.empty(MC.NW)
     dx = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    # P as a flat view: constant offsets from one base, which the compiler sees do not alias
-    # (2-D indexing scales by a run-time row length, so every store into P may hit any entry)
-    pf = p.reshape(36)
+    # pf, P as a flat view: constant offsets from one base, which the compiler sees do not
+    # alias (2-D indexing scales by a run-time row length, so every store into P may hit any
+    # entry)
     qt = (q[0], q[1], q[2], q[3])
     bt = (b[0], b[1], b[2])
     s1 = (aux[A_S1], aux[A_S1 + 1], aux[A_S1 + 2])  # the Earth-frame low-pass states

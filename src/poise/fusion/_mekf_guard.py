@@ -8,8 +8,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from poise._jit import njit
 from poise.fusion import _mag_calib_kernels as MC
 from poise.fusion._mekf_layout import (
     A_GYR_AGE,

@@ -15,8 +15,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from poise._jit import njit
 from poise.fusion._mekf_layout import (
     A_HEAD_INIT,
     A_IC,

@@ -16,8 +16,10 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+import numpy as np
 
+from poise._jit import njit
+from poise.fusion import _mag_calib_kernels as MC
 from poise.fusion._mekf_forward import forward_impl  # noqa: F401 - also used by mekf.py
 from poise.fusion._mekf_guard import (  # noqa: F401 - initial_covariance_impl: used by mekf.py
     ATT_VAR_MAX,
@@ -99,11 +101,11 @@ def mekf_batch_impl(  # noqa: ANN001, ANN201, PLR0913
         forward_impl(
             gyr, acc, mag, use_mag, dts, dt_nom, max_gap, hold_max, prm, q, b, p, aux, mc,
             out_q, out_b, out_flags, out_pdiag, out_moff, out_poff, st_h, st_q_prior,
-            st_p_prior, st_p_post, prm,
+            st_p_prior, st_p_post, prm, p.reshape(36), np.empty(MC.NW),
         )  # fmt: skip
     else:
         forward_impl(
             gyr, acc, mag, use_mag, dts, dt_nom, max_gap, hold_max, prm, q, b, p, aux, mc,
             out_q, out_b, out_flags, out_pdiag, out_moff, out_poff, st_h, st_q_prior,
-            st_p_prior, st_p_post, None,
+            st_p_prior, st_p_post, None, p.reshape(36), np.empty(MC.NW),
         )  # fmt: skip

@@ -30,8 +30,7 @@ taken back gradually instead of in one jump.
 
 from __future__ import annotations
 
-from numba import njit
-
+from poise._jit import njit
 from poise.fusion import _mag_calib_kernels as MC
 from poise.fusion._mekf_layout import (
     A_MAG_INIT,

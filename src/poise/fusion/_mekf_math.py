@@ -8,8 +8,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from poise._jit import njit
 from poise.fusion._mekf_layout import A_IM, A_IT
 from poise.rotation.kernels import qexp_rotvec, qmul, qnormalize
 

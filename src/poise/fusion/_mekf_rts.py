@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from poise._jit import njit
 from poise.fusion._mekf_kernels import _rot
 from poise.rotation.kernels import qexp_rotvec, qlog_rotvec, qmul, qnormalize
 

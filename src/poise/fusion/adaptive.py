@@ -53,9 +53,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from poise._jit import njit
 from poise.fusion._filter1d import (
     Angle1DResult,
     check_units,

@@ -50,10 +50,10 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from poise._gyro_units import GYRO_PEAK_LIMIT
+from poise._jit import njit
 from poise.fusion._filter1d import (
     FLAG_INVALID_ACC,
     FLAG_INVALID_GYR,

@@ -30,8 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from numba import njit
-
+from poise._jit import njit
 from poise.fusion._ahrs_common import (
     _INVALID_MAG,
     _RESET,

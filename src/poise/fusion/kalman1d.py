@@ -58,9 +58,9 @@ import math
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from poise._jit import njit
 from poise.errors import ParameterError
 from poise.fusion._filter1d import (
     Angle1DResult,

@@ -58,9 +58,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from poise._jit import njit
 from poise.errors import InputShapeError
 from poise.fusion._ahrs_common import (
     _INVALID_MAG,

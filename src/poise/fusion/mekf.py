@@ -309,7 +309,8 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
         K.forward_impl(
             gyr, acc, m, use_mag, dt, self.dt, self.max_gap, self.gyr_hold_max,
             self._prm, s.q, s.bias, s.P, s.aux, s.mag_cal,
-            out_q, out_b, bits, pd, moff, poff, *st, self._prot,
+            out_q, out_b, bits, pd, moff, poff, *st, self._prot, s.P.reshape(36),
+            np.empty(MC.NW),
         )  # fmt: skip
         return out_q, out_b, bits, pd, moff, poff, st
 

@@ -18,16 +18,31 @@ import os
 from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from poise._jit import kernel_ref
 from poise.io._csv_parse import HeaderInfo, Table
 
 __all__ = ["read_kernel", "read_arrow", "CHUNK_BYTES"]
 
 Array = NDArray[np.float64]
+_CSV_KERNELS = "poise.io._csv_kernels"
+#: the kernels of :mod:`poise.io._csv_kernels` by name, with its status codes (pinned equal
+#: by a test): called through their native object code (:mod:`poise._native`) while numba
+#: has not started, the module (which needs numba at import for its intrinsics) is imported
+#: only when numba is needed
+_KERNELS = SimpleNamespace(
+    parse_rows=kernel_ref(_CSV_KERNELS, "parse_rows"),
+    count_newlines=kernel_ref(_CSV_KERNELS, "count_newlines"),
+    last_newline=kernel_ref(_CSV_KERNELS, "last_newline"),
+    OK=0,
+    FULL=4,
+    STRTOD_BYTES=1024,
+)
 _ARROW_NULLS = ["", "nan", "NaN", "NAN", "+nan", "-nan", "NA", "null", "None"]
 
 
@@ -161,7 +176,7 @@ def read_kernel(
     -------
     Table or None
     """
-    from poise.io import _csv_kernels as K
+    K = _KERNELS
 
     fields = [i for g in groups for i in g]
     if len(groups) > 8 or len(set(fields)) != len(fields) or len(hdr.delimiter) != 1:
@@ -313,7 +328,13 @@ def _submit(
 
     def task(a: int, b: int) -> tuple[int, int, int]:
         r0 = row + (K.count_newlines(buf, 0, a) if a else 0)
-        rows, status, _pos = K.parse_rows(buf[a:b], b - a, *fmt, r0, *args)
+        ncol = max(fmt[2], 1)
+        scratch = (
+            np.zeros(ncol, np.int64),
+            np.zeros(ncol, np.int64),
+            np.empty(K.STRTOD_BYTES, np.uint8),
+        )
+        rows, status, _pos = K.parse_rows(buf[a:b], b - a, *fmt, r0, *scratch, *args)
         return r0, rows, status
 
     return [pool.submit(task, a, b) for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b > a]

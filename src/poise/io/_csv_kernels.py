@@ -34,6 +34,9 @@ __all__ = [
 
 #: Status codes of :func:`parse_rows`.
 OK, BAD_FIELD, BAD_COUNT, SKIPPED_LINE, FULL = 0, 1, 2, 3, 4
+#: size of the scratch for C's ``strtod``: the longest number (with its terminating 0) the
+#: kernel converts itself
+STRTOD_BYTES = 1024
 
 _P10 = np.array([10.0**k for k in range(23)])
 _NL, _CR, _SP, _TAB, _HASH = 10, 13, 32, 9, 35
@@ -224,10 +227,11 @@ def _number(buf: NDArray[np.uint8], s: int, end: int, delim: int) -> tuple[float
 
 @njit(cache=True)
 def _number_full(
-    buf: NDArray[np.uint8], i: int, end: int, delim: int, dec: int
+    buf: NDArray[np.uint8], i: int, end: int, delim: int, dec: int, tmp: NDArray[np.uint8]
 ) -> tuple[float, int]:
     """Any field: spaces, a sign, digits, a decimal point or comma, an exponent, an empty
-    cell, ``nan``/``inf``; returns (value, index after it) or (0, -1) if bad."""
+    cell, ``nan``/``inf``; returns (value, index after it) or (0, -1) if bad. ``tmp`` is
+    scratch for C's ``strtod`` (a number longer than it is left to the careful reader: -1)."""
     while i < end and (buf[i] == _SP or buf[i] == _TAB) and buf[i] != delim:
         i += 1
     if i >= end or buf[i] == delim or buf[i] == _NL or buf[i] == _CR:
@@ -303,7 +307,8 @@ def _number_full(
         v = float(mant)
         v = v * _P10[exp10] if exp10 >= 0 else v / _P10[-exp10]
     else:  # C's strtod on the number (a decimal comma made a point): correctly rounded
-        tmp = np.empty(ne - ns + 1, dtype=np.uint8)
+        if ne - ns + 1 > tmp.shape[0]:
+            return 0.0, -1
         for k in range(ne - ns):
             c = buf[ns + k]
             tmp[k] = _DOT if c == dec else c
@@ -323,6 +328,9 @@ def parse_rows(
     col_block: NDArray[np.int64],
     col_axis: NDArray[np.int64],
     row0: int,
+    dst: NDArray[np.int64],
+    step: NDArray[np.int64],
+    tmp: NDArray[np.uint8],
     b0: NDArray[np.float64],
     b1: NDArray[np.float64],
     b2: NDArray[np.float64],
@@ -353,6 +361,13 @@ def parse_rows(
         For each field, the block (0–7; -1: not read) and the column in it.
     row0 : int
         Row index of the first line in the blocks.
+    dst, step : ndarray of int64, shape (ncol,) or (1,) when ``ncol`` is 0
+        Scratch: the address where each read field goes (its column's first element) and the
+        step from one row to the next (every block has the rows of ``b0``: they are made
+        together). Given by the caller so that the kernel allocates nothing.
+    tmp : ndarray of uint8
+        Scratch for C's ``strtod`` (:data:`STRTOD_BYTES`; a longer number is a
+        :data:`BAD_FIELD`, which sends the file to the careful reader).
     b0 … b7 : ndarray, shape (N, k)
         The destination blocks (unused ones may be empty).
 
@@ -367,10 +382,40 @@ def parse_rows(
     pos : int
         Byte offset where it stopped.
     """
-    # where each read field goes: the address of its column's first element and the step
-    # from one row to the next (every block has the rows of b0: they are made together)
-    dst = np.zeros(max(ncol, 1), dtype=np.int64)
-    step = np.zeros(max(ncol, 1), dtype=np.int64)
+    out = _parse_rows_into(
+        buf, end, delim, dec, ncol, trailing, col_block, col_axis, row0, dst, step, tmp,
+        b0, b1, b2, b3, b4, b5, b6, b7,
+    )  # fmt: skip
+    dst[:] = 0  # the scratch keeps no addresses of this call
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _parse_rows_into(
+    buf: NDArray[np.uint8],
+    end: int,
+    delim: int,
+    dec: int,
+    ncol: int,
+    trailing: int,
+    col_block: NDArray[np.int64],
+    col_axis: NDArray[np.int64],
+    row0: int,
+    dst: NDArray[np.int64],
+    step: NDArray[np.int64],
+    tmp: NDArray[np.uint8],
+    b0: NDArray[np.float64],
+    b1: NDArray[np.float64],
+    b2: NDArray[np.float64],
+    b3: NDArray[np.float64],
+    b4: NDArray[np.float64],
+    b5: NDArray[np.float64],
+    b6: NDArray[np.float64],
+    b7: NDArray[np.float64],
+) -> tuple[int, int, int]:
+    """:func:`parse_rows` itself (its ``dst`` scratch left holding addresses)."""
+    dst[:] = 0
+    step[:] = 0
     cap = -1
     for g in range(ncol):
         blk = col_block[g]
@@ -418,7 +463,7 @@ def parse_rows(
             if f < ncol and col_block[f] >= 0:
                 v, k2 = _number(buf, k, end, delim)
                 if k2 == _FULL_PATH:
-                    v, k2 = _number_full(buf, k, end, delim, dec)
+                    v, k2 = _number_full(buf, k, end, delim, dec, tmp)
                     if k2 < 0:
                         return row - row0, BAD_FIELD, i
                 k = k2

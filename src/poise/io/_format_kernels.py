@@ -14,8 +14,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
+
+from poise._jit import njit
 
 __all__ = ["format_rows", "FIXED", "FLAG", "SCI"]
 

@@ -37,9 +37,9 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from poise._jit import njit
 from poise._validate import as_batch, restore
 from poise.errors import DegenerateInputError, InputShapeError, NonFiniteInputError
 

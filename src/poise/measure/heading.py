@@ -42,9 +42,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from poise._jit import njit
 from poise._validate import as_batch
 from poise.errors import DegenerateInputError, InputShapeError, NonFiniteInputError
 from poise.measure._common import (

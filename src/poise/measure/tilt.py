@@ -26,9 +26,9 @@ import math
 import warnings
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from poise._jit import njit
 from poise._validate import as_batch, restore
 from poise.errors import GimbalLockWarning
 from poise.measure._common import check_nonzero, up_sign

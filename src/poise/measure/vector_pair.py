@@ -24,9 +24,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from poise._jit import njit
 from poise._validate import as_batch, check_finite, restore
 from poise.errors import DegenerateInputError, InputShapeError
 from poise.measure._common import (

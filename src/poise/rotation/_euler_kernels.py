@@ -11,8 +11,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from poise._jit import njit
 from poise.rotation.kernels import qmatrix_into, qmul
 
 __all__ = ["GIMBAL_TOL", "euler_zyx_from_quat", "quat_from_euler_zyx"]
@@ -169,13 +169,11 @@ def _quat_from_three(h0, h1, h2, ax0, ax1, ax2):  # noqa: ANN001, ANN201
 # batch kernels (unchecked; C-contiguous input, flat indexing so the main loop vectorises)
 # --------------------------------------------------------------------------------------------
 @njit(cache=True, error_model="numpy")
-def _euler_from_quat_impl(q, m, eps, off, rev, tol, unit_atol):  # noqa: ANN001, ANN201
-    """Angles (N, 3), lock mask (N,), number locked, number with ``| |q| − 1 | > unit_atol``."""
-    n = q.shape[0]
-    qf = q.reshape(-1)
-    out = np.empty((n, 3))
-    of = out.reshape(-1)
-    lock = np.empty(n, dtype=np.bool_)
+def _euler_from_quat_impl(qf, m, eps, off, rev, tol, unit_atol, of, lock):  # noqa: ANN001, ANN201, PLR0913
+    """Angles into ``of`` (3N,: the (N, 3) result flat), the lock mask into ``lock`` (N,);
+    returns the number locked and the number with ``| |q| − 1 | > unit_atol`` (``qf``: the
+    (N, 4) quaternions flat). Allocates nothing (:mod:`poise._native` can run it)."""
+    n = lock.shape[0]
     lo = max(1.0 - unit_atol, 0.0) ** 2  # unit_atol = inf: no check
     hi = (1.0 + unit_atol) ** 2
     m00, m01, m02, m03 = m[0, 0], m[0, 1], m[0, 2], m[0, 3]
@@ -213,7 +211,7 @@ def _euler_from_quat_impl(q, m, eps, off, rev, tol, unit_atol):  # noqa: ANN001,
                 d = m30 * w + m31 * x + m32 * y + m33 * z
                 of[3 * i] = _first_at_lock(a, b, c, d, eps, rev, of[3 * i + 1] + off <= tol)
                 of[3 * i + 2] = 0.0
-    return out, lock, n_lock, n_bad
+    return n_lock, n_bad
 
 
 @njit(cache=True, error_model="numpy")

@@ -9,9 +9,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
+from poise._jit import njit
 from poise.rotation.kernels import qexp_rotvec, qmul
 
 Array = NDArray[np.float64]

@@ -9,9 +9,9 @@ functions at the end of this module are the only place poise crosses that bounda
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from poise._jit import njit
 from poise._validate import as_batch, check_unit_quaternions, restore
 from poise.errors import DegenerateInputError
 from poise.rotation.kernels import qexp_rotvec, qlog_rotvec

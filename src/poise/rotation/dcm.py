@@ -11,9 +11,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from poise._jit import njit
 from poise._validate import UNIT_NORM_ATOL, as_batch, check_unit_quaternions, restore
 from poise.errors import DegenerateInputError, InputShapeError
 

@@ -166,9 +166,12 @@ def _euler_from_batch(
 ) -> Array | tuple[Array, Array]:
     """Checked core of the quaternion → Euler conversions (``b`` is a finite (N, 4) batch)."""
     unit_atol = UNIT_NORM_ATOL if check_unit else np.inf
-    angles, lock, n_lock, n_bad = _euler_from_quat_impl(
-        b, np.array(p.m), p.eps, p.off, p.rev, tol, unit_atol
-    )
+    angles = np.empty((len(b), 3))
+    lock = np.empty(len(b), dtype=np.bool_)
+    n_lock, n_bad = _euler_from_quat_impl(
+        np.ascontiguousarray(b).reshape(-1), np.array(p.m), p.eps, p.off, p.rev, tol, unit_atol,
+        angles.reshape(-1), lock,
+    )  # fmt: skip
     if n_bad:
         check_unit_quaternions(b, "q")  # raises, naming the worst sample
     if return_flags:

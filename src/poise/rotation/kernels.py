@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from poise._jit import njit
 
 __all__ = [
     "qmul",
