@@ -243,6 +243,22 @@ def test_tanh_is_exactly_one_where_the_kernel_skips_it() -> None:
     assert all(_tanh(v) == math.tanh(v) for v in b)
 
 
+def test_mod_2pi_is_pythons_modulo() -> None:
+    from poise.sim._loop_parts import TWO_PI, _mod_2pi
+
+    rng = np.random.default_rng(3)
+    a = np.concatenate([
+        rng.uniform(-4 * math.pi, 4 * math.pi, 20_000), rng.normal(0.0, 1e-300, 100),
+        [0.0, -0.0, TWO_PI, -TWO_PI, np.nextafter(TWO_PI, 0), np.nextafter(-TWO_PI, 0),
+         5e-324, -5e-324, 1e300, -1e300, math.inf, -math.inf, math.nan],
+    ])  # fmt: skip
+    for v in a:
+        got, ref = _mod_2pi(v), float(v) % TWO_PI
+        assert (got == ref and math.copysign(1, got) == math.copysign(1, ref)) or (
+            math.isnan(got) and math.isnan(ref)
+        ), v
+
+
 def test_batch_patches_the_nominal_pack_per_draw() -> None:
     """The metrics kernel on patched packs equals each run recorded on its own."""
     twin = DigitalTwin()

@@ -91,6 +91,7 @@ from poise.sim._loop_parts import (
     STATUS_OK,
     STATUS_PID_NONFINITE,
     STATUS_ZERO_GRAVITY,
+    _mod_2pi,
     _pid_step,
     _rhs3,
     _rk4_3,
@@ -151,6 +152,7 @@ def _loop_core(
     cs0, cs1, cs2, cs3 = P[_CALS], P[_CALS + 1], P[_CALS + 2], P[_CALS + 3]
     cs4, cs5, cs7 = P[_CALS + 4], P[_CALS + 5], P[_CALS + 7]
     mu = P[_MU]
+    kk = 1.0 / (1.0 - mu)  # dual-accelerometer gravity: (a1 − μ a2) / (1 − μ)
     edt = P[_EDT]
     # estimator state
     kf_sw, kf_sb, kf_r = P[_KF_SW], P[_KF_SB], P[_KF_R]
@@ -295,7 +297,6 @@ def _loop_core(
                 rate_m = (q7 - cb7) / cs7
             else:
                 a1x, a1y, a1z, a2x, a2y, a2z, rate_m = q0, q1, q2, q3, q4, q5, q7
-            kk = 1.0 / (1.0 - mu)
             gx = (a1x - mu * a2x) * kk
             gy = (a1y - mu * a2y) * kk
             gz = (a1z - mu * a2z) * kk
@@ -303,7 +304,7 @@ def _loop_core(
                 status = STATUS_ZERO_GRAVITY
                 break
             th_pend = math.atan2(gx, -gz)
-            theta_acc = (th_pend - math.pi + math.pi) % (2.0 * math.pi) - math.pi
+            theta_acc = _mod_2pi(th_pend - math.pi + math.pi) - math.pi
             if est_kind == 2:
                 w = rate_m
                 if math.isfinite(w):

@@ -252,6 +252,21 @@ def _theta_metrics(
     return max_th, sum_th2, settle, pending
 
 
+TWO_PI = 2.0 * math.pi
+
+
+@numba.njit(cache=True)
+def _mod_2pi(a: float) -> float:
+    """Python's ``a % (2π)`` (rad), without the ``fmod`` call where it is exact: for
+    ``0 < a < 2π`` ``fmod`` returns ``a``, for ``−2π < a < 0`` Python adds 2π to it; anything
+    else (0, −0, NaN, |a| ≥ 2π) goes through ``%``. Pinned against ``%`` by a test."""
+    if 0.0 < a < TWO_PI:
+        return a
+    if -TWO_PI < a < 0.0:
+        return a + TWO_PI
+    return a % TWO_PI
+
+
 @numba.njit(cache=True, inline="always")
 def _wrap_pi(a: float) -> float:
     two_pi = 2.0 * math.pi
