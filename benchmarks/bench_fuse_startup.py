@@ -1,12 +1,21 @@
 """``poise fuse`` on a 30 s log, start-up included, against a VQF script doing the same job.
 
-Issue 9's target: ≤ 0.5 s wall for ``poise fuse`` on a 30 s log with a warm numba cache. Each
-run is a fresh process (what a user waits for): ``poise fuse LOG --filter mekf -o OUT``
-against ``python -c`` that imports vqf, reads the same CSV with numpy, runs VQF 9-D and writes
-the quaternions. Two floors are measured in the same way, to show what part of the time is
-poise's own: the interpreter with numpy, and numpy + numba + the first call of one cached
-trivial numba function (numba initialises its compiler registries then, whatever the
-function).
+Issue 9's target: ≤ 0.5 s wall for ``poise fuse`` on a 30 s log with a warm cache. Each run
+is a fresh process (what a user waits for): ``poise fuse LOG --filter mekf -o OUT`` against
+``python -c`` that imports vqf, reads the same CSV with numpy, runs VQF 9-D and writes the
+quaternions. Rows:
+
+* ``poise fuse``: the warm start, which calls the kernels' saved native object code without
+  importing numba (:mod:`poise._native`; the cache is a fresh temporary folder, filled by
+  the first, untimed run, whose time is printed as "first run");
+* ``poise fuse, numba path``: the same with ``POISE_NATIVE=0`` (numba's own cache, warm);
+* two floors measured in the same way: the interpreter with numpy, and numpy + numba + the
+  first call of one cached trivial numba function (numba initialises its compiler then,
+  whatever the function).
+
+This machine's environment sets ``PYTHONDONTWRITEBYTECODE=1``, under which an editable
+install recompiles every poise module from source in each process (a user's ``pip install``
+has bytecode); the benchmark removes it for every command it times, peers included.
 
 Run: ``python benchmarks/bench_fuse_startup.py [--repeat 7] [--rate 100]``.
 """
@@ -14,6 +23,7 @@ Run: ``python benchmarks/bench_fuse_startup.py [--repeat 7] [--rate 100]``.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
@@ -58,15 +68,17 @@ def make_log(path: Path, seconds: float, rate: float) -> None:
     write_imu_csv(path, t, gyr=gyr, acc=acc, mag=mag)
 
 
-def wall(cmd: list[str], repeat: int) -> float:
-    """Median wall time in s of ``cmd`` over ``repeat`` runs (after one warm-up run)."""
-    subprocess.run(cmd, check=True, capture_output=True)
+def wall(cmd: list[str], repeat: int, env: dict[str, str]) -> tuple[float, float]:
+    """Wall time in s of a first run of ``cmd``, and the median of ``repeat`` runs after it."""
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, capture_output=True, env=env)
+    first = time.perf_counter() - t0
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        subprocess.run(cmd, check=True, capture_output=True)
+        subprocess.run(cmd, check=True, capture_output=True, env=env)
         times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    return first, statistics.median(times)
 
 
 def main() -> None:
@@ -82,23 +94,29 @@ def main() -> None:
         "import numba\n@numba.njit(cache=True)\ndef f(x):\n    return x + 1.0\n"
     )
     poise_exe = str(Path(sys.executable).with_name("poise"))
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["POISE_NATIVE_CACHE"] = str(tmp / "native")
+    fuse = [poise_exe, "fuse", str(log), "--filter", "mekf", "-o", str(tmp / "o.csv"), "-q"]
     rows = {
-        "poise fuse --filter mekf": [poise_exe, "fuse", str(log), "--filter", "mekf", "-o",
-                                     str(tmp / "o.csv"), "-q"],
-        "vqf script (9-D)": [sys.executable, "-c", VQF_SCRIPT, str(log), str(tmp / "v.csv")],
-        "floor: python + numpy": [sys.executable, "-c", NUMPY_FLOOR],
-        "floor: + numba, one cached call": [sys.executable, "-c", NUMBA_FLOOR, str(tmp)],
-    }  # fmt: skip
-    res = {}
-    for name, cmd in rows.items():
+        "poise fuse --filter mekf": (fuse, env),
+        "poise fuse, numba path": (fuse, {**env, "POISE_NATIVE": "0"}),
+        "vqf script (9-D)": ([sys.executable, "-c", VQF_SCRIPT, str(log), str(tmp / "v.csv")], env),
+        "floor: python + numpy": ([sys.executable, "-c", NUMPY_FLOOR], env),
+        "floor: + numba, one cached call": ([sys.executable, "-c", NUMBA_FLOOR, str(tmp)], env),
+    }
+    res, first = {}, {}
+    for name, (cmd, e) in rows.items():
         try:
-            res[name] = wall(cmd, args.repeat)
+            first[name], res[name] = wall(cmd, args.repeat, e)
         except (subprocess.CalledProcessError, FileNotFoundError) as exc:
             print(f"{name}: failed ({exc})", file=sys.stderr)
     print(f"30 s log at {args.rate:g} Hz ({int(30 * args.rate)} rows), median of {args.repeat}")
     for name, secs in res.items():
-        print(f"  {name:34s} {secs:6.3f} s")
+        print(f"  {name:34s} {secs:6.3f} s   (first run {first[name]:6.3f} s)")
     p = res.get("poise fuse --filter mekf")
+    nb = res.get("poise fuse, numba path")
+    if p is not None and nb is not None:
+        print(f"numba path / native start: {nb / p:.2f}×")
     v = res.get("vqf script (9-D)")
     f = res.get("floor: + numba, one cached call")
     if p is not None and v is not None:

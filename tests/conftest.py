@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +16,12 @@ BROAD_DIR = Path(
         "POISE_BROAD_DIR", Path(__file__).resolve().parents[1].parent / "shared" / "data" / "broad"
     )
 )
+
+# the native object code the kernels save (poise._native) goes to a folder of this test
+# session, not the user's cache; subprocesses and xdist workers inherit it
+if "POISE_NATIVE_CACHE" not in os.environ:
+    os.environ["POISE_NATIVE_CACHE"] = tempfile.mkdtemp(prefix="poise-native-tests-")
+    atexit.register(shutil.rmtree, os.environ["POISE_NATIVE_CACHE"], ignore_errors=True)
 
 
 def random_unit_quaternions(rng: np.random.Generator, n: int) -> np.ndarray:

@@ -225,7 +225,7 @@ def _exception(status: int, excinfo: int | None) -> BaseException:
     excinfo structure (``{i8* pickle, i32 size, ...}``)."""
     if status >= _FIRST_USER_EXC and excinfo:
         try:
-            buf, size = struct.unpack_from("<Pi", ctypes.string_at(excinfo, 12))
+            buf, size = struct.unpack_from("<Qi", ctypes.string_at(excinfo, 12))
             exc_type, exc_args, _loc = pickle.loads(ctypes.string_at(buf, size))
             if isinstance(exc_type, type) and issubclass(exc_type, BaseException):
                 return exc_type(*exc_args)
