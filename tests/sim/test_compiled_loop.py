@@ -272,3 +272,33 @@ def test_batch_patches_the_nominal_pack_per_draw() -> None:
         one = run_batch(twin, sc, [5], params=[p], trajectories=True)
         np.testing.assert_allclose(fast.metrics[r], one.metrics[0], rtol=1e-12, equal_nan=True)
     assert not np.allclose(fast.metrics[0], fast.metrics[2], equal_nan=True)
+
+
+def test_the_sensing_cache_follows_every_input_of_make_sensing() -> None:
+    from poise.sim import _loop_pack
+
+    sc = recovery(3.0, 0.2)
+    twins = [
+        DigitalTwin(),
+        DigitalTwin(TwinConfig(calibration="raw")),
+        DigitalTwin(TwinConfig(imu_rate_hz=500.0, control_dt=2e-3)),
+        DigitalTwin(TwinConfig(complementary_gain=0.9)),
+    ]
+    quiet = DigitalTwin()
+    quiet.sensor_spec = dataclasses.replace(quiet.sensor_spec, noise=False, encoder_cpr=0)
+    twins.append(quiet)
+    for est in ("kalman", "complementary", "truth"):
+        packs = []
+        for twin in twins:
+            _loop_pack._SENSING_CACHE.clear()
+            fresh = _loop_pack._pack(twin, sc, "lqr", est)
+            cached = _loop_pack._pack(twin, sc, "lqr", est)  # from the cache
+            np.testing.assert_array_equal(cached.P, fresh.P)
+            assert (cached.per_sample, cached.cpr, cached.meas_names, cached.est_names) == (
+                fresh.per_sample, fresh.cpr, fresh.meas_names, fresh.est_names
+            )  # fmt: skip
+            packs.append(fresh)
+        for twin, fresh in zip(twins, packs, strict=True):  # all in the cache at once
+            np.testing.assert_array_equal(_loop_pack._pack(twin, sc, "lqr", est).P, fresh.P)
+    c, o = both(quiet, sc, 3)
+    assert_same(c, o)

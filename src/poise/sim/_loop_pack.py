@@ -107,16 +107,17 @@ def compiled_coverage(
     """
     ctrl, est = _kinds(twin, controller, estimator)
     sensors = None if est == "truth" else TwinSensors(twin.sensor_spec, twin.preset.params.gravity)
-    return _reason(twin, sensors, twin.make_controller(ctrl))
+    gyro = sensors is not None and sensors.imu1.gyr.sharpness_noise[0] > 0
+    return _reason(twin, gyro, twin.make_controller(ctrl))
 
 
-def _reason(twin: DigitalTwin, sensors: TwinSensors | None, c: object) -> str | None:
+def _reason(twin: DigitalTwin, gyro_motion_noise: bool, c: object) -> str | None:
     if not isinstance(twin.plant, ReactionWheelPendulum) or twin.plant.n_states != 3:
         return (
             f"the plant of preset {twin.preset.name!r} has {twin.plant.n_states} states "
             "(armature inductance): only the 3-state reaction-wheel plant is compiled"
         )
-    if sensors is not None and sensors.imu1.gyr.sharpness_noise[0] > 0:
+    if gyro_motion_noise:
         return "motion-dependent gyro noise is not compiled"
     if isinstance(c, LQRController):
         sf = c._ctrl
@@ -203,59 +204,47 @@ def _patch(base: _Packed, scenario: Scenario, params: RunParams) -> _Packed:
     return replace(base, pp=pp, P=P, events=events)
 
 
-def _pack_nominal(
-    twin: DigitalTwin,
-    scenario: Scenario,
-    ctrl: str,
-    est: str,
-    settle_band: float = DEFAULT_SETTLE_BAND,
-) -> _Packed:
-    params = None
-    if not isinstance(scenario, Scenario):
-        raise ParameterError(f"scenario must be a Scenario; got {type(scenario).__name__}")
-    c = twin.make_controller(ctrl)
-    sensing = None if est == "truth" else twin.make_sensing(est)
-    reason = _reason(twin, None if sensing is None else sensing[0], c)
-    if reason is not None:
-        raise NotCompiledError(f"{reason}; run it with engine='object'")
-    timing = twin.timing
-    hs, ratio, sub = timing.sensor_dt, timing.ratio, timing.substeps
-    n_ticks = int(round(scenario.duration / timing.control_dt))
-    n_samples = n_ticks * ratio
-    n_hold = int(round(scenario.hold / hs))
-    P = np.zeros(K.N_PARAMS)
-    P[K._HS], P[K._H], P[K._RATIO], P[K._SUB] = hs, hs / sub, ratio, sub
-    P[K._NSAMP], P[K._NHOLD] = n_samples, n_hold
-    P[K._SDELAY], P[K._ADELAY] = timing.sensing_delay, timing.actuation_delay
-    P[K._ARM], P[K._FALL] = scenario.arm_time, twin.preset.fall_angle
-    P[K._X0] = scenario.tilt0
-    plant = (
-        twin.plant
-        if params is None or params.plant is None
-        else ReactionWheelPendulum(params.plant)
-    )
-    if plant.n_states != 3:
-        raise NotCompiledError("a true plant with armature inductance (4 states) is not compiled")
-    events = np.zeros((1, 3))
-    if scenario.tap_impulse != 0.0:
-        # DigitalTwin.tap_event on the true body: Δθ̇ = P / J of the plant that is simulated
-        dv = scenario.tap_impulse / plant.params.pivot_inertia
-        events[0] = (float(scenario.tap_time), dv, -dv)
-        P[K._NEV] = 1
-    if not math.isfinite(events[0, 0]):
-        raise ParameterError(f"event times must be finite (s); got {events[0, 0]!r}")
+@dataclass(frozen=True)
+class _Sensing:
+    """The sensors' and estimator's part of a pack: ``P[_SENS:_CTRL0]`` and what goes with it."""
+
+    block: Array
+    per_sample: int
+    cpr: int
+    meas_names: tuple[str, ...]
+    est_names: tuple[str, ...]
+    gyro_motion_noise: bool
+
+
+#: Sensing blocks by everything :meth:`DigitalTwin.make_sensing` reads (building the sensors
+#: and the estimator is ~90 % of a pack: 0.55 of 0.6 ms, measured here; ≤ 64 entries).
+_SENSING_CACHE: dict[tuple[object, ...], _Sensing] = {}
+
+
+def _sensing_block(twin: DigitalTwin, est: str) -> _Sensing:
+    """The sensing part of the pack of ``twin`` with estimator ``est`` (cached)."""
+    key = (
+        est, twin.sensor_spec, twin.preset.params.gravity, twin.mu, twin.timing.sensor_dt,
+        twin.config.calibration, twin.config.complementary_gain, tuple(twin.plant.state_names),
+    )  # fmt: skip
+    try:
+        hit = _SENSING_CACHE.get(key)
+    except TypeError:  # an unhashable spec: no cache
+        hit, key = None, None  # type: ignore[assignment]
+    if hit is not None:
+        return hit
     # sensors and estimator
-    per_sample, cpr = 0, 0
+    P = np.zeros(K.N_PARAMS)
+    per_sample, cpr, gyro = 0, 0, False
     if est == "truth":
         meas_names = est_names = tuple(twin.plant.state_names)
     else:
-        sensors, estimator = sensing  # type: ignore[misc]
+        sensors, estimator = twin.make_sensing(est)
         assert isinstance(sensors, TwinSensors) and isinstance(estimator, TwinEstimator)
         spec = sensors.spec
-        d1, d2 = (
-            (spec.d1, spec.d2) if params is None or params.imu_arms is None else params.imu_arms
-        )
+        d1, d2 = spec.d1, spec.d2
         cpr = spec.encoder_cpr
+        gyro = bool(sensors.imu1.gyr.sharpness_noise[0] > 0)
         P[K._SENS], P[K._D1], P[K._D2], P[K._GRAV] = 1.0, d1, d2, sensors.gravity
         P[K._ENC_H], P[K._CPR] = 1.0 / spec.rate_hz, cpr
         for i, model in enumerate((sensors.imu1.acc, sensors.imu2.acc, sensors.imu1.gyr)):
@@ -289,6 +278,54 @@ def _pack_nominal(
             P[K._CF_TH0], P[K._CF_INIT] = cst.theta, float(cst.initialized)
             P[K._CF_WRAP] = float(f.params.wrap)
         meas_names, est_names = tuple(sensors.names), tuple(estimator.names)
+    out = _Sensing(P[K._SENS : K._CTRL0].copy(), per_sample, cpr, meas_names, est_names, gyro)
+    out.block.flags.writeable = False  # shared by every pack that hits the cache
+    if key is not None:
+        if len(_SENSING_CACHE) >= 64:
+            _SENSING_CACHE.clear()
+        _SENSING_CACHE[key] = out
+    return out
+
+
+def _pack_nominal(
+    twin: DigitalTwin,
+    scenario: Scenario,
+    ctrl: str,
+    est: str,
+    settle_band: float = DEFAULT_SETTLE_BAND,
+) -> _Packed:
+    if not isinstance(scenario, Scenario):
+        raise ParameterError(f"scenario must be a Scenario; got {type(scenario).__name__}")
+    c = twin.make_controller(ctrl)
+    sensing = _sensing_block(twin, est)
+    reason = _reason(twin, sensing.gyro_motion_noise, c)
+    if reason is not None:
+        raise NotCompiledError(f"{reason}; run it with engine='object'")
+    timing = twin.timing
+    hs, ratio, sub = timing.sensor_dt, timing.ratio, timing.substeps
+    n_ticks = int(round(scenario.duration / timing.control_dt))
+    n_samples = n_ticks * ratio
+    n_hold = int(round(scenario.hold / hs))
+    P = np.zeros(K.N_PARAMS)
+    P[K._HS], P[K._H], P[K._RATIO], P[K._SUB] = hs, hs / sub, ratio, sub
+    P[K._NSAMP], P[K._NHOLD] = n_samples, n_hold
+    P[K._SDELAY], P[K._ADELAY] = timing.sensing_delay, timing.actuation_delay
+    P[K._ARM], P[K._FALL] = scenario.arm_time, twin.preset.fall_angle
+    P[K._X0] = scenario.tilt0
+    plant = twin.plant
+    if plant.n_states != 3:
+        raise NotCompiledError("a true plant with armature inductance (4 states) is not compiled")
+    events = np.zeros((1, 3))
+    if scenario.tap_impulse != 0.0:
+        # DigitalTwin.tap_event on the true body: Δθ̇ = P / J of the plant that is simulated
+        dv = scenario.tap_impulse / plant.params.pivot_inertia
+        events[0] = (float(scenario.tap_time), dv, -dv)
+        P[K._NEV] = 1
+    if not math.isfinite(events[0, 0]):
+        raise ParameterError(f"event times must be finite (s); got {events[0, 0]!r}")
+    P[K._SENS : K._CTRL0] = sensing.block
+    per_sample, cpr = sensing.per_sample, sensing.cpr
+    meas_names, est_names = sensing.meas_names, sensing.est_names
     # controller and actuator
     P[K._CTRL] = _CTRL_CODE[ctrl]
     if isinstance(c, LQRController):
