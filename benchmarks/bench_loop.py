@@ -12,7 +12,9 @@ before the release is simulated too and not counted) of
   as the twin's default, and 1 substep — a 1 ms step, finer than the 2.5 ms of the 100 Hz
   twin), with the compiled run's split into packing, drawing the noise stream and kernel;
 * a batch of ``--batch`` seeds in one ``run_batch`` call (parallel kernel over the runs,
-  metrics only) against the same runs one ``run_compiled`` call at a time;
+  metrics only) on one numba thread and on all of them: the aggregate real-time factor
+  (simulated seconds of all runs per wall second), per thread, and against the object loop
+  of the table above — and the same runs one ``run_compiled`` call at a time;
 * the compiled loop's first call in this process (numba cache loaded; with ``--cold``, also
   the compilation of both kernels in a fresh process with an empty cache).
 
@@ -115,6 +117,7 @@ def main() -> None:
                                                               control_dt=1e-3, substeps=1)),
          20.0, None),
     ]  # fmt: skip
+    rtf_object: list[float] = []  # the object loop's, per case measured
     print("\nreal-time factor (simulated s / wall s), same scenario and seed:")
     print(f"{'case':30s} {'object':>9s} {'compiled':>10s} {'ratio':>8s}   "
           "compiled split: pack / noise / kernel (ms)")  # fmt: skip
@@ -129,27 +132,42 @@ def main() -> None:
             t_o = once(lambda tw=twin, d=d_o: tw.run(recovery(3.0, d), 1, engine="object"))
             rtf_o = d_o / t_o
             obj, ratio = f"{rtf_o:8.1f}×", f"{rtf_c / rtf_o:7.0f}×"
+            rtf_object.append(rtf_o)
         tp, tn, tk = split(twin, sc, args.repeat)
         print(f"{name:30s} {obj:>9s} {rtf_c:9.0f}× {ratio:>8s}   "
               f"{tp * 1e3:.1f} / {tn * 1e3:.1f} / {tk * 1e3:.1f}")  # fmt: skip
 
     print(
-        f"\nbatch of {args.batch} seeds in one run_batch call (metrics only) against "
-        "run_compiled one seed at a time:"
+        f"\nbatch of {args.batch} seeds in one run_batch call (metrics only), aggregate real-time "
+        "factor (simulated s of all runs / wall s), and the same runs one run_compiled call at a "
+        "time (all threads):"
     )
-    for name, twin, dur in (("100 Hz, 10 s recovery", twin100, 10.0),
-                            ("1 kHz, 10 s recovery", cases[1][1], 10.0)):  # fmt: skip
+    n_threads = numba.get_num_threads()
+    batches = [("100 Hz, 10 s recovery", twin100, 10.0, rtf_object[0]),
+               ("1 kHz, 10 s recovery", cases[1][1], 10.0, rtf_object[1])]  # fmt: skip
+    for name, twin, dur, rtf_obj in batches:
         sc = recovery(3.0, dur)
         seeds = np.arange(args.batch)
-        t_b = best_time(lambda tw=twin, s=sc, ss=seeds: compiled.run_batch(tw, s, ss), 2)
+        res = compiled.run_batch(twin, sc, seeds)
+        fell = int(res.column("fallen").sum())
+        rtf = {}
+        for th in sorted({1, n_threads}):
+            numba.set_num_threads(th)
+            t_b = best_time(lambda tw=twin, s=sc, ss=seeds: compiled.run_batch(tw, s, ss), 2)
+            rtf[th] = args.batch * dur / t_b
+        numba.set_num_threads(n_threads)
         t_s = once(
             lambda tw=twin, s=sc, ss=seeds: [compiled.run_compiled(tw, s, int(k)) for k in ss]
         )
-        res = compiled.run_batch(twin, sc, seeds)
-        fell = int(res.column("fallen").sum())
-        print(f"  {name:24s} batch {args.batch / t_b:8.1f} runs/s ({args.batch * dur / t_b:7.0f}× "
-              f"real time in all), one at a time {args.batch / t_s:8.1f} runs/s: "
-              f"{t_s / t_b:.2f}×; fallen {fell}/{args.batch}")  # fmt: skip
+        rtf_one = args.batch * dur / t_s
+        cols = "  ".join(
+            f"{th} thread{'s' if th > 1 else ''} {r:6.0f}× ({r / th:5.0f}× per thread, "
+            f"{r / rtf_obj:6.0f}× the object loop)"
+            for th, r in rtf.items()
+        )
+        print(
+            f"  {name:24s} batch: {cols}; one at a time {rtf_one:6.0f}×; fallen {fell}/{args.batch}"
+        )
 
 
 if __name__ == "__main__":

@@ -4,16 +4,20 @@ r"""The digital twin's closed loop compiled: one run, or a batch of seeds and pa
 :meth:`DigitalTwin.run(..., engine="object") <poise.sim.twin.DigitalTwin.run>` — the object
 loop :func:`~poise.sim.closed_loop.simulate_closed_loop` with
 :class:`~poise.sim.twin_sensors.TwinSensors`, :class:`~poise.sim.twin_control.TwinEstimator`
-and the twin's controllers — from the numba kernels of :mod:`poise.sim._loop_kernels`, tens
-to hundreds of times faster. Both consume the same random stream: the sensors' generator
-``numpy.random.default_rng([seed, 0x7717])`` draws the encoder phase (a uniform, when the
-encoder quantises) and then, per sample, the standard normals of each triad
-(``normal(size=(1, 3))`` for the white noise, another for the motion noise when the triad
-has it). A Generator gives the same numbers whether drawn one call at a time or in one call
-of the total size, so this module draws them all at once (:func:`draw_sensor_noise`) and the
-kernel consumes them in the object loop's order. The tests check that both loops give the
-same trajectory to 1e-9 for every estimator × controller, with noise, delays, PWM, encoder,
-taps and a fall.
+and the twin's controllers — from the numba kernels of :mod:`poise.sim._loop_kernels`, some
+500 times faster (``benchmarks/bench_loop.py``: about 9000× real time at 100 Hz and 1000× at
+1 kHz IMUs and control with the twin's 4 RK4 substeps per sample, where the plant's libm
+``tanh`` and ``sin``, 17 of each per sample, take about half of the time). Both consume the
+same random stream: the sensors' generator ``numpy.random.default_rng([seed, 0x7717])``
+draws the encoder phase (a uniform, when the encoder quantises) and then, per sample, the
+standard normals of each triad (``normal(size=(1, 3))`` for the white noise, another for the
+motion noise when the triad has it). A Generator gives the same numbers whether drawn one
+call at a time or in one call of the total size, so this module draws them all at once
+(:func:`draw_sensor_noise`, through :mod:`poise.sim._loop_noise`: NumPy's ziggurat on the raw
+PCG64 words, the same values twice as fast as ``standard_normal``) and the kernel consumes
+them in the object loop's order. The tests check that both loops give the same trajectory to
+1e-9 for every estimator × controller, with noise, delays, PWM, encoder, taps and a fall (in
+practice bit for bit).
 
 What is compiled is what :class:`~poise.sim.twin.DigitalTwin` builds: the 3-state plant, its
 sensors, estimators, controllers and actuator, taps, arming, hold and fall.
