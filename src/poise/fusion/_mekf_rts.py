@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from poise._jit import njit
 from poise.fusion._mekf_kernels import _rot
 from poise.rotation.kernels import qexp_rotvec, qlog_rotvec, qmul, qnormalize
@@ -70,6 +68,8 @@ def rts_backward_impl(  # noqa: ANN201
     b_s,  # noqa: ANN001
     pdiag_s,  # noqa: ANN001
     poff_s,  # noqa: ANN001
+    work,  # noqa: ANN001
+    dlt,  # noqa: ANN001
 ):
     r"""Rauch–Tung–Striebel backward pass over the error state (Earth-frame attitude error).
 
@@ -83,19 +83,22 @@ def rts_backward_impl(  # noqa: ANN201
     not positive definite, which follows a forward restart (``h < 0``) or whose correction is
     not finite keeps the forward estimate: the smoother never writes NaN, and a restart
     separates two independently smoothed stretches.
+
+    ``work`` (8, 6, 6) and ``dlt`` (6,) are scratch from the caller, so that the pass
+    allocates nothing (:mod:`poise._native` can then run it without numba).
     """
     n = q_post.shape[0]
     if n == 0:
         return
-    fp = np.empty((6, 6))
-    ct = np.empty((6, 6))
-    lmat = np.zeros((6, 6))
-    ps = np.empty((6, 6))
-    ps_new = np.empty((6, 6))
-    tmp = np.empty((6, 6))
-    dlt = np.empty(6)
-    pk = np.empty((6, 6))  # P_{k|k}
-    pp = np.empty((6, 6))  # P_{k+1|k}
+    fp = work[0]
+    ct = work[1]
+    lmat = work[2]
+    lmat[:] = 0.0
+    ps = work[3]
+    ps_new = work[4]
+    tmp = work[5]
+    pk = work[6]  # P_{k|k}
+    pp = work[7]  # P_{k+1|k}
     for i in range(4):
         q_s[n - 1, i] = q_post[n - 1, i]
     for i in range(3):

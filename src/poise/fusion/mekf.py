@@ -353,7 +353,8 @@ class MekfSmoother(Mekf):
         b_s = np.empty((n, 3))
         pd_s = np.empty((n, 6))
         po_s = np.empty((n, 3))
-        rts_backward_impl(h, q, b, q_prior, p_prior, p_post, q_s, b_s, pd_s, po_s)
+        work, dlt = np.empty((8, 6, 6)), np.empty(6)
+        rts_backward_impl(h, q, b, q_prior, p_prior, p_post, q_s, b_s, pd_s, po_s, work, dlt)
         extra = {"p_diag": pd_s, "p_att_offdiag": po_s, "quat_forward": q}
         if mag is not None:
             extra["mag_offset"] = moff
