@@ -120,8 +120,10 @@ def test_a_second_process_runs_the_saved_kernels_without_numba(kern_dir: Path) -
     cache = kern_dir / "native"
     first = _run(kern_dir, "axpy,pair,guard,alloc", cache)
     assert first["numba_imported"]  # nothing saved yet: numba ran them, and saved three
-    saved = sorted(p.name.split("-")[0] for p in cache.glob("*.json"))
+    saved = sorted(p.name.split("-")[0] for p in cache.glob("*.o"))
     assert saved == ["kern.axpy", "kern.guard", "kern.pair"]  # alloc allocates: not saved
+    marker = json.loads(next(cache.glob("kern.alloc-*.json")).read_text())
+    assert not marker["native"] and "NRT_MemInfo_alloc" in marker["why"]
     second = _run(kern_dir, "axpy,pair,guard", cache)
     assert not second["numba_imported"]
     assert second["axpy"] == first["axpy"] == 25.0

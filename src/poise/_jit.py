@@ -56,7 +56,7 @@ class _NativeFront:
                         return fn(args)
                 if key not in self._seen:  # once per process: save what is missing
                     self._seen.add(key)
-                    if not _native.saved(self.name, key):
+                    if not _native.known(self.name, key):
                         before = _native.snapshot(args)
                         dispatcher = self._dispatcher()
                         result = dispatcher(*args)

@@ -297,7 +297,11 @@ def load(name: str, key: tuple[str, ...]) -> NativeFunction | None:
         try:
             obj_path, meta_path = _paths(name, key)
             meta = json.loads(meta_path.read_text())
-            if meta.get("stamp") == _stamp() and tuple(meta["key"]) == key:
+            if (
+                meta.get("native", True)
+                and meta.get("stamp") == _stamp()
+                and tuple(meta["key"]) == key
+            ):
                 engine = _get_engine()
                 if meta["magic"] == engine.magic:
                     obj = obj_path.read_bytes()
@@ -312,9 +316,11 @@ def load(name: str, key: tuple[str, ...]) -> NativeFunction | None:
         return fn
 
 
-def saved(name: str, key: tuple[str, ...]) -> bool:
-    """True when an object for this kernel and these argument kinds is saved and current
-    (the sources and installations it was saved with; the CPU is checked by :func:`load`)."""
+def known(name: str, key: tuple[str, ...]) -> bool:
+    """True when this kernel and these argument kinds were looked at with the current
+    sources and installations: an object is saved, or the kernel was found not to qualify
+    (a marker without object code, so that later processes do not look again). The CPU is
+    checked by :func:`load`."""
     try:
         meta = json.loads(_paths(name, key)[1].read_text())
     except (OSError, ValueError):
@@ -370,30 +376,37 @@ def snapshot(args: Sequence[object]) -> list[object] | None:
     array's root (the array its ``.base`` chain ends at) is copied once, and the argument is
     made again as a view of that copy with its offset and strides.
     """
-    roots: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def root_of(a: np.ndarray) -> np.ndarray:
+        while isinstance(a.base, np.ndarray):
+            a = a.base
+        return a
+
+    roots = {id(r): r for r in (root_of(a) for a in args if isinstance(a, np.ndarray))}
+    if sum(r.nbytes for r in roots.values()) > CHECK_MAX_BYTES or not all(
+        r.flags.c_contiguous or r.flags.f_contiguous for r in roots.values()
+    ):
+        return None
+    copies = {k: r.copy(order="A") for k, r in roots.items()}
     out: list[object] = []
     for a in args:
         if not isinstance(a, np.ndarray):
             out.append(a)
             continue
-        root = a
-        while isinstance(root.base, np.ndarray):
-            root = root.base
-        if id(root) not in roots:
-            if not (root.flags.c_contiguous or root.flags.f_contiguous):
-                return None
-            roots[id(root)] = (root, root.copy(order="A"))
-        root, copy = roots[id(root)]
-        offset = a.ctypes.data - root.ctypes.data
+        root = root_of(a)
         view = (
-            np.ndarray(a.shape, a.dtype, buffer=copy, offset=offset, strides=a.strides)
+            np.ndarray(
+                a.shape,
+                a.dtype,
+                buffer=copies[id(root)],
+                offset=a.ctypes.data - root.ctypes.data,
+                strides=a.strides,
+            )
             if a.size
             else a.copy()
         )
         view.flags.writeable = a.flags.writeable  # numba types read-only arrays apart
         out.append(view)
-    if sum(r.nbytes for r, _ in roots.values()) > CHECK_MAX_BYTES:
-        return None
     return out
 
 
@@ -439,7 +452,7 @@ def save(name: str, dispatcher: Any, key: tuple[str, ...], before: Sequence[obje
         obj, fndesc, signature = found
         kinds = _result_kinds(signature.return_type)
         if kinds is None:
-            return False
+            return _refuse(name, key, f"result type {signature.return_type}")
         from poise._native_elf import analyse
 
         syms = analyse(obj, fndesc.llvm_func_name)
@@ -450,7 +463,7 @@ def save(name: str, dispatcher: Any, key: tuple[str, ...], before: Sequence[obje
             and (s.startswith(("numba_", "NRT_", "Py", "_Py")) or "Numba" in s)
         ]
         if bad:
-            return False
+            return _refuse(name, key, "reaches " + ", ".join(bad))
         meta = {
             "name": name,
             "key": list(key),
@@ -477,7 +490,7 @@ def save(name: str, dispatcher: Any, key: tuple[str, ...], before: Sequence[obje
         expected = dispatcher(*before)
         got = fn(mine)
         if not (_same(expected, got) and all(map(_same, before, mine))):
-            return False
+            return _refuse(name, key, "its native results differ from numba's")
         obj_path, meta_path = _paths(name, key)
         obj_path.parent.mkdir(parents=True, exist_ok=True)
         _write_atomic(obj_path, obj)
@@ -485,6 +498,15 @@ def save(name: str, dispatcher: Any, key: tuple[str, ...], before: Sequence[obje
         return True
     except (OSError, ValueError, KeyError, TypeError, AttributeError, RuntimeError):
         return False
+
+
+def _refuse(name: str, key: tuple[str, ...], why: str) -> bool:
+    """Leave a marker saying the kernel does not qualify, and why; returns False."""
+    meta = {"name": name, "key": list(key), "native": False, "why": why, "stamp": _stamp()}
+    meta_path = _paths(name, key)[1]
+    meta_path.parent.mkdir(parents=True, exist_ok=True)
+    _write_atomic(meta_path, json.dumps(meta).encode())
+    return False
 
 
 def _write_atomic(path: Path, data: bytes) -> None:
