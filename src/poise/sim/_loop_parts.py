@@ -145,7 +145,7 @@ def _rhs3(th: float, om: float, wr: float, u: float, c: tuple) -> tuple[float, f
     return om, thdd, (tau - f_w) / c[1] - thdd
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")  # LLVM kept it out of line: 5-10 % slower
 def _rk4_3(
     x0: float, x1: float, x2: float, u: float, c: tuple, h: float
 ) -> tuple[float, float, float]:
