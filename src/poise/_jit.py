@@ -23,7 +23,8 @@ from typing import Any
 
 from poise import _native
 
-#: calls of one kernel through its native object code after which numba takes over
+#: calls of one kernel after which it always runs on numba (a hot kernel: numba's dispatch is
+#: faster than a ctypes call); before them it may run natively or save its object code
 NATIVE_CALLS_MAX = 64
 
 _state = {"numba_started": False}
@@ -46,13 +47,17 @@ class _NativeFront:
         raise NotImplementedError
 
     def __call__(self, *args: object) -> Any:
-        if self._calls < NATIVE_CALLS_MAX and _native.enabled():
+        # the first NATIVE_CALLS_MAX calls may run natively or save the object code; after
+        # them the kernel is hot and numba's dispatch (the fastest) is all it costs
+        if self._calls >= NATIVE_CALLS_MAX:
+            return self._dispatcher()(*args)
+        self._calls += 1
+        if _native.enabled():
             key = _native.signature_key(args)
             if key is not None:
                 if not _state["numba_started"]:
                     fn = _native.load(self.name, key)
                     if fn is not None:
-                        self._calls += 1
                         return fn(args)
                 if key not in self._seen:  # once per process: save what is missing
                     self._seen.add(key)

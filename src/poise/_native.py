@@ -310,7 +310,7 @@ def load(name: str, key: tuple[str, ...]) -> NativeFunction | None:
                             address = engine.load(obj, meta)
                         if address:
                             fn = NativeFunction(address, key, meta["result"], meta["scalar"])
-        except (OSError, ValueError, KeyError, TypeError, RuntimeError):
+        except Exception:  # noqa: BLE001 - anything unreadable: the kernel runs on numba
             fn = None
         _loaded[k] = fn
         return fn
@@ -496,7 +496,7 @@ def save(name: str, dispatcher: Any, key: tuple[str, ...], before: Sequence[obje
         _write_atomic(obj_path, obj)
         _write_atomic(meta_path, json.dumps(meta).encode())
         return True
-    except (OSError, ValueError, KeyError, TypeError, AttributeError, RuntimeError):
+    except Exception:  # noqa: BLE001 - saving is an optimisation: never fail the caller
         return False
 
 
