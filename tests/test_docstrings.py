@@ -18,6 +18,7 @@ from collections.abc import Callable, Iterator
 import pytest
 
 import poise
+from poise._jit import Kernel
 
 _SECTION = re.compile(
     r"^Parameters\n-+\n(.*?)(?=^\w[\w ]*\n-+\n|\Z)",
@@ -44,6 +45,8 @@ def _public_callables() -> Iterator[tuple[str, Callable[..., object], str | None
             qual = f"{mod.__name__}.{name}"
             if inspect.isfunction(obj):
                 yield qual, obj, obj.__doc__
+            elif isinstance(obj, Kernel):  # a public numba kernel: its Python function
+                yield qual, obj.py_func, obj.__doc__
             elif inspect.isclass(obj):
                 if getattr(obj, "_is_protocol", False):  # typing.Protocol: an interface
                     continue

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import importlib
 import threading
+import types
 from collections.abc import Callable
 from typing import Any
 
@@ -121,9 +122,14 @@ class Kernel(_NativeFront):
     @property
     def _numba_type_(self) -> Any:
         """The numba type of this kernel as a global of another kernel: its dispatcher's."""
-        from numba.core import types
+        from numba.core import types as numba_types
 
-        return types.Dispatcher(self._dispatcher())
+        return numba_types.Dispatcher(self._dispatcher())
+
+    def __get__(self, obj: object, objtype: type | None = None) -> Any:
+        """Bind like a function (and like numba's dispatcher) when held by a class; this also
+        makes documentation tools see a routine."""
+        return self if obj is None else types.MethodType(self, obj)
 
     def __getattr__(self, attr: str) -> Any:
         if attr.startswith("__") or attr in (

@@ -124,21 +124,53 @@ def finite3(x, y, z):  # noqa: ANN001, ANN201
 @njit(cache=True, inline="always")
 def bounded3(x, y, z, bound):  # noqa: ANN001, ANN201
     """True when all three components are within ``[-bound, bound]`` (False for NaN/Inf):
-    a sample a sensor can produce."""
+    a sample a sensor can produce.
+
+    Parameters
+    ----------
+    x, y, z : float
+        The sample's components.
+    bound : float
+        The largest magnitude a component may have (the sample's unit).
+
+    Returns
+    -------
+    bool
+    """
     return abs(x) <= bound and abs(y) <= bound and abs(z) <= bound
 
 
 @njit(cache=True, inline="always")
 def unit_quat_ok(w, x, y, z):  # noqa: ANN001, ANN201
     """True when ``(w, x, y, z)`` is a finite unit quaternion (``|q|²`` within 1e-6 of 1;
-    False for any NaN/Inf component)."""
+    False for any NaN/Inf component).
+
+    Parameters
+    ----------
+    w, x, y, z : float
+        The quaternion, scalar first.
+
+    Returns
+    -------
+    bool
+    """
     return abs(w * w + x * x + y * y + z * z - 1.0) < 1e-6
 
 
 @njit(cache=True, inline="always")
 def held_quat(w, x, y, z):  # noqa: ANN001, ANN201
     """The orientation a reset holds: ``(w, x, y, z)`` when a finite unit quaternion, else the
-    identity."""
+    identity.
+
+    Parameters
+    ----------
+    w, x, y, z : float
+        The orientation before the reset, scalar first.
+
+    Returns
+    -------
+    tuple of 4 float
+    """
     if unit_quat_ok(w, x, y, z):
         return w, x, y, z
     return 1.0, 0.0, 0.0, 0.0
@@ -147,7 +179,23 @@ def held_quat(w, x, y, z):  # noqa: ANN001, ANN201
 @njit(cache=True, inline="always")
 def step_length(dts, i, dt, max_gap):  # noqa: ANN001, ANN201
     """(period, integration step, gap bit) of sample ``i``: ``dts`` holds one period (fixed,
-    then ``dt`` is returned unchanged) or one per sample; the step is capped at ``max_gap``."""
+    then ``dt`` is returned unchanged) or one per sample; the step is capped at ``max_gap``.
+
+    Parameters
+    ----------
+    dts : ndarray, shape (1,) or (N,)
+        Sample periods, s.
+    i : int
+        The sample's index.
+    dt : float
+        The fixed period in s (used when ``dts`` holds one).
+    max_gap : float
+        The longest step integrated, s.
+
+    Returns
+    -------
+    tuple of (float, float, int)
+    """
     if dts.shape[0] > 1:
         dt = dts[i]
     if dt > max_gap:
@@ -163,6 +211,19 @@ def gyro_rate(gx, gy, gz, lx, ly, lz, age, dt, hold_max):  # noqa: ANN001, ANN20
     within :data:`~poise.fusion.base.MAX_GYR_RATE`); ``use`` a rate is available — the sample
     itself, or (dropout) the last valid one ``l`` while the time ``age`` since it, advanced by
     this sample's period ``dt``, is at most ``hold_max``.
+
+    Parameters
+    ----------
+    gx, gy, gz : float
+        The gyro sample, rad/s.
+    lx, ly, lz : float
+        The last valid gyro sample, rad/s.
+    age : float
+        Time since the last valid sample, s.
+    dt : float
+        This sample's period, s.
+    hold_max : float
+        The longest time the last valid sample stands in for invalid ones, s.
     """
     if bounded3(gx, gy, gz, MAX_GYR_RATE):
         return True, True, gx, gy, gz, gx, gy, gz, 0.0

@@ -291,7 +291,17 @@ def scalar_sample(x: float, name: str) -> float:
 
 @njit(cache=True, inline="always")
 def wrap_pi(a: float) -> float:
-    """``a`` modulo 2π into (-π, π]."""
+    """``a`` modulo 2π into (-π, π].
+
+    Parameters
+    ----------
+    a : float
+        Angle, rad.
+
+    Returns
+    -------
+    float
+    """
     two_pi = 2.0 * math.pi
     r = a - two_pi * math.floor((a + math.pi) / two_pi)  # [-π, π)
     if r == -math.pi:
@@ -315,7 +325,34 @@ def theta_bias_step(
     r: float,
     wrap: bool,
 ) -> tuple[float, float, float, float, float, bool, int]:
-    """One predict + correct of the [θ, b] filter (5.8, 3.33–3.35, Joseph form)."""
+    """One predict + correct of the [θ, b] filter (5.8, 3.33–3.35, Joseph form).
+
+    Parameters
+    ----------
+    theta, bias : float
+        The state: angle (rad) and gyro bias (rad/s).
+    p00, p01, p11 : float
+        Its covariance (rad², rad²/s, rad²/s²).
+    initialized : bool
+        False until the first measurement sets the angle.
+    w : float
+        The gyro sample, rad/s (NaN: none).
+    z : float
+        The measured angle, rad (NaN: none).
+    h : float
+        The step, s.
+    qt, qb : float
+        Process noise of the angle (rad²) and of the bias (rad²/s²) over the step.
+    r : float
+        Variance of ``z``, rad².
+    wrap : bool
+        Wrap the innovation into (-π, π] (a heading).
+
+    Returns
+    -------
+    tuple
+        ``(theta, bias, p00, p01, p11, initialized, flags)``.
+    """
     f = 0
     if math.isfinite(w):
         theta += h * (w - bias)

@@ -96,6 +96,16 @@ def euler_zyx_from_quat(w, x, y, z):  # noqa: ANN001, ANN201
     w² − x² − y² + z²)``, ``yaw = atan2(2(wz + xy), w² + x² − y² − z²)``; pitch by the
     Bernardes–Viollet form, accurate near ±π/2). Within :data:`GIMBAL_TOL` of ``|pitch| = π/2``
     roll is set to 0 and yaw carries the rotation, silently. No input checks.
+
+    Parameters
+    ----------
+    w, x, y, z : float
+        Unit quaternion, scalar first.
+
+    Returns
+    -------
+    tuple of 3 float
+        ``(yaw, pitch, roll)``, rad.
     """
     a = w - y
     b = x + z
@@ -114,6 +124,15 @@ def quat_from_euler_zyx(yaw, pitch, roll):  # noqa: ANN001, ANN201
     """Unit quaternion ``(w, x, y, z)``, ``w ≥ 0``, of ``Rz(yaw) Ry(pitch) Rx(roll)``; scalar.
 
     ``q = q_z(yaw) ⊗ q_y(pitch) ⊗ q_x(roll)``, angles in rad. No input checks.
+
+    Parameters
+    ----------
+    yaw, pitch, roll : float
+        Angles, rad.
+
+    Returns
+    -------
+    tuple of 4 float
     """
     cy = math.cos(0.5 * yaw)
     sy = math.sin(0.5 * yaw)

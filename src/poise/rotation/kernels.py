@@ -39,7 +39,19 @@ _SMALL = 1e-8
 
 @njit(cache=True, inline="always")
 def qmul(aw, ax, ay, az, bw, bx, by, bz):  # noqa: ANN001, ANN201
-    """Hamilton product ``a ⊗ b`` (thesis eq. 2.13) as a 4-tuple."""
+    """Hamilton product ``a ⊗ b`` (thesis eq. 2.13) as a 4-tuple.
+
+    Parameters
+    ----------
+    aw, ax, ay, az : float
+        The left factor ``a``.
+    bw, bx, by, bz : float
+        The right factor ``b``.
+
+    Returns
+    -------
+    tuple of 4 float
+    """
     return (
         aw * bw - ax * bx - ay * by - az * bz,
         aw * bx + ax * bw + ay * bz - az * by,
@@ -50,13 +62,33 @@ def qmul(aw, ax, ay, az, bw, bx, by, bz):  # noqa: ANN001, ANN201
 
 @njit(cache=True, inline="always")
 def qconj(w, x, y, z):  # noqa: ANN001, ANN201
-    """Conjugate ``q*`` (thesis eq. 2.11)."""
+    """Conjugate ``q*`` (thesis eq. 2.11).
+
+    Parameters
+    ----------
+    w, x, y, z : float
+        The quaternion, scalar first.
+
+    Returns
+    -------
+    tuple of 4 float
+    """
     return w, -x, -y, -z
 
 
 @njit(cache=True, inline="always")
 def qnormalize(w, x, y, z):  # noqa: ANN001, ANN201
-    """Unit quaternion in the direction of ``(w, x, y, z)``; identity for a zero input."""
+    """Unit quaternion in the direction of ``(w, x, y, z)``; identity for a zero input.
+
+    Parameters
+    ----------
+    w, x, y, z : float
+        The quaternion, scalar first (any norm).
+
+    Returns
+    -------
+    tuple of 4 float
+    """
     n = math.sqrt(w * w + x * x + y * y + z * z)
     if n == 0.0:
         return 1.0, 0.0, 0.0, 0.0
@@ -65,7 +97,20 @@ def qnormalize(w, x, y, z):  # noqa: ANN001, ANN201
 
 @njit(cache=True, inline="always")
 def qrot(w, x, y, z, vx, vy, vz):  # noqa: ANN001, ANN201
-    """Rotate ``v`` by unit ``q``: ``q ⊗ v ⊗ q*`` (body → Earth), as a 3-tuple."""
+    """Rotate ``v`` by unit ``q``: ``q ⊗ v ⊗ q*`` (body → Earth), as a 3-tuple.
+
+    Parameters
+    ----------
+    w, x, y, z : float
+        Unit quaternion, scalar first.
+    vx, vy, vz : float
+        Vector in the body frame (any unit).
+
+    Returns
+    -------
+    tuple of 3 float
+        The vector in the Earth frame (same unit).
+    """
     # t = 2 (q_v × v); v' = v + w t + q_v × t
     tx = 2.0 * (y * vz - z * vy)
     ty = 2.0 * (z * vx - x * vz)
@@ -79,7 +124,20 @@ def qrot(w, x, y, z, vx, vy, vz):  # noqa: ANN001, ANN201
 
 @njit(cache=True, inline="always")
 def qrot_inv(w, x, y, z, vx, vy, vz):  # noqa: ANN001, ANN201
-    """Rotate ``v`` by ``q*``: ``q* ⊗ v ⊗ q`` (Earth → body), as a 3-tuple."""
+    """Rotate ``v`` by ``q*``: ``q* ⊗ v ⊗ q`` (Earth → body), as a 3-tuple.
+
+    Parameters
+    ----------
+    w, x, y, z : float
+        Unit quaternion, scalar first.
+    vx, vy, vz : float
+        Vector in the Earth frame (any unit).
+
+    Returns
+    -------
+    tuple of 3 float
+        The vector in the body frame (same unit).
+    """
     return qrot(w, -x, -y, -z, vx, vy, vz)
 
 
@@ -88,6 +146,15 @@ def qexp_rotvec(rx, ry, rz):  # noqa: ANN001, ANN201
     """Unit quaternion of the rotation vector ``r`` (rad): ``(cos(|r|/2), r̂ sin(|r|/2))``.
 
     Uses the Taylor series of ``sin(θ/2)/θ`` below 1e-8 rad so it is exact to rounding at zero.
+
+    Parameters
+    ----------
+    rx, ry, rz : float
+        Rotation vector, rad.
+
+    Returns
+    -------
+    tuple of 4 float
     """
     th2 = rx * rx + ry * ry + rz * rz
     th = math.sqrt(th2)
@@ -102,7 +169,18 @@ def qexp_rotvec(rx, ry, rz):  # noqa: ANN001, ANN201
 
 @njit(cache=True, inline="always")
 def qlog_rotvec(w, x, y, z):  # noqa: ANN001, ANN201
-    """Rotation vector (rad) of unit ``q``, angle in ``[0, π]`` (``q`` and ``-q`` agree)."""
+    """Rotation vector (rad) of unit ``q``, angle in ``[0, π]`` (``q`` and ``-q`` agree).
+
+    Parameters
+    ----------
+    w, x, y, z : float
+        Unit quaternion, scalar first.
+
+    Returns
+    -------
+    tuple of 3 float
+        Rotation vector, rad.
+    """
     if w < 0.0:
         w, x, y, z = -w, -x, -y, -z
     vn = math.sqrt(x * x + y * y + z * z)
@@ -116,7 +194,15 @@ def qlog_rotvec(w, x, y, z):  # noqa: ANN001, ANN201
 
 @njit(cache=True, inline="always")
 def qmatrix_into(w, x, y, z, out):  # noqa: ANN001, ANN201
-    """Write ``R(q)`` (3, 3) of unit ``q`` into ``out``; ``v_E = R v_B``."""
+    """Write ``R(q)`` (3, 3) of unit ``q`` into ``out``; ``v_E = R v_B``.
+
+    Parameters
+    ----------
+    w, x, y, z : float
+        Unit quaternion, scalar first.
+    out : ndarray, shape (3, 3)
+        Written in place.
+    """
     xx = x * x
     yy = y * y
     zz = z * z
@@ -143,6 +229,15 @@ def quat_from_matrix_rows(m00, m01, m02, m10, m11, m12, m20, m21, m22):  # noqa:
 
     Picks the largest of ``trace, m00, m11, m22`` as the pivot so no division is by a small
     number; robust for every rotation including 180° turns. Normalises the result.
+
+    Parameters
+    ----------
+    m00, m01, m02, m10, m11, m12, m20, m21, m22 : float
+        The rotation matrix by rows (``v_E = M v_B``).
+
+    Returns
+    -------
+    tuple of 4 float
     """
     tr = m00 + m11 + m22
     if tr >= m00 and tr >= m11 and tr >= m22:
