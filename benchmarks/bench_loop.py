@@ -1,6 +1,6 @@
 """Real-time factor of the digital twin's closed loop: object loop against the compiled loop.
 
-Run:  python benchmarks/bench_loop.py [--repeat 5] [--batch 64] [--quick] [--cold]
+Run:  python benchmarks/bench_loop.py [--repeat 15] [--batch 64] [--quick] [--cold]
 
 For the thesis twin recovering from 3° (LQR, Kalman filter, two noisy IMUs, encoder, 8-bit
 PWM), prints the real-time factor (simulated s of the scenario per wall s; the 1 s hold
@@ -86,7 +86,7 @@ def split(twin: DigitalTwin, sc: object, repeat: int) -> tuple[float, float, flo
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=5, help="timed repeats (best of)")
+    ap.add_argument("--repeat", type=int, default=15, help="timed repeats (best of)")
     ap.add_argument("--batch", type=int, default=64, help="seeds in the batch")
     ap.add_argument("--quick", action="store_true", help="10 s / 4 s object-loop runs")
     ap.add_argument("--cold", action="store_true", help="also time a cold-cache compilation")
