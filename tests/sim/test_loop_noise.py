@@ -47,3 +47,11 @@ def test_too_few_words_is_reported_and_the_public_draw_still_exact() -> None:
     rng = np.random.default_rng([5, NOISE_SEED_TAG])
     assert phase == rng.uniform(0.0, 2 * np.pi / 2048)
     np.testing.assert_array_equal(normals, rng.normal(size=4501))
+
+
+def test_the_port_is_in_use_with_this_numpy() -> None:
+    """The check made once per process finds the port equal to this NumPy's draws (else
+    the compiled loop would silently fall back to the slower plain draw)."""
+    from poise.sim import _loop_noise
+
+    assert _loop_noise._port_agrees()

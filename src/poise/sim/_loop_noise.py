@@ -21,14 +21,22 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-from numba.np.random._constants import (
-    fi_double,
-    ki_double,
-    wi_double,
-    ziggurat_nor_inv_r,
-    ziggurat_nor_r,
-)
 from numpy.typing import NDArray
+
+try:  # numba's private copy of NumPy's tables; without it every draw is the plain one
+    from numba.np.random._constants import (
+        fi_double,
+        ki_double,
+        wi_double,
+        ziggurat_nor_inv_r,
+        ziggurat_nor_r,
+    )
+except ImportError:  # pragma: no cover - depends on the numba release
+    fi_double = ki_double = wi_double = np.zeros(256)
+    ziggurat_nor_inv_r = ziggurat_nor_r = 0.0
+    _TABLES = False
+else:
+    _TABLES = True
 
 __all__ = ["normals_from_raw", "standard_normals"]
 
@@ -118,6 +126,26 @@ def normals_from_raw(raw: NDArray[np.uint64], out: Array) -> int:
     return k
 
 
+_same_as_numpy: list[bool] = []
+
+
+def _port_agrees() -> bool:
+    """Once per process: do :func:`normals_from_raw` and this NumPy's ``standard_normal``
+    give the same normals (8192 of them, the rejection paths included)? If not (another
+    NumPy release), every draw is the plain one, so the compiled loop still matches the
+    object loop."""
+    if not _same_as_numpy:
+        ok = _TABLES
+        if ok:
+            a, b = np.random.default_rng(20261218), np.random.default_rng(20261218)
+            want = a.standard_normal(8192)
+            got = np.empty(8192)
+            used = normals_from_raw(b.bit_generator.random_raw(8192 + 1024), got)
+            ok = used > 0 and want.tobytes() == got.tobytes()
+        _same_as_numpy.append(ok)
+    return _same_as_numpy[0]
+
+
 def standard_normals(rng: np.random.Generator, out: Array) -> None:
     """``rng.standard_normal(out=out)``, faster, with the same values and the same final
     state of ``rng`` (a PCG64 generator; any other bit generator draws the plain way).
@@ -133,7 +161,8 @@ def standard_normals(rng: np.random.Generator, out: Array) -> None:
     bg = rng.bit_generator
     if n == 0:
         return
-    if not isinstance(bg, np.random.PCG64):  # one word per step is PCG64's: advance() below
+    # one word per step is PCG64's (advance() below); the port must match this NumPy
+    if not isinstance(bg, np.random.PCG64) or not _port_agrees():
         rng.standard_normal(out=out)
         return
     start = bg.state
