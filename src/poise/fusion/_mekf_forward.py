@@ -16,6 +16,7 @@ import math
 
 from poise._jit import njit
 from poise.fusion import _mag_calib_kernels as MC
+from poise.fusion import _mekf_consistent as HC
 from poise.fusion._ahrs_common import bounded3, held_quat, tilt_quat, unit_quat_ok
 from poise.fusion._mekf_bias import acc_repeated, bound_bias_step
 from poise.fusion._mekf_guard import (
@@ -51,14 +52,16 @@ _FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 def forward_impl(  # noqa: ANN001, ANN201, PLR0912, PLR0913, PLR0915
     gyr, acc, mag, use_mag, dts, dt_nom, max_gap, hold_max, prm, q, b, p, aux, mc, out_q, out_b,
     out_flags, out_pdiag, out_moff, out_poff, st_h, st_q_prior, st_p_prior, st_p_post, prot, pf,
-    mwin,
+    mwin, hc, out_hc,
 ):  # fmt: skip
     """The forward pass of :func:`~poise.fusion._mekf_kernels.mekf_batch_impl` (arguments
     there), with the protections compiled in (``prot``: the packed parameters) or left out
     (``prot=None``). ``pf`` is ``p`` seen as 36 numbers (a view of the same memory) and
     ``mwin`` scratch of ``MC.NW`` numbers, both from the caller, so that the loop allocates
     nothing and calls no run-time helper (what :mod:`poise._native` needs to load it without
-    numba)."""
+    numba). ``hc``: None (compiled out), or the work array of the honest covariance
+    (:mod:`poise.fusion._mekf_consistent`, updated beside P with the filter's gains) whose
+    attitude block goes to ``out_hc`` (N, 6) every sample."""
     n = gyr.shape[0]
     want_pdiag = out_pdiag.shape[0] == n
     want_moff = out_moff.shape[0] == n
@@ -198,11 +201,15 @@ def forward_impl(  # noqa: ANN001, ANN201, PLR0912, PLR0913, PLR0915
                     for j in range(3):
                         pf[6 * i + 3 + j] = mm[i][j]
                         pf[18 + 6 * j + i] = mm[i][j]
+                if hc is not None:
+                    HC.hc_transition(hc, am)
             for i in range(3):
                 pf[7 * i] += qa
                 pf[21 + 7 * i] += q_bias
             for i in range(6):
                 cap_variance(pf, i, att_cap if i < 3 else bias_cap)
+            if hc is not None:
+                HC.hc_noise(hc, qa, q_bias, att_cap, bias_cap)
         pb3, pb4, pb5 = (
             pf[21],
             pf[28],
@@ -266,6 +273,9 @@ def forward_impl(  # noqa: ANN001, ANN201, PLR0912, PLR0913, PLR0915
                 r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(qt)
                 aux[A_INIT] = 1.0
                 initial_covariance_impl(prm, use_mag, p)
+                if hc is not None:
+                    HC.hc_start(hc, pf)
+                    HC.hc_first_tilt(hc, r_acc)
                 pb3, pb4, pb5 = pf[21], pf[28], pf[35]
                 aux[A_DYN] = 0.0
                 s1 = (0.0, 0.0, (1.0 - lb0) * an)
@@ -281,12 +291,16 @@ def forward_impl(  # noqa: ANN001, ANN201, PLR0912, PLR0913, PLR0915
                     d2 = ex_ * ex_ + ey_ * ey_ + (ez_ - g0) * (ez_ - g0)
                     aux[A_DYN] += k_dyn * (d2 - aux[A_DYN])
                 if averaging:
+                    if hc is not None:
+                        hc[HC.KA] = h / (aux[A_IT] + h)
                     tilt_reset = average_add(aux, ex_, ey_, ez_, h, prm[ACC_TAU])
                 if flags & F_GAP:
                     # the frame the low-pass lives in was not followed over the gap: restart
                     # it in steady state on this sample (output = input, b2 = b0)
                     s1 = ((1.0 - lb0) * ex_, (1.0 - lb0) * ey_, (1.0 - lb0) * ez_)
                     s2 = ((lb0 - la2) * ex_, (lb0 - la2) * ey_, (lb0 - la2) * ez_)
+                if hc is not None:
+                    HC.hc_lowpass(hc, flags & F_GAP != 0, lb0, lb1, la1, la2, r_acc)
                 lx = lb0 * ex_ + s1[0]
                 ly = lb0 * ey_ + s1[1]
                 lz = lb0 * ez_ + s1[2]
@@ -299,6 +313,8 @@ def forward_impl(  # noqa: ANN001, ANN201, PLR0912, PLR0913, PLR0915
                 ln = math.sqrt(lx * lx + ly * ly + lz * lz)
                 if averaging:  # no tilt update from the first samples' low-pass
                     dx, tilt_reset = average_tilt(aux, p, dx, tilt_reset, prm, use_mag, lb0, la2)
+                    if hc is not None:
+                        HC.hc_average(hc, 1.0 - lb0, lb0 - la2, tilt_reset)
                     if tilt_reset:  # the low-pass restarted (in aux) from the phase's mean
                         s1 = (aux[A_S1], aux[A_S1 + 1], aux[A_S1 + 2])
                         s2 = (aux[A_S2], aux[A_S2 + 1], aux[A_S2 + 2])
@@ -316,10 +332,18 @@ def forward_impl(  # noqa: ANN001, ANN201, PLR0912, PLR0913, PLR0915
                     zx = f * uy
                     zy = -f * ux
                     if dyn_on and aux[A_DYN] > dyn_th2:  # high dynamics: leave the bias alone
+                        if hc is not None:
+                            HC.hc_tilt_update(hc, pf, 0, r_acc, True, 1.0 - lb0, lb0 - la2)
                         dx = _scalar_update_schmidt(pf, dx, 0, zx, r_acc)
+                        if hc is not None:
+                            HC.hc_tilt_update(hc, pf, 1, r_acc, True, 1.0 - lb0, lb0 - la2)
                         dx = _scalar_update_schmidt(pf, dx, 1, zy - dx[1], r_acc)
                     else:
+                        if hc is not None:
+                            HC.hc_tilt_update(hc, pf, 0, r_acc, False, 1.0 - lb0, lb0 - la2)
                         dx = _scalar_update(pf, dx, 0, zx, r_acc, 0)
+                        if hc is not None:
+                            HC.hc_tilt_update(hc, pf, 1, r_acc, False, 1.0 - lb0, lb0 - la2)
                         dx = _scalar_update(pf, dx, 1, zy - dx[1], r_acc, 0)
 
         # ---- magnetometer: disturbance detection and heading-only update (_mekf_mag) -----
@@ -402,6 +426,8 @@ def forward_impl(  # noqa: ANN001, ANN201, PLR0912, PLR0913, PLR0915
                         zh += 2.0 * math.pi
                     if aux[A_HEAD_INIT] == 0.0:
                         if not disturbed:
+                            if hc is not None:
+                                HC.hc_heading_start(hc, ex_, ey_, ez_, r_mag0 * (mn / hh) ** 2, zh)
                             dx = (dx[0], dx[1], zh, dx[3], dx[4], dx[5])
                             aux[A_HEAD_INIT] = 1.0
                             aux[A_MINNOV] = 0.0
@@ -416,6 +442,8 @@ def forward_impl(  # noqa: ANN001, ANN201, PLR0912, PLR0913, PLR0915
                         if not disturbed:
                             if t_ret > 0.0:  # (_mekf_mag)
                                 r = mag_return_scale(aux, r, h, t_ret)
+                            if hc is not None:
+                                HC.hc_heading_update(hc, pf, r, ex_, ey_, ez_)
                             dx = _scalar_update(pf, dx, 2, innov, r, 2)
                 if disturbed:
                     flags |= F_MAG_DISTURBED
@@ -424,8 +452,14 @@ def forward_impl(  # noqa: ANN001, ANN201, PLR0912, PLR0913, PLR0915
         # ---- rest: zero-rate pseudo-measurement on the bias -------------------------------
         if rest:
             flags |= F_REST
+            if hc is not None:
+                HC.hc_rest_update(hc, pf, 3, r_rest)
             dx = _scalar_update(pf, dx, 3, gx - bt[0] - dx[3], r_rest, 3)
+            if hc is not None:
+                HC.hc_rest_update(hc, pf, 4, r_rest)
             dx = _scalar_update(pf, dx, 4, gy - bt[1] - dx[4], r_rest, 3)
+            if hc is not None:
+                HC.hc_rest_update(hc, pf, 5, r_rest)
             dx = _scalar_update(pf, dx, 5, gz - bt[2] - dx[5], r_rest, 3)
 
         d0, d1, d2, d3, d4, d5 = dx
@@ -460,6 +494,8 @@ def forward_impl(  # noqa: ANN001, ANN201, PLR0912, PLR0913, PLR0915
             dx = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
             vgx, vgy, vgz, age = 0.0, 0.0, 0.0, math.inf
             reset_impl(prm, use_mag, p, aux, mc)
+            if hc is not None:
+                HC.hc_start(hc, pf)
             if store:
                 st_h[k] = -1.0  # no transition from the previous sample
 
@@ -467,6 +503,8 @@ def forward_impl(  # noqa: ANN001, ANN201, PLR0912, PLR0913, PLR0915
         out_q[k, 0], out_q[k, 1], out_q[k, 2], out_q[k, 3] = qt
         out_b[k, 0], out_b[k, 1], out_b[k, 2] = bt
         out_flags[k] = flags
+        if hc is not None:
+            HC.hc_output(hc, out_hc, k)
         if want_pdiag:
             for i in range(6):
                 out_pdiag[k, i] = pf[7 * i]

@@ -96,16 +96,20 @@ def mekf_batch_impl(  # noqa: ANN001, ANN201, PLR0913
     numba callers (the platform twin); :class:`poise.fusion.mekf.Mekf` makes that choice once
     in Python and calls ``forward_impl`` itself: a numba caller links and optimises its own copy
     of the loop, whose rounding (fast-math) may differ from the directly compiled one by ~1e-13.
+    The honest covariance (:mod:`poise.fusion._mekf_consistent`) is not computed here
+    (``hc=None``: compiled out).
     """
     if protections_on(prm):
         forward_impl(
             gyr, acc, mag, use_mag, dts, dt_nom, max_gap, hold_max, prm, q, b, p, aux, mc,
             out_q, out_b, out_flags, out_pdiag, out_moff, out_poff, st_h, st_q_prior,
-            st_p_prior, st_p_post, prm, p.reshape(36), np.empty(MC.NW),
+            st_p_prior, st_p_post, prm, p.reshape(36), np.empty(MC.NW), None,
+            np.empty((0, 6)),
         )  # fmt: skip
     else:
         forward_impl(
             gyr, acc, mag, use_mag, dts, dt_nom, max_gap, hold_max, prm, q, b, p, aux, mc,
             out_q, out_b, out_flags, out_pdiag, out_moff, out_poff, st_h, st_q_prior,
-            st_p_prior, st_p_post, None, p.reshape(36), np.empty(MC.NW),
+            st_p_prior, st_p_post, None, p.reshape(36), np.empty(MC.NW), None,
+            np.empty((0, 6)),
         )  # fmt: skip

@@ -103,6 +103,13 @@ The RTS smoother (:class:`MekfSmoother`) runs this filter forward, storing the p
 orientation and the prior/posterior covariances, and combines backwards in the error state
 (:mod:`poise.fusion._mekf_rts`).
 
+Uncertainty: P is the filter's state, not the covariance of its error — the low-passed
+accelerometer of step 3 is correlated over ``acc_tau`` and lags, and P counts each sample as
+an independent measurement. With ``covariance=True`` the covariance of the actual error is
+propagated beside it with the filter's gains (:mod:`poise.fusion._mekf_consistent`, where it
+is derived) and reported as ``extra["att_cov"]``
+(:func:`~poise.fusion.uncertainty.attitude_covariance`).
+
 The thesis has no 3-D Kalman filter; its 1-D filter on ``[θ, bias]`` (5.6–5.9) is the special
 case of this one with a single axis, ``F = [[1, -Δt], [0, 1]]`` and ``Q = Δt σ² I``.
 """
@@ -116,6 +123,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from poise.fusion import _mag_calib_kernels as MC
+from poise.fusion import _mekf_consistent as HC
 from poise.fusion import _mekf_kernels as K
 from poise.fusion._mekf_params import MekfParams
 from poise.fusion._mekf_rts import rts_backward_impl
@@ -131,6 +139,7 @@ __all__ = [
     "MekfSmoother",
     "attitude_covariance",
     "flags_from_bits",
+    "smoothed_covariance",
 ]
 
 Array = NDArray[np.float64]
@@ -156,6 +165,9 @@ class MekfState:
         Online hard-iron calibration: the offset in use (first three entries, in the
         magnetometer's units, body frame) and the sphere-fit windows (layout in
         :mod:`poise.fusion._mag_calib_kernels`).
+    hcov : ndarray, shape (290,)
+        The honest covariance's work array (:mod:`poise.fusion._mekf_consistent`): the joint
+        error covariance, valid while runs ask for it (else restarted from ``P``).
     """
 
     q: Array = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
@@ -163,6 +175,7 @@ class MekfState:
     P: Array = field(default_factory=lambda: np.zeros((6, 6)))
     aux: Array = field(default_factory=lambda: _initial_aux())
     mag_cal: Array = field(default_factory=lambda: _initial_mag_cal())
+    hcov: Array = field(default_factory=lambda: np.zeros(HC.N_HC))
 
     @property
     def initialised(self) -> bool:
@@ -232,6 +245,25 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
         Earth frame of the reported orientation (the filter runs in ENU).
     max_gap, gyr_hold_max : float, optional
         Gap and gyro-dropout limits in s (:class:`~poise.fusion.base.AttitudeFilter`).
+    covariance : bool, default False
+        Also compute the honest attitude covariance (the covariance of this filter's actual
+        error, :mod:`poise.fusion._mekf_consistent`): :meth:`run` then returns it as
+        ``extra["att_cov"]`` (N, 6: xx, yy, zz, xy, xz, yz in rad², ENU), which
+        :func:`~poise.fusion.uncertainty.attitude_covariance` reports. It is computed in a
+        pass of its own over the batch, from a copy of the state (about 4× the filter's own
+        run time: 0.49 s against 0.11 s for 430 000 9-D samples here), so the estimates are
+        those of the filter without it bit for bit. The attribute may be changed between
+        runs (a run without it leaves the honest covariance to restart from ``P`` at the
+        next run with it). :class:`MekfSmoother` reports an approximation of its own
+        (:func:`smoothed_covariance`).
+
+    Notes
+    -----
+    ``extra["p_diag"]`` (N, 6) and ``extra["p_att_offdiag"]`` (N, 3) are the diagonal and
+    the attitude off-diagonals of the filter's own P, its state, which counts the correlated
+    low-passed accelerometer as independent measurements: at the default ``acc_tau`` = 3 s it
+    is smaller than the error's covariance by an order of magnitude (mean NEES ≈ 10–60 on the
+    matched synthetic runs of tests/fusion/test_mekf_covariance.py), so use ``att_cov``.
     """
 
     params_type = MekfParams
@@ -244,8 +276,11 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
         frame: Frame = Frame.ENU,
         max_gap: float | None = None,
         gyr_hold_max: float = DEFAULT_GYR_HOLD_MAX,
+        covariance: bool = False,
     ) -> None:
         super().__init__(params, dt, frame=frame, max_gap=max_gap, gyr_hold_max=gyr_hold_max)
+        #: Compute the honest attitude covariance in :meth:`run` (``extra["att_cov"]``).
+        self.covariance = bool(covariance)
         self._prm = self.params.packed()
         # the forward pass compiled with the protections left out when all are off (the
         # defaults: they then cost nothing), else with them (_mekf_kernels.mekf_batch_impl)
@@ -291,8 +326,9 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
     def _kernel(
         self, gyr: Array, acc: Array, mag: Array | None, dt: Array, *, pdiag: bool, store: bool
     ) -> tuple[
-        Array, Array, NDArray[np.uint8], Array, Array, Array, tuple[Array, Array, Array, Array]
-    ]:
+        Array, Array, NDArray[np.uint8], Array, Array, Array, tuple[Array, Array, Array, Array],
+        Array,
+    ]:  # fmt: skip
         n = len(gyr)
         use_mag = mag is not None
         m = mag if use_mag else np.zeros((0, 3))
@@ -306,13 +342,30 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
         # prior and posterior covariances as their upper triangles (21 of 36 numbers)
         st = (np.empty(ns), np.empty((ns, 4)), np.empty((ns, 21)), np.empty((ns, 21)))
         s = self._state
+        out_hc = np.empty((n if self.covariance else 0, 6))
+        if self.covariance:
+            # a pass of its own, from a copy of the state: the estimates are then those of the
+            # filter without it bit for bit (in one pass, fast-math rounds them differently)
+            if s.hcov[HC.VALID] == 0.0:  # fresh, or not followed: restart from P
+                HC.hc_start(s.hcov, s.P.reshape(36))
+            c = (s.q.copy(), s.bias.copy(), s.P.copy(), s.aux.copy(), s.mag_cal.copy())
+            e0, e3 = np.empty((0, 6)), np.empty((0, 3))
+            K.forward_impl(
+                gyr, acc, m, use_mag, dt, self.dt, self.max_gap, self.gyr_hold_max,
+                self._prm, *c, np.empty((n, 4)), np.empty((n, 3)), np.empty(n, dtype=np.uint8),
+                e0, e3, e3, np.empty(0), np.empty((0, 4)), np.empty((0, 21)),
+                np.empty((0, 21)), self._prot, c[2].reshape(36), np.empty(MC.NW), s.hcov,
+                out_hc,
+            )  # fmt: skip
+        else:
+            s.hcov[HC.VALID] = 0.0
         K.forward_impl(
             gyr, acc, m, use_mag, dt, self.dt, self.max_gap, self.gyr_hold_max,
             self._prm, s.q, s.bias, s.P, s.aux, s.mag_cal,
             out_q, out_b, bits, pd, moff, poff, *st, self._prot, s.P.reshape(36),
-            np.empty(MC.NW),
+            np.empty(MC.NW), None, out_hc,
         )  # fmt: skip
-        return out_q, out_b, bits, pd, moff, poff, st
+        return out_q, out_b, bits, pd, moff, poff, st, out_hc
 
     def _update_one(self, gyr: Array, acc: Array, mag: Array | None, dt: float) -> None:
         self._kernel(
@@ -321,11 +374,51 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
         )  # fmt: skip
 
     def _run_batch(self, gyr: Array, acc: Array, mag: Array | None, dt: Array) -> FilterResult:
-        q, b, bits, pd, moff, poff, _ = self._kernel(gyr, acc, mag, dt, pdiag=True, store=False)
+        q, b, bits, pd, moff, poff, _, hc = self._kernel(gyr, acc, mag, dt, pdiag=True, store=False)
         extra = {"p_diag": pd, "p_att_offdiag": poff}
+        if self.covariance:
+            extra["att_cov"] = hc
         if mag is not None:
             extra["mag_offset"] = moff
         return FilterResult(q, b, flags_from_bits(bits), extra=extra)
+
+
+def smoothed_covariance(cov_f: Array, p_post: Array, pd_s: Array) -> Array:
+    r"""The smoother's attitude covariance, approximated from the filter's honest one: the
+    filter's honest covariance :math:`\Sigma_f` scaled per axis by the variance reduction
+    that smoothing gives under the filter's own model,
+    :math:`\Sigma_s = D \Sigma_f D`, :math:`D = \mathrm{diag}(\sqrt{P_{s,ii} / P_{f,ii}})`
+    (a congruence: symmetric positive definite as :math:`\Sigma_f`).
+
+    Not exact: the smoother's own gains combine the filter's coloured errors, whose
+    reduction differs from that of white ones. Measured on the matched runs of
+    tests/fusion/test_mekf_covariance.py (30 seeds): mean NEES 1.20, 1.19, 1.09 (x, y, z) at
+    ``acc_tau`` = 3 s, 0.84, 0.89, 0.78 at 0.3 s (the smoother's own P: 40, 39, 43 and
+    0.97, 1.02, 1.32).
+
+    Parameters
+    ----------
+    cov_f : ndarray, shape (N, 6)
+        The filter's honest attitude covariance (xx, yy, zz, xy, xz, yz), rad².
+    p_post : ndarray, shape (N, 21)
+        The filter's own posterior P per sample (upper triangles, row by row).
+    pd_s : ndarray, shape (N, 6)
+        The smoother's own covariance diagonal.
+
+    Returns
+    -------
+    ndarray, shape (N, 6)
+        As ``cov_f``, for the smoothed estimate.
+    """
+    pf = p_post[:, [0, 6, 11]]  # the upper triangle's (0, 0), (1, 1), (2, 2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = np.sqrt(np.where(pf > 0.0, pd_s[:, :3] / pf, 1.0))
+    out = np.empty_like(cov_f)
+    out[:, :3] = cov_f[:, :3] * d * d
+    out[:, 3] = cov_f[:, 3] * d[:, 0] * d[:, 1]
+    out[:, 4] = cov_f[:, 4] * d[:, 0] * d[:, 2]
+    out[:, 5] = cov_f[:, 5] * d[:, 1] * d[:, 2]
+    return out
 
 
 @register("mekf-smooth")
@@ -339,13 +432,14 @@ class MekfSmoother(Mekf):
     smoothed and filtered estimates agree), so a later batch continues from it; smoothing does
     not reach back across batches. :meth:`update` (one sample, no future) returns the forward
     estimate. Memory: about 400 bytes per sample (the covariances kept as upper triangles).
-    :attr:`offline` is True.
+    :attr:`offline` is True. With ``covariance=True``, ``extra["att_cov"]`` is the
+    approximation :func:`smoothed_covariance` of the smoothed estimate's error covariance.
     """
 
     offline = True
 
     def _run_batch(self, gyr: Array, acc: Array, mag: Array | None, dt: Array) -> FilterResult:
-        q, b, bits, _, moff, _, (h, q_prior, p_prior, p_post) = self._kernel(
+        q, b, bits, _, moff, _, (h, q_prior, p_prior, p_post), hc = self._kernel(
             gyr, acc, mag, dt, pdiag=False, store=True
         )
         n = len(q)
@@ -356,6 +450,8 @@ class MekfSmoother(Mekf):
         work, dlt = np.empty((8, 6, 6)), np.empty(6)
         rts_backward_impl(h, q, b, q_prior, p_prior, p_post, q_s, b_s, pd_s, po_s, work, dlt)
         extra = {"p_diag": pd_s, "p_att_offdiag": po_s, "quat_forward": q}
+        if self.covariance:
+            extra["att_cov"] = smoothed_covariance(hc, p_post, pd_s)
         if mag is not None:
             extra["mag_offset"] = moff
         return FilterResult(q_s, b_s, flags_from_bits(bits), extra=extra)

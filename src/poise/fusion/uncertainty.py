@@ -23,21 +23,35 @@ def attitude_covariance(result: FilterResult) -> Array:
     ``[2, 2]`` the heading variance (what ROS's ``sensor_msgs/Imu.orientation_covariance``
     holds, there about the body axes for an ENU fixed frame).
 
+    Which covariance: the honest one, ``extra["att_cov"]``, when the run computed it (a
+    filter built with ``covariance=True``): the covariance of the filter's actual error
+    (:mod:`poise.fusion._mekf_consistent`; mean NEES 0.95–1.1 per axis on the matched
+    synthetic runs at the default ``acc_tau`` = 3 s), for the smoother an approximation
+    (:func:`poise.fusion.mekf.smoothed_covariance`). Else the filter's own P
+    (``extra["p_diag"]``, ``extra["p_att_offdiag"]``), its state, which treats the low-passed
+    accelerometer as independent measurements: at the default ``acc_tau`` it is smaller than
+    the error's covariance by one to three orders of magnitude (it is close only for a short
+    low-pass, ``acc_tau`` ≈ 0.3 s).
+
     Parameters
     ----------
     result : FilterResult
-        From :meth:`Mekf.run` or :meth:`MekfSmoother.run` (``extra["p_diag"]`` and
-        ``extra["p_att_offdiag"]``).
+        From :meth:`Mekf.run` or :meth:`MekfSmoother.run`.
 
     Returns
     -------
     ndarray, shape (N, 3, 3)
     """
-    try:
-        d = result.extra["p_diag"]
-        o = result.extra["p_att_offdiag"]
-    except KeyError as e:
-        raise ValueError(f"the result holds no MEKF covariance ({e.args[0]} missing)") from None
+    ext = result.extra
+    if "att_cov" in ext:
+        a = ext["att_cov"]
+        d, o = a[:, :3], a[:, 3:]
+    else:
+        try:
+            d = ext["p_diag"]
+            o = ext["p_att_offdiag"]
+        except KeyError as e:
+            raise ValueError(f"the result holds no MEKF covariance ({e.args[0]} missing)") from None
     c = np.empty((len(d), 3, 3))
     c[:, 0, 0], c[:, 1, 1], c[:, 2, 2] = d[:, 0], d[:, 1], d[:, 2]
     c[:, 0, 1] = c[:, 1, 0] = o[:, 0]
