@@ -109,8 +109,14 @@ filter's initial P for the heading and the bias and from one raw sample's noise
 (:math:`r_a` per axis) for the tilt, which that sample sets; the low-pass states start
 without error (from the sample's own reading). Not modelled: the
 clipping of the bias (``bias_clip``) and of its steps (``bias_step_k``), motion
-acceleration, disturbances the detectors miss. Cost: ≈ 3 000 flops per sample, only when
-asked for.
+acceleration, disturbances the detectors miss (a start in motion included). Cost: ≈ 0.9 µs
+per 9-D sample here, only when asked for (:class:`~poise.fusion.mekf.Mekf` runs it in a pass
+of its own, so that the estimates stay bit-identical).
+
+Checked (tests/fusion/test_mekf_covariance.py, white noise of the tuned densities, bias drawn
+from ``bias_init``, ``acc_tau`` = 3 s): the ensemble variance of the error over 2 000 seeds at
+samples 0–10 and over 1 000 seeds at 1–10 s is 0.92–1.10 times the mean reported variance
+per axis; the time-averaged NEES after 20 s over 400 seeds is 1.02, 1.02, 1.03.
 
 Layout of the work array ``hc`` (float64, :data:`N_HC`): :math:`\Sigma` row major
 (:data:`NS` × :data:`NS` from :data:`SIG`), the extended gain (:data:`KT`, :data:`NS`),
