@@ -305,8 +305,10 @@ def test_covariance_columns(log_csv: Path, tmp_path: Path, name: str) -> None:
     # the same numbers as the API's covariance in the output frame (to the %.6e printing)
     data = fuse_mod.load_fuse_input(log_csv)
     cls = get_filter(name)
-    f = cls(cls.params_type(), data.dt, frame=Frame.NED)
-    c = attitude_covariance(f.run(data.gyr, data.acc, data.mag, dt=data.periods))
+    f = cls(cls.params_type(), data.dt, frame=Frame.NED, covariance=True)
+    res = f.run(data.gyr, data.acc, data.mag, dt=data.periods)
+    assert "att_cov" in res.extra  # the honest covariance, not the filter's own P
+    c = attitude_covariance(res)
     np.testing.assert_allclose(tab.extra["cov_xx"], c[:, 0, 0], rtol=1e-5)
     np.testing.assert_allclose(tab.extra["cov_yz"], c[:, 1, 2], rtol=1e-5, atol=1e-30)
     assert np.all(tab.extra["cov_zz"] > 0)

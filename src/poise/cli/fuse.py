@@ -109,6 +109,8 @@ def run_filter(
     if gyr_hold_max is not None:
         extra["gyr_hold_max"] = gyr_hold_max
     f = cls(params, data.dt, frame=frame, **extra)
+    if keep_extra and hasattr(f, "covariance"):
+        f.covariance = True  # the filter's actual error covariance, computed beside it
     mag = data.mag if use_mag else None
     per = data.periods
     n = len(data.gyr)
@@ -231,8 +233,9 @@ _TIME = Number(ge=0, what="a finite time in s")
 @click.option(
     "--covariance",
     is_flag=True,
-    help="Add the attitude covariance columns cov_xx … cov_zz (rad², about the output frame's "
-    "axes) and, when estimated, mag_offset_x/y/z (mekf, mekf-smooth).",
+    help="Add the attitude error covariance columns cov_xx … cov_zz (rad², about the output "
+    "frame's axes: the filter's actual error covariance, computed beside it, about 4× the run "
+    "time) and, when estimated, mag_offset_x/y/z (mekf, mekf-smooth).",
 )
 @click.option(
     "--plot",
