@@ -23,9 +23,10 @@ What may be loaded (checked when saving, so a kernel either qualifies or keeps u
   symbol must resolve in the process (libm, libc). The numba wrappers' needs (the Python C
   API, numba's helpers) are bound to ``abort`` when the process does not provide them: they
   are not reachable from the native function;
-* the first save is checked: the kernel is run again through the loaded object code on a copy
-  of the arguments, and its results (the arrays it wrote and its return value) must equal
-  numba's bit for bit, else nothing is saved.
+* the first save is checked: the kernel runs twice more on private copies of the arguments
+  as they were before the call, once through numba and once through the loaded object code,
+  and the arrays and results must be equal to the bit, else nothing is saved. A kernel that
+  does not qualify gets a marker saying why, so later processes do not look again.
 
 An object is used only with the poise sources (paths, sizes, modification times), the numba
 and llvmlite installations, the Python version and the CPU (triple, name, features) it was
