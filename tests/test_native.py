@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from poise import _jit, _native
+from poise import _jit, _native, _native_save
 from poise._native_elf import analyse
 
 pytestmark = pytest.mark.skipif(not _native.enabled(), reason="no native path on this platform")
@@ -176,7 +176,7 @@ def test_signature_keys_follow_numba_types() -> None:
 
 def test_snapshot_keeps_shared_memory_shared() -> None:
     p = np.arange(36.0).reshape(6, 6)
-    snap = _native.snapshot([p, p.reshape(36), 3.0])
+    snap = _native_save.snapshot([p, p.reshape(36), 3.0])
     assert snap is not None
     snap[1][7] = -1.0
     assert snap[0][1, 1] == -1.0 and p[1, 1] == 7.0  # shared in the copy, not with p
@@ -187,7 +187,7 @@ def test_analyse_lists_what_the_kernel_can_reach() -> None:
 
     buf = np.frombuffer(b"1,2\n3,4\n", dtype=np.uint8)
     assert count_newlines(buf, 0, len(buf)) == 2
-    found = _native._numba_object(count_newlines, [buf, 0, len(buf)])
+    found = _native_save._numba_object(count_newlines, [buf, 0, len(buf)])
     assert found is not None
     obj, fndesc, _ = found
     syms = analyse(obj, fndesc.llvm_func_name)

@@ -22,7 +22,7 @@ import types
 from collections.abc import Callable
 from typing import Any
 
-from poise import _native
+from poise import _native, _native_save
 
 #: calls of one kernel after which it always runs on numba (a hot kernel: numba's dispatch is
 #: faster than a ctypes call); before them it may run natively or save its object code
@@ -63,11 +63,11 @@ class _NativeFront:
                 if key not in self._seen:  # once per process: save what is missing
                     self._seen.add(key)
                     if not _native.known(self.name, key):
-                        before = _native.snapshot(args)
+                        before = _native_save.snapshot(args)
                         dispatcher = self._dispatcher()
                         result = dispatcher(*args)
                         if before is not None:
-                            _native.save(self.name, dispatcher, key, before)
+                            _native_save.save(self.name, dispatcher, key, before)
                         return result
         return self._dispatcher()(*args)
 
