@@ -133,8 +133,8 @@ def test_sil_virtual_matches_library() -> None:
 def test_sil_with_the_steady_state_kalman_filter(server) -> None:
     """--filter kalman-ss: the gain of the run's parameters is uploaded before the run."""
     spy = Spy(server)
-    r = _run("sil", "--device", server.path, "--duration", 1.0, "--reset-delay", 0, "--arm",
-             "--filter", "kalman-ss")  # fmt: skip
+    r = _run("sil", "--device", server.path, "--timeout", 10, "--duration", 1.0,
+             "--reset-delay", 0, "--arm", "--filter", "kalman-ss")  # fmt: skip
     assert r.exit_code == 0, r.output
     assert "estimator:  firmware kalman-ss" in r.stdout
     i = spy.types.index(MsgType.SET_KF_GAIN)
@@ -150,7 +150,7 @@ def test_sil_with_the_steady_state_kalman_filter(server) -> None:
 
 def test_sil_serial_port_defaults_to_no_arm(server) -> None:
     spy = Spy(server)
-    r = _run("sil", "--device", server.path, "--duration", 0.5, "--reset-delay", 0)
+    r = _run("sil", "--device", server.path, "--timeout", 10, "--duration", 0.5, "--reset-delay", 0)
     assert r.exit_code == 0, r.output
     assert MsgType.ARM not in spy.types and MsgType.SENSOR in spy.types
     assert "never armed" in r.stdout and "motor output stayed 0" in r.stdout
@@ -159,7 +159,18 @@ def test_sil_serial_port_defaults_to_no_arm(server) -> None:
 
 def test_sil_serial_port_arms_only_when_asked(server) -> None:
     spy = Spy(server)
-    r = _run("sil", "--device", server.path, "--duration", 0.5, "--reset-delay", 0, "--arm")
+    r = _run(
+        "sil",
+        "--device",
+        server.path,
+        "--timeout",
+        10,
+        "--duration",
+        0.5,
+        "--reset-delay",
+        0,
+        "--arm",
+    )
     assert r.exit_code == 0, r.output
     assert MsgType.ARM in spy.types
     assert "WARNING" in r.stderr and "motor" in r.stderr
