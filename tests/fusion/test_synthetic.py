@@ -90,11 +90,31 @@ def test_readings_agree_with_the_truth_at_the_initial_rest(matched: list[Synthet
 @pytest.mark.parametrize("category", ["rest", "attached_magnet", "pendulum", "tapping"])
 def test_gyro_integrates_to_the_truth(category: str) -> None:
     t = make_trial(category, 1, duration_s=QUICK, variant="matched")
+    """Sample k is the rate over the step ending at k: q[k] = q[k-1] ⊗ exp(ω[k] T) up to noise."""
     w = t.gyr - np.asarray(t.meta["sensor"]["gyr"]["bias"])
-    mid = 0.5 * (w[:-1] + w[1:])  # trapezoidal rate over each step
-    q = integrate_quaternion(mid, t.dt, t.quat_ref[0])
+    q = integrate_quaternion(w[1:], t.dt, t.quat_ref[0])
     err = broad_rmse(q, t.quat_ref[1:])
     assert err.total_rmse_deg < 0.3, err
+
+
+def test_gyro_sample_is_the_interval_rate_exactly() -> None:
+    """Noise-free: the exact step of the interval rate reproduces the truth to rounding."""
+    from poise.fusion._synthetic_path import Path as MotionPath
+    from poise.fusion._synthetic_path import start_pose, wander
+    from poise.fusion._synthetic_trials import interval_rate
+
+    rng = np.random.default_rng(3)
+    path = MotionPath(100.0, start_pose(rng))
+    path.rest(0.5)
+    wander(path, rng, 4.0)
+    motion, _ = path.build()
+    w = interval_rate(motion)
+    q = integrate_quaternion(w[1:], 0.01, motion.q[0], method="exact")
+    sign = np.sign(np.sum(q * motion.q[1:], axis=1))[:, None]
+    np.testing.assert_allclose(q * sign, motion.q[1:], rtol=0, atol=1e-12)
+    # the instantaneous rate leads the truth by T/2 in a turn: what the interval rate removes
+    lead = broad_rmse(integrate_quaternion(motion.gyr[1:], 0.01, motion.q[0]), motion.q[1:])
+    assert lead.total_rmse_deg > 0.05
 
 
 def test_attached_magnet_offset_is_body_fixed() -> None:

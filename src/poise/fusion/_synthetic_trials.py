@@ -17,8 +17,9 @@ from numpy.typing import NDArray
 from poise.conventions import GRAVITY
 from poise.fusion._synthetic_path import Path, initial_rest, rests, start_pose, unit, wander
 from poise.measure.magnetic import magnetic_reference
-from poise.rotation.axis_angle import quaternion_from_rotvec
+from poise.rotation.axis_angle import quaternion_from_rotvec, rotvec_from_quaternion
 from poise.rotation.dcm import matrix_from_quaternion
+from poise.rotation.quaternion import quat_conjugate, quat_multiply
 from poise.sensors import disturbances as dist
 from poise.sensors.error_model import TriadErrorModel, apply_triad_errors, misalignment_matrix
 from poise.sensors.imu import specific_force_at
@@ -99,6 +100,25 @@ def sensor_model(
     return g, a, m, meta
 
 
+def interval_rate(motion: RigidBodyMotion) -> Array:
+    """What a gyro reports at each sample: the rate over the interval that ends there.
+
+    Sample ``k`` is the constant body rate that turns the true orientation at ``t[k-1]`` into
+    the one at ``t[k]``, ``log(q[k-1]* ⊗ q[k]) / T`` (rad/s, shape (N, 3); sample 0 is the
+    instantaneous rate). That is what an integrating (decimating) gyro gives and how every
+    estimator here applies a sample (``q[k] = q[k-1] ⊗ exp(ω[k] T)``): with the instantaneous
+    rate they would lead the truth by T/2, an error of |ω| T/2 (2.6° at 1500 °/s and 285.7 Hz)
+    that belongs to the data, not to the estimator.
+    """
+    q = motion.q
+    dt = motion.t[1] - motion.t[0]
+    out = np.array(motion.gyr, dtype=float)
+    if len(q) > 1:
+        dq = quat_multiply(quat_conjugate(q[:-1]), q[1:])
+        out[1:] = rotvec_from_quaternion(dq) / dt
+    return out
+
+
 def read(
     rng: np.random.Generator,
     motion: RigidBodyMotion,
@@ -110,11 +130,12 @@ def read(
     acc_extra: Array | None = None,
     mag_body: Array | None = None,
 ) -> tuple[Array, Array, Array, dict[str, Any]]:
-    """Sensor readings: true values (+ disturbances) through the error models."""
+    """Sensor readings: true values (+ disturbances) through the error models (the gyro's
+    true value is :func:`interval_rate`; the other sensors sample at the instant)."""
     g, a, m, meta = models
     fs = 1.0 / (motion.t[1] - motion.t[0])
     rot = matrix_from_quaternion(motion.q)
-    gyr = motion.gyr + (0 if gyr_extra is None else gyr_extra)
+    gyr = interval_rate(motion) + (0 if gyr_extra is None else gyr_extra)
     acc = specific_force_at(motion, np.zeros(3) if lever_arm is None else lever_arm)
     acc = acc + (0 if acc_extra is None else acc_extra)
     if mag_body is None:
