@@ -28,7 +28,9 @@ a ``movement`` mask) on the IMU simulator, one per category of :data:`CATEGORIES
 
 Every trial starts with a rest (5 s in a full trial: filters converge there; it is not scored)
 and the Earth's field has 49 µT, 66° dip and no declination (magnetic north is the truth's
-north). Sensor errors come from :func:`poise.sensors.presets.consumer_mems_imu` (noise
+north). The gyro reports the rate over the interval that ends at each sample (the step that
+turns the true orientation at the previous sample into this one), which is how every estimator
+applies it; the accelerometer and magnetometer sample at the instant. Sensor errors come from :func:`poise.sensors.presets.consumer_mems_imu` (noise
 densities, bias instability, rate random walk, quantisation, range) with residual constant
 biases drawn per trial (``variant="consumer"``), or only white Gaussian noise with the same
 densities plus the constant gyro bias (``variant="matched"``, for NEES tests); the densities,
