@@ -46,7 +46,8 @@ STALE_MAX = 36
 MAG_CHI2 = 37
 MAG_INNOV_TAU = 38
 MAG_RETURN_TIME = 39
-N_PRM = 40
+SMOOTH_TILT = 40
+N_PRM = 41
 
 # -- auxiliary state (index into aux) --------------------------------------------------------
 A_INIT = 0  # 1 once the tilt is initialised from an accelerometer sample

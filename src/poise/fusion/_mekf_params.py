@@ -187,6 +187,16 @@ class MekfParams:
         synthetic suite: 3 s lowers the geometric mean of the ratio to VQF from 0.761 to 0.759
         (room_magnet 1.513 → 1.498°, attached_magnet 2.068 → 2.038°), 1 s raises it to 0.762.
         Not a win on both, so off.
+    smooth_tilt : bool
+        :class:`MekfSmoother` only: take the tilt from the zero-phase (forward–backward)
+        low-pass of the specific force in the gyro-integrated frame, and the heading from the
+        RTS pass (:mod:`poise.fusion._mekf_offline`; default True). The RTS pass takes the
+        causally low-passed tilt measurement as white and cannot remove its lag. LOTO on BROAD
+        (held-out, no parameter chosen by it): 6-D inclination 0.763° → 0.573° (VQF offline
+        0.572°), 9-D total 2.115° → 2.012° (VQF offline 2.859°); synthetic suite (5 seeds):
+        6-D inclination lower in 8 of 9 categories (fast_rotation 1.281° → 0.717°), higher in
+        ``room_magnet`` (0.138° → 0.197°, 9-D total 0.664° → 0.685°); geometric mean of the
+        total-RMSE ratio to VQF 0.56 → 0.55 (9-D), 0.82 → 0.80 (6-D). False: the RTS estimate.
     """
 
     gyr_noise: float = 0.001
@@ -229,6 +239,7 @@ class MekfParams:
     mag_chi2: float = math.inf
     mag_innov_tau: float = 1.0
     mag_return_time: float = 0.0
+    smooth_tilt: bool = True
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -245,7 +256,7 @@ class MekfParams:
                     f"MekfParams.{f.name} must be between {MC.BLOCK} and "
                     f"{MC.BLOCK * MC.N_BLOCKS} s; got {v!r}"
                 )
-            elif f.name in ("mag_calibration", "acc_init_average"):
+            elif f.name in ("mag_calibration", "acc_init_average", "smooth_tilt"):
                 if not isinstance(v, bool) and v not in (0, 1):
                     raise ValueError(f"MekfParams.{f.name} must be a bool; got {v!r}")
             elif f.name in ("gyr_rate_noise", "stale_max", "mag_return_time"):

@@ -125,6 +125,7 @@ from numpy.typing import ArrayLike, NDArray
 from poise.fusion import _mag_calib_kernels as MC
 from poise.fusion import _mekf_consistent as HC
 from poise.fusion import _mekf_kernels as K
+from poise.fusion._mekf_offline import zero_phase_tilt_impl
 from poise.fusion._mekf_params import MekfParams
 from poise.fusion._mekf_rts import rts_backward_impl
 from poise.fusion.base import DEFAULT_GYR_HOLD_MAX, FLAG_NAMES, AttitudeFilter, FilterResult
@@ -429,9 +430,15 @@ class MekfSmoother(Mekf):
     prior and posterior error covariances of every sample, then the RTS backward pass
     (:func:`poise.fusion._mekf_rts.rts_backward_impl`) combines them: each output sample uses
     the whole batch. The filter state afterwards is the forward filter's (the last sample's
-    smoothed and filtered estimates agree), so a later batch continues from it; smoothing does
+    RTS and filtered estimates agree), so a later batch continues from it; smoothing does
     not reach back across batches. :meth:`update` (one sample, no future) returns the forward
-    estimate. Memory: about 400 bytes per sample (the covariances kept as upper triangles).
+    estimate. With ``smooth_tilt`` (the default) the output's tilt is then that of the
+    zero-phase low-pass of the specific force in the gyro-integrated frame, its heading the RTS
+    estimate's (:func:`poise.fusion._mekf_offline.zero_phase_tilt_impl`; the RTS orientation in
+    ``extra["quat_rts"]``, and ``p_diag``/``att_cov`` remain the RTS pass's); the last sample
+    then differs from the forward estimate by the tilt the backward low-pass adds (a few
+    hundredths of a degree). Memory: about 400 bytes per sample (the covariances kept as upper
+    triangles).
     :attr:`offline` is True. With ``covariance=True``, ``extra["att_cov"]`` is the
     approximation :func:`smoothed_covariance` of the smoothed estimate's error covariance.
     """
@@ -450,6 +457,17 @@ class MekfSmoother(Mekf):
         work, dlt = np.empty((8, 6, 6)), np.empty(6)
         rts_backward_impl(h, q, b, q_prior, p_prior, p_post, q_s, b_s, pd_s, po_s, work, dlt)
         extra = {"p_diag": pd_s, "p_att_offdiag": po_s, "quat_forward": q}
+        if self.params.smooth_tilt and n:
+            extra["quat_rts"] = q_s
+            acc_ok = (bits & K.F_INVALID_ACC) == 0
+            brk = (h < 0.0) | ((bits & K.F_GAP) != 0)
+            pr = self.params
+            q_out = np.empty((n, 4))
+            zero_phase_tilt_impl(
+                q, q_prior, b, b_s, h, acc, acc_ok, brk, q_s, pr.acc_tau, self.dt, pr.gravity,
+                pr.acc_reject, np.empty((n, 4)), np.empty((n, 3)), q_out,
+            )  # fmt: skip
+            q_s = q_out
         if self.covariance:
             extra["att_cov"] = smoothed_covariance(hc, p_post, pd_s)
         if mag is not None:
