@@ -133,7 +133,11 @@ def test_output_frames_are_conversions_of_enu(data, name):
         assert res.frame is frame
         want = convert_orientation(enu.quat, Frame.ENU, frame)
         np.testing.assert_allclose(align_sign(res.quat, want), want, rtol=0, atol=1e-12)
-        np.testing.assert_allclose(np.abs(f.quat @ want[-1]), 1.0, atol=1e-12)
+        # the state is the forward filter's, which a smoother also reports (quat_forward, ENU)
+        last = want[-1]
+        if is_offline(name) and "quat_forward" in res.extra:
+            last = convert_orientation(res.extra["quat_forward"][-1:], Frame.ENU, frame)[0]
+        np.testing.assert_allclose(np.abs(f.quat @ last), 1.0, atol=1e-12)
 
 
 @pytest.mark.parametrize("use_mag", MODES)
@@ -252,9 +256,11 @@ def test_halves_with_periods_and_dropouts_equal_one_run(data, name, use_mag):
     b = make(name, dt)
     b.set_state(a.get_state())
     r2 = b.run(g[k:], acc[k:], None if m is None else m[k:], dt=d[k:])
-    np.testing.assert_allclose(b.quat, full.quat[-1], rtol=0, atol=1e-12)
-    if is_offline(name):
+    if is_offline(name):  # the state is the forward filter's (a smoother: quat_forward)
+        last = full.extra.get("quat_forward", full.quat)[-1]
+        np.testing.assert_allclose(align_sign(b.quat[None], last[None])[0], last, atol=1e-12)
         return
+    np.testing.assert_allclose(b.quat, full.quat[-1], rtol=0, atol=1e-12)
     np.testing.assert_allclose(np.vstack([r1.quat, r2.quat]), full.quat, rtol=0, atol=1e-12)
     for key, v in full.flags.items():
         np.testing.assert_array_equal(np.concatenate([r1.flags[key], r2.flags[key]]), v)

@@ -353,7 +353,7 @@ def test_smoother_beats_the_filter_and_agrees_at_the_end():
     # the RTS pass ends on the forward estimate; the zero-phase tilt (smooth_tilt) near it
     np.testing.assert_allclose(sm.extra["quat_rts"][-1], fwd.quat[-1], atol=1e-15)
     assert _deg(error_angles(sm.quat[-1:], fwd.quat[-1:])[0][0]) < 0.5
-    rts = MekfSmoother(dataclasses.replace(p, smooth_tilt=False), DT).run(gyr, acc, mag)
+    rts = MekfSmoother(dataclasses.replace(p, smooth_tilt=0), DT).run(gyr, acc, mag)
     np.testing.assert_allclose(rts.quat, sm.extra["quat_rts"], atol=1e-15)
     np.testing.assert_allclose(rts.quat[-1], fwd.quat[-1], atol=1e-15)
     e_f = broad_rmse(fwd.quat, q)

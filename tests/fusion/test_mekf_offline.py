@@ -6,6 +6,7 @@ import dataclasses
 import math
 
 import numpy as np
+import pytest
 
 from poise.fusion.mekf import MekfParams, MekfSmoother
 from poise.fusion.metrics import broad_rmse, error_angles
@@ -17,9 +18,10 @@ def _conj(q: np.ndarray) -> np.ndarray:
     return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
-def test_zero_phase_tilt_beats_the_rts_tilt_and_keeps_its_heading():
+@pytest.mark.parametrize("mode", [1, 2])
+def test_zero_phase_tilt_beats_the_rts_tilt_and_keeps_its_heading(mode):
     gyr, acc, _, q, _ = _recording(rest=0.0, seed=4)
-    p = MekfParams()
+    p = MekfParams(smooth_tilt=mode)
     sm = MekfSmoother(p, DT).run(gyr, acc, None)
     rts = sm.extra["quat_rts"]
     e_zp = broad_rmse(sm.quat, q).inclination_rmse_deg
@@ -58,5 +60,10 @@ def test_invalid_samples_gaps_and_off_switch():
         e = broad_rmse(res.quat, q)
         e_rts = broad_rmse(res.extra["quat_rts"], q)
         assert e.inclination_rmse_deg < e_rts.inclination_rmse_deg
-    off = MekfSmoother(dataclasses.replace(p, smooth_tilt=False), DT).run(gyr, acc, mag, dt=dt)
+    off = MekfSmoother(dataclasses.replace(p, smooth_tilt=0), DT).run(gyr, acc, mag, dt=dt)
     assert "quat_rts" not in off.extra
+
+
+def test_smooth_tilt_is_0_1_or_2():
+    with pytest.raises(ValueError, match="smooth_tilt"):
+        MekfParams(smooth_tilt=3)

@@ -26,6 +26,14 @@ specific force forward and backward (zero phase).
    :math:`q^s_k \otimes q^{6*}_k`: the output differs from :math:`q^s_k` by a rotation about a
    horizontal axis only (its tilt from the zero-phase low-pass, its heading the RTS's).
 
+With ``smooth_tilt=2`` (:meth:`poise.fusion.mekf.MekfSmoother._second_pass`) the filtered
+force, brought back to the body frame (:math:`R(q^I_k)^T f^I_k`), is instead the
+accelerometer of a second 6-D forward filter and RTS pass (on the gyro less the smoothed bias,
+taken as known), whose tilt replaces :math:`q^6_k` (:func:`transfer_heading_impl`): the
+measurement no longer lags, so the Kalman gain can average it further where the gyro is
+better than a 3 s low-pass (rests, slow motion).
+
+Stretches end at forward restarts, gaps and the start and end of gyro dropouts.
 Where the filtered norm differs from ``gravity`` by more than ``acc_reject`` (a sustained
 acceleration the low-pass kept, as the forward filter's ``acc_rejected``) or a stretch has no
 valid accelerometer sample, the output is the RTS estimate.
@@ -39,7 +47,7 @@ from poise._jit import njit
 from poise.fusion._mekf_math import butter2_coefficients
 from poise.rotation.kernels import qexp_rotvec, qmul, qnormalize
 
-__all__ = ["zero_phase_tilt_impl"]
+__all__ = ["transfer_heading_impl", "zero_phase_tilt_impl"]
 
 
 @njit(cache=True)
@@ -181,3 +189,24 @@ def zero_phase_tilt_impl(q_post, q_prior, b_post, b_s, h_steps, acc, acc_ok, brk
             _stretch(q_post, q_prior, b_post, b_s, h_steps, acc, acc_ok, q_s, i0, k, coef,
                      m_avg, g0, acc_reject, q3, f_i, out_q)  # fmt: skip
             i0 = k
+
+
+@njit(cache=True)
+def transfer_heading_impl(q_tilt, q_head, out_q):  # noqa: ANN001, ANN201
+    r"""``q_tilt``'s tilt with ``q_head``'s heading: :math:`t_k \otimes q^{tilt}_k`, ``t_k`` the
+    twist about up of :math:`q^{head}_k \otimes q^{tilt*}_k` (``out_q`` then differs from
+    ``q_head`` by a rotation about a horizontal axis only; ``q_head`` where that twist is
+    undefined, a tilt difference of 180°). All arrays (N, 4), body → ENU."""
+    for k in range(q_tilt.shape[0]):
+        w6, x6, y6, z6 = q_tilt[k, 0], q_tilt[k, 1], q_tilt[k, 2], q_tilt[k, 3]
+        sw, sx, sy, sz = q_head[k, 0], q_head[k, 1], q_head[k, 2], q_head[k, 3]
+        ew, _, _, ez = qmul(sw, sx, sy, sz, w6, -x6, -y6, -z6)
+        en = math.sqrt(ew * ew + ez * ez)
+        if en > 1e-9:
+            w, x, y, z = qmul(ew / en, 0.0, 0.0, ez / en, w6, x6, y6, z6)
+            w, x, y, z = qnormalize(w, x, y, z)
+            if w * sw + x * sx + y * sy + z * sz < 0.0:
+                w, x, y, z = -w, -x, -y, -z
+        else:
+            w, x, y, z = sw, sx, sy, sz
+        out_q[k, 0], out_q[k, 1], out_q[k, 2], out_q[k, 3] = w, x, y, z

@@ -187,16 +187,21 @@ class MekfParams:
         synthetic suite: 3 s lowers the geometric mean of the ratio to VQF from 0.761 to 0.759
         (room_magnet 1.513 → 1.498°, attached_magnet 2.068 → 2.038°), 1 s raises it to 0.762.
         Not a win on both, so off.
-    smooth_tilt : bool
-        :class:`MekfSmoother` only: take the tilt from the zero-phase (forward–backward)
-        low-pass of the specific force in the gyro-integrated frame, and the heading from the
-        RTS pass (:mod:`poise.fusion._mekf_offline`; default True). The RTS pass takes the
-        causally low-passed tilt measurement as white and cannot remove its lag. LOTO on BROAD
-        (held-out, no parameter chosen by it): 6-D inclination 0.763° → 0.573° (VQF offline
-        0.572°), 9-D total 2.115° → 2.012° (VQF offline 2.859°); synthetic suite (5 seeds):
-        6-D inclination lower in 8 of 9 categories (fast_rotation 1.281° → 0.717°), higher in
-        ``room_magnet`` (0.138° → 0.197°, 9-D total 0.664° → 0.685°); geometric mean of the
-        total-RMSE ratio to VQF 0.56 → 0.55 (9-D), 0.82 → 0.80 (6-D). False: the RTS estimate.
+    smooth_tilt : int
+        :class:`MekfSmoother` only (:mod:`poise.fusion._mekf_offline`): 0 — the RTS estimate;
+        1 — the tilt of the zero-phase (forward–backward) low-pass of the specific force in the
+        gyro-integrated frame, the heading of the RTS pass; 2 (default) — as 1, but the tilt
+        from a second 6-D forward filter and RTS pass that take that zero-phase filtered force
+        as their accelerometer and the gyro less the first pass's smoothed bias. The RTS pass
+        alone takes the causally low-passed (lagging) tilt as white and cannot remove its lag;
+        1 removes it but trusts the 3 s low-pass fully (as VQF's offline variant); 2 lets the
+        Kalman gain average it further where the gyro is better. Figures (nothing chosen on
+        BROAD; 0 / 1 / 2): LOTO held-out, 6-D inclination 0.763 / 0.573 / 0.572° (VQF offline
+        0.572°), 9-D total 2.115 / 2.012 / 2.012° (VQF offline 2.859°); synthetic suite (5
+        seeds) mean inclination 0.382 / 0.316 / 0.288°, geometric mean of the total-RMSE ratio
+        to VQF 0.82 / 0.80 / 0.72 (6-D) and 0.56 / 0.55 / 0.55 (9-D); 2 is below 0 in every
+        category, 6-D and 9-D, total and inclination; 1 is above 0 in ``room_magnet``. Run
+        time: 2 about 2× the RTS smoother's.
     """
 
     gyr_noise: float = 0.001
@@ -239,7 +244,7 @@ class MekfParams:
     mag_chi2: float = math.inf
     mag_innov_tau: float = 1.0
     mag_return_time: float = 0.0
-    smooth_tilt: bool = True
+    smooth_tilt: int = 2
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -256,7 +261,10 @@ class MekfParams:
                     f"MekfParams.{f.name} must be between {MC.BLOCK} and "
                     f"{MC.BLOCK * MC.N_BLOCKS} s; got {v!r}"
                 )
-            elif f.name in ("mag_calibration", "acc_init_average", "smooth_tilt"):
+            elif f.name == "smooth_tilt":
+                if v not in (0, 1, 2):
+                    raise ValueError(f"MekfParams.smooth_tilt must be 0, 1 or 2; got {v!r}")
+            elif f.name in ("mag_calibration", "acc_init_average"):
                 if not isinstance(v, bool) and v not in (0, 1):
                     raise ValueError(f"MekfParams.{f.name} must be a bool; got {v!r}")
             elif f.name in ("gyr_rate_noise", "stale_max", "mag_return_time"):

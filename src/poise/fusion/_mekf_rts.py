@@ -12,9 +12,14 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+from numpy.typing import NDArray
+
 from poise._jit import njit
 from poise.fusion._mekf_kernels import _rot
 from poise.rotation.kernels import qexp_rotvec, qlog_rotvec, qmul, qnormalize
+
+Array = NDArray[np.float64]
 
 
 @njit(cache=True)
@@ -171,3 +176,16 @@ def rts_backward_impl(  # noqa: ANN201
                 ps[i, j] = ps_new[i, j]
             pdiag_s[k, i] = ps[i, i]
         poff_s[k, 0], poff_s[k, 1], poff_s[k, 2] = ps[0, 1], ps[0, 2], ps[1, 2]
+
+
+def rts_smooth(
+    h: Array, q: Array, b: Array, q_prior: Array, p_prior: Array, p_post: Array
+) -> tuple[Array, Array, Array, Array]:
+    """The RTS pass (:func:`rts_backward_impl`) on what the forward
+    kernel stored: smoothed orientation (N, 4), bias (N, 3), P diagonal (N, 6) and attitude
+    off-diagonals (N, 3)."""
+    n = len(q)
+    q_s, b_s, pd_s, po_s = np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 6)), np.empty((n, 3))
+    work, dlt = np.empty((8, 6, 6)), np.empty(6)
+    rts_backward_impl(h, q, b, q_prior, p_prior, p_post, q_s, b_s, pd_s, po_s, work, dlt)
+    return q_s, b_s, pd_s, po_s

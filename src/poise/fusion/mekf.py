@@ -116,6 +116,7 @@ case of this one with a single axis, ``F = [[1, -Δt], [0, 1]]`` and ``Q = Δt �
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -125,13 +126,14 @@ from numpy.typing import ArrayLike, NDArray
 from poise.fusion import _mag_calib_kernels as MC
 from poise.fusion import _mekf_consistent as HC
 from poise.fusion import _mekf_kernels as K
-from poise.fusion._mekf_offline import zero_phase_tilt_impl
+from poise.fusion._mekf_offline import transfer_heading_impl, zero_phase_tilt_impl
 from poise.fusion._mekf_params import MekfParams
-from poise.fusion._mekf_rts import rts_backward_impl
+from poise.fusion._mekf_rts import rts_smooth
 from poise.fusion.base import DEFAULT_GYR_HOLD_MAX, FLAG_NAMES, AttitudeFilter, FilterResult
 from poise.fusion.registry import register
 from poise.fusion.uncertainty import attitude_covariance
 from poise.rotation.frames import Frame
+from poise.rotation.quaternion import quat_rotate_inverse
 
 __all__ = [
     "MekfParams",
@@ -430,15 +432,16 @@ class MekfSmoother(Mekf):
     prior and posterior error covariances of every sample, then the RTS backward pass
     (:func:`poise.fusion._mekf_rts.rts_backward_impl`) combines them: each output sample uses
     the whole batch. The filter state afterwards is the forward filter's (the last sample's
-    RTS and filtered estimates agree), so a later batch continues from it; smoothing does
+    RTS and forward estimates agree), so a later batch continues from it; smoothing does
     not reach back across batches. :meth:`update` (one sample, no future) returns the forward
-    estimate. With ``smooth_tilt`` (the default) the output's tilt is then that of the
-    zero-phase low-pass of the specific force in the gyro-integrated frame, its heading the RTS
-    estimate's (:func:`poise.fusion._mekf_offline.zero_phase_tilt_impl`; the RTS orientation in
-    ``extra["quat_rts"]``, and ``p_diag``/``att_cov`` remain the RTS pass's); the last sample
-    then differs from the forward estimate by the tilt the backward low-pass adds (a few
-    hundredths of a degree). Memory: about 400 bytes per sample (the covariances kept as upper
-    triangles).
+    estimate. With ``smooth_tilt`` (default 2, :class:`MekfParams`) the output's tilt then
+    comes from the zero-phase low-pass of the specific force in the gyro-integrated frame
+    (:mod:`poise.fusion._mekf_offline`), its heading from the RTS pass, whose orientation is
+    ``extra["quat_rts"]``; ``p_diag``, ``p_att_offdiag`` and ``att_cov`` remain the RTS
+    pass's. The last sample then differs from the forward estimate (``extra["quat_forward"]``,
+    the state's) by what the backward low-pass adds, a few hundredths of a degree. Memory:
+    about 400 bytes per sample (the covariances kept as upper triangles; twice that for a
+    moment with ``smooth_tilt=2``).
     :attr:`offline` is True. With ``covariance=True``, ``extra["att_cov"]`` is the
     approximation :func:`smoothed_covariance` of the smoothed estimate's error covariance.
     """
@@ -446,30 +449,67 @@ class MekfSmoother(Mekf):
     offline = True
 
     def _run_batch(self, gyr: Array, acc: Array, mag: Array | None, dt: Array) -> FilterResult:
+        mode = int(self.params.smooth_tilt)
+        s0 = dataclasses.replace(self._state) if mode == 2 else None
+        if s0 is not None:  # the state the second pass starts from (copies)
+            for f in dataclasses.fields(s0):
+                setattr(s0, f.name, getattr(s0, f.name).copy())
         q, b, bits, _, moff, _, (h, q_prior, p_prior, p_post), hc = self._kernel(
             gyr, acc, mag, dt, pdiag=False, store=True
         )
         n = len(q)
-        q_s = np.empty((n, 4))
-        b_s = np.empty((n, 3))
-        pd_s = np.empty((n, 6))
-        po_s = np.empty((n, 3))
-        work, dlt = np.empty((8, 6, 6)), np.empty(6)
-        rts_backward_impl(h, q, b, q_prior, p_prior, p_post, q_s, b_s, pd_s, po_s, work, dlt)
+        q_s, b_s, pd_s, po_s = rts_smooth(h, q, b, q_prior, p_prior, p_post)
+        pd_1 = pd_s  # (the first pass's, for the covariance approximation)
         extra = {"p_diag": pd_s, "p_att_offdiag": po_s, "quat_forward": q}
-        if self.params.smooth_tilt and n:
+        if mode and n:
             extra["quat_rts"] = q_s
             acc_ok = (bits & K.F_INVALID_ACC) == 0
+            # stretches end at restarts, gaps and the ends of gyro dropouts (the frame the
+            # low-pass lives in is not followed there)
+            bad_g = (bits & K.F_INVALID_GYR) != 0
             brk = (h < 0.0) | ((bits & K.F_GAP) != 0)
+            brk[1:] |= bad_g[1:] != bad_g[:-1]
             pr = self.params
-            q_out = np.empty((n, 4))
+            q_out, q3, f_i = np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 3))
             zero_phase_tilt_impl(
                 q, q_prior, b, b_s, h, acc, acc_ok, brk, q_s, pr.acc_tau, self.dt, pr.gravity,
-                pr.acc_reject, np.empty((n, 4)), np.empty((n, 3)), q_out,
+                pr.acc_reject, q3, f_i, q_out,
             )  # fmt: skip
             q_s = q_out
+            if s0 is not None:
+                q2 = self._second_pass(s0, gyr, b_s, acc_ok, q3, f_i, dt)
+                transfer_heading_impl(q2, extra["quat_rts"], q_s)
         if self.covariance:
-            extra["att_cov"] = smoothed_covariance(hc, p_post, pd_s)
+            extra["att_cov"] = smoothed_covariance(hc, p_post, pd_1)
         if mag is not None:
             extra["mag_offset"] = moff
         return FilterResult(q_s, b_s, flags_from_bits(bits), extra=extra)
+
+    def _second_pass(
+        self, s0: MekfState, gyr: Array, b_s: Array, acc_ok: NDArray[np.bool_], q3: Array,
+        f_i: Array, dt: Array,
+    ) -> Array:  # fmt: skip
+        """``smooth_tilt=2``: the 6-D forward filter and RTS pass again, from the batch's
+        starting state ``s0``, on the zero-phase low-passed specific force brought back to the
+        body frame (no low-pass of its own: ``acc_tau`` two periods) and the gyro less the first
+        pass's smoothed bias, taken as known (``bias_init`` 1e-5 rad/s, ``bias_rw`` 1e-8; no rest
+        detection: the filtered force no longer shows motion). Returns its smoothed orientation
+        (N, 4), whose tilt is used; the filter's state is not changed."""
+        a_zp = quat_rotate_inverse(q3, f_i)
+        a_zp[~acc_ok] = np.nan
+        p2 = dataclasses.replace(
+            self.params, acc_tau=2.0 * self.dt, rest_time=math.inf, bias_init=1e-5, bias_rw=1e-8
+        )
+        s0.bias[:] = 0.0  # the bias is the first pass's: its covariance that of p2
+        s0.P[3:, :] = s0.P[:, 3:] = 0.0
+        s0.P[3:, 3:] = np.eye(3) * p2.bias_init**2
+        keep = (self._state, self._prm, self._prot, self.covariance)
+        self._state, self._prm, self.covariance = s0, p2.packed(), False
+        self._prot = self._prm if K.protections_on(self._prm) else None
+        try:
+            q, b, _, _, _, _, (h, q_prior, p_prior, p_post), _ = self._kernel(
+                gyr - b_s, a_zp, None, dt, pdiag=False, store=True
+            )
+        finally:
+            self._state, self._prm, self._prot, self.covariance = keep
+        return rts_smooth(h, q, b, q_prior, p_prior, p_post)[0]
