@@ -332,15 +332,18 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
         n = len(gyr)
         use_mag = mag is not None
         m = mag if use_mag else np.zeros((0, 3))
-        out_q = np.empty((n, 4))
-        out_b = np.empty((n, 3))
+        # the outputs as views of one block (_blocks); the smoother's transitions in another,
+        # which is freed after the backward pass
+        out_q, out_b, pd, moff, poff = _blocks(
+            (n, 4), (n, 3), (n if pdiag else 0, 6),
+            (n if use_mag and (pdiag or store) else 0, 3), (n if pdiag else 0, 3),
+        )  # fmt: skip
         bits = np.empty(n, dtype=np.uint8)
-        pd = np.empty((n if pdiag else 0, 6))
-        moff = np.empty((n if use_mag and (pdiag or store) else 0, 3))
-        poff = np.empty((n if pdiag else 0, 3))
         ns = n if store else 0
-        # prior and posterior covariances as their upper triangles (21 of 36 numbers)
-        st = (np.empty(ns), np.empty((ns, 4)), np.empty((ns, 21)), np.empty((ns, 21)))
+        # the propagation step, the prior orientation and the prior and posterior covariances
+        # as their upper triangles (21 of 36 numbers)
+        st_h, st_q, st_pp, st_po = _blocks((ns, 1), (ns, 4), (ns, 21), (ns, 21))
+        st = (st_h.reshape(ns), st_q, st_pp, st_po)
         s = self._state
         out_hc = np.empty((n if self.covariance else 0, 6))
         if self.covariance:
@@ -381,6 +384,36 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
         if mag is not None:
             extra["mag_offset"] = moff
         return FilterResult(q, b, flags_from_bits(bits), extra=extra)
+
+
+def _blocks(*shapes: tuple[int, int]) -> list[Array]:
+    """C-contiguous float64 arrays of the given ``(rows, columns)`` shapes, views of one block
+    (each starting at a multiple of 8 bytes: aligned).
+
+    One allocation per run instead of one per output: with glibc's malloc, separate arrays of
+    a few MB each are returned to the system when freed (their sum exceeds the trim threshold,
+    twice the largest block freed), so every run paid a page fault per 4 KiB it wrote — in a
+    process without numba (the native path of :mod:`poise._jit`) 15 800 minor faults per
+    pass over the 8 BROAD trials, 510 → 265 ns/sample here — while one block stays in the heap
+    and is reused. A caller who keeps only one of the arrays keeps the whole block alive.
+
+    Parameters
+    ----------
+    *shapes : tuple of (int, int)
+        The arrays' shapes.
+
+    Returns
+    -------
+    list of ndarray
+        One per shape, in order.
+    """
+    block = np.empty(sum(r * c for r, c in shapes))
+    out: list[Array] = []
+    o = 0
+    for r, c in shapes:
+        out.append(block[o : o + r * c].reshape(r, c))
+        o += r * c
+    return out
 
 
 def smoothed_covariance(cov_f: Array, p_post: Array, pd_s: Array) -> Array:
@@ -443,10 +476,7 @@ class MekfSmoother(Mekf):
             gyr, acc, mag, dt, pdiag=False, store=True
         )
         n = len(q)
-        q_s = np.empty((n, 4))
-        b_s = np.empty((n, 3))
-        pd_s = np.empty((n, 6))
-        po_s = np.empty((n, 3))
+        q_s, b_s, pd_s, po_s = _blocks((n, 4), (n, 3), (n, 6), (n, 3))
         work, dlt = np.empty((8, 6, 6)), np.empty(6)
         rts_backward_impl(h, q, b, q_prior, p_prior, p_post, q_s, b_s, pd_s, po_s, work, dlt)
         extra = {"p_diag": pd_s, "p_att_offdiag": po_s, "quat_forward": q}
