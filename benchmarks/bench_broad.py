@@ -15,7 +15,10 @@ RMSE over the movement samples, degrees; the mean over trials is BROAD's TAGP). 
   ratio > 1 is faster);
 * a speed duel, best of ``--repeat`` passes over all trials, of 9-D ``mekf`` against VQF's
   C++ ``updateBatch`` (the issue's target: ratio ≥ 1), less noisy than single timings on a
-  shared machine.
+  shared machine. Both are warmed up first, mekf into its steady state (compiled, and on
+  numba's dispatch: see ``_speed_duel``); what is timed is ``Mekf(None, dt).run(gyr, acc,
+  mag)`` (a fresh filter per trial: input checks, the °/s check, outputs) against
+  ``vqf.VQF(dt).updateBatch(gyr, acc, mag)``.
 
 ``--others`` adds poise's complementary, Mahony and Madgwick filters; ``--peers`` chooses the
 peers (default vqf, vqf-offline, fusion; missing packages are skipped).
@@ -31,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from poise._jit import NATIVE_CALLS_MAX
 from poise.fusion.bench import (
     FilterEstimator,
     available_peers,
@@ -70,7 +74,12 @@ def _speed_duel(trials, repeat: int) -> tuple[float, float]:  # noqa: ANN001
         for t in trials:
             vqf.VQF(t.dt).updateBatch(t.gyr, t.acc, t.mag)
 
-    mekf_pass()  # compile / warm caches
+    # warm up into the steady state: numba compiled, and past the first NATIVE_CALLS_MAX calls
+    # of each kernel, which poise._jit may run from saved object code without numba; the
+    # first call after them starts numba (~0.7 s), which would otherwise fall into a timed
+    # pass of mekf (one of --repeat lost to it; VQF's passes are unchanged)
+    for _ in range(NATIVE_CALLS_MAX // len(trials) + 1):
+        mekf_pass()
     vqf_pass()
     best = {"mekf": np.inf, "vqf": np.inf}
     for _ in range(repeat):  # interleaved, so load changes hit both

@@ -281,14 +281,23 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
         super().__init__(params, dt, frame=frame, max_gap=max_gap, gyr_hold_max=gyr_hold_max)
         #: Compute the honest attitude covariance in :meth:`run` (``extra["att_cov"]``).
         self.covariance = bool(covariance)
-        self._prm = self.params.packed()
+        self._prm = self._packed()
         # the forward pass compiled with the protections left out when all are off (the
         # defaults: they then cost nothing), else with them (_mekf_kernels.mekf_batch_impl)
         self._prot = self._prm if K.protections_on(self._prm) else None
 
+    def _packed(self) -> Array:
+        """``self.params.packed()``, computed once per params object (the constructor needs
+        it twice: 47 µs each, 0.9 ns per sample of a 55 000-sample BROAD trial)."""
+        cached = self.__dict__.get("_packed_of")
+        if cached is None or cached[0] is not self.params:
+            cached = (self.params, self.params.packed())
+            self._packed_of = cached
+        return cached[1]
+
     def _initial_state(self) -> MekfState:
         s = MekfState()
-        K.initial_covariance_impl(self.params.packed(), True, s.P)
+        K.initial_covariance_impl(self._packed(), True, s.P)
         return s
 
     @property
