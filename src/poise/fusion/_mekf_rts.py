@@ -11,6 +11,7 @@ error covariances :math:`P_{k|k-1}, P_{k|k}` of :math:`\delta x = [\delta\theta_
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -179,13 +180,22 @@ def rts_backward_impl(  # noqa: ANN201
 
 
 def rts_smooth(
-    h: Array, q: Array, b: Array, q_prior: Array, p_prior: Array, p_post: Array
+    h: Array,
+    q: Array,
+    b: Array,
+    q_prior: Array,
+    p_prior: Array,
+    p_post: Array,
+    out: Sequence[Array] | None = None,
 ) -> tuple[Array, Array, Array, Array]:
     """The RTS pass (:func:`rts_backward_impl`) on what the forward
     kernel stored: smoothed orientation (N, 4), bias (N, 3), P diagonal (N, 6) and attitude
-    off-diagonals (N, 3)."""
+    off-diagonals (N, 3), written into ``out`` (four C-contiguous float64 arrays of those
+    shapes) when given, else into new arrays."""
     n = len(q)
-    q_s, b_s, pd_s, po_s = np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 6)), np.empty((n, 3))
+    if out is None:
+        out = (np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 6)), np.empty((n, 3)))
+    q_s, b_s, pd_s, po_s = out
     work, dlt = np.empty((8, 6, 6)), np.empty(6)
     rts_backward_impl(h, q, b, q_prior, p_prior, p_post, q_s, b_s, pd_s, po_s, work, dlt)
     return q_s, b_s, pd_s, po_s
