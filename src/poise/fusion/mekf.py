@@ -436,10 +436,13 @@ def smoothed_covariance(cov_f: Array, p_post: Array, pd_s: Array) -> Array:
     (a congruence: symmetric positive definite as :math:`\Sigma_f`).
 
     Not exact: the smoother's own gains combine the filter's coloured errors, whose
-    reduction differs from that of white ones. Measured on the matched runs of
-    tests/fusion/test_mekf_covariance.py (30 seeds): mean NEES 1.20, 1.19, 1.09 (x, y, z) at
-    ``acc_tau`` = 3 s, 0.84, 0.89, 0.78 at 0.3 s (the smoother's own P: 40, 39, 43 and
-    0.97, 1.02, 1.32).
+    reduction differs from that of white ones, and with ``smooth_tilt`` (the default 2) the
+    output's tilt is not the RTS pass's but the zero-phase one, markedly better than this says.
+    Measured on the matched runs of tests/fusion/test_mekf_covariance.py (30 seeds, after
+    20 s), mean NEES (x, y, z): ``smooth_tilt=0`` 0.91, 0.91, 0.90 at ``acc_tau`` = 3 s and
+    0.83, 0.90, 0.80 at 0.3 s; ``smooth_tilt=2`` 0.10, 0.10, 0.90 at 3 s (the tilt's σ about
+    3× too large: conservative) and 0.81, 0.86, 0.80 at 0.3 s. The second pass's own P would
+    be overconfident instead (tilt NEES 1.6, 1.8 at 3 s; 20 seeds).
 
     Parameters
     ----------
