@@ -196,7 +196,17 @@ def transfer_heading_impl(q_tilt, q_head, out_q):  # noqa: ANN001, ANN201
     r"""``q_tilt``'s tilt with ``q_head``'s heading: :math:`t_k \otimes q^{tilt}_k`, ``t_k`` the
     twist about up of :math:`q^{head}_k \otimes q^{tilt*}_k` (``out_q`` then differs from
     ``q_head`` by a rotation about a horizontal axis only; ``q_head`` where that twist is
-    undefined, a tilt difference of 180°). All arrays (N, 4), body → ENU."""
+    undefined, a tilt difference of 180°).
+
+    Parameters
+    ----------
+    q_tilt : ndarray, shape (N, 4)
+        Unit quaternions (body → ENU) whose tilt is kept.
+    q_head : ndarray, shape (N, 4)
+        Unit quaternions (body → ENU) whose heading is kept.
+    out_q : ndarray, shape (N, 4)
+        Written: the combined orientation (may be ``q_head`` itself).
+    """
     for k in range(q_tilt.shape[0]):
         w6, x6, y6, z6 = q_tilt[k, 0], q_tilt[k, 1], q_tilt[k, 2], q_tilt[k, 3]
         sw, sx, sy, sz = q_head[k, 0], q_head[k, 1], q_head[k, 2], q_head[k, 3]
