@@ -41,14 +41,22 @@ def test_sphere_fit_recovers_the_offset_and_radius():
     rng = np.random.default_rng(1)
     b = np.array([7.0, -1.0, 58.0])
     w = _means(_samples_on_sphere(rng, 2000, b))
-    bx, by, bz, r, rel, spread, ok = MC.window_fit(w, 0.0, 0.0, 0.0)
+    bx, by, bz, r, rel, spread, ok, *inv = MC.window_fit(w, 0.0, 0.0, 0.0)
     assert ok
-    # the ridge (1 % of the mean eigenvalue) pulls towards b0 = 0 by about 1 %
-    np.testing.assert_allclose([bx, by, bz], b, rtol=0.02, atol=0.3)
+    # the ridge (1 % of the mean eigenvalue), solved three times each towards the previous
+    # solution, leaves ~1e-6 of the way to b0 = 0
+    np.testing.assert_allclose([bx, by, bz], b, rtol=1e-4, atol=1e-3)
+    # (C + εI)⁻¹: times C + εI it is the identity
+    ux, uy, uz, cxx, cxy, cxz, cyy, cyz, czz, *_ = MC._central(w)
+    eps = MC.RIDGE * (cxx + cyy + czz) / 3
+    a = np.array([[cxx, cxy, cxz], [cxy, cyy, cyz], [cxz, cyz, czz]]) + eps * np.eye(3)
+    i00, i01, i02, i11, i12, i22 = inv
+    ai = np.array([[i00, i01, i02], [i01, i11, i12], [i02, i12, i22]])
+    np.testing.assert_allclose(a @ ai, np.eye(3), atol=1e-9)
     assert r == pytest.approx(np.linalg.norm(EARTH), rel=0.01)
     assert spread > 0.5
     # with b0 at the truth the fit is exact and the residual vanishes
-    bx, by, bz, r, rel, _, ok = MC.window_fit(w, *b)
+    bx, by, bz, r, rel, _, ok, *_ = MC.window_fit(w, *b)
     np.testing.assert_allclose([bx, by, bz], b, atol=1e-8)
     assert rel < 1e-6  # sqrt of the moments' cancellation error
     assert MC.window_residual(w, 0.0, 0.0, 0.0) > 0.2
@@ -60,8 +68,14 @@ def test_an_unexcited_axis_keeps_the_offset_in_use():
     m = _samples_on_sphere(rng, 2000, b, noise=0.3, axes=(0, 0, 1))  # turns about z only
     w = _means(m)
     b0 = np.array([0.0, 0.0, -2.0])
-    bx, by, bz, *_ = MC.window_fit(w, *b0)
-    assert bz == pytest.approx(b0[2], abs=2.5)  # z: not observable, stays near b0 (truth: 10)
+    bx, by, bz, r, rel, spread, ok, *_ = MC.window_fit(w, *b0)
+    # z: not observable (the truth is 10); the plain least squares puts it where the noise
+    # says, the ridge keeps it near b0, and the spread flags the fit below the default gate
+    ux, uy, uz, cxx, cxy, cxz, cyy, cyz, czz, _, cx, cy, cz, _ = MC._central(w)
+    ls = np.linalg.solve([[cxx, cxy, cxz], [cxy, cyy, cyz], [cxz, cyz, czz]], [cx, cy, cz]) / 2
+    assert abs(ls[2] - b[2]) > 20.0
+    assert abs(bz - b0[2]) < 0.25 * abs(ls[2] - b0[2])
+    assert spread < MekfParams().mag_cal_min_spread
     assert bx == pytest.approx(b[0], abs=0.5)  # x, y: observed
     assert by == pytest.approx(b[1], abs=0.5)
 
@@ -102,7 +116,9 @@ def test_no_offset_is_adopted_on_a_clean_field():
     res = Mekf(MekfParams(mag_calibration=True), dt=dt).run(gyr, acc, mag)
     assert np.abs(res.extra["mag_offset"]).max() == 0.0
     ref = Mekf(MekfParams(mag_calibration=False), dt=dt).run(gyr, acc, mag)
-    np.testing.assert_array_equal(res.quat, ref.quat)
+    # (with the calibration on, the kernel runs as compiled with the protections, whose
+    # fast-math rounding may differ by ~1e-15)
+    np.testing.assert_allclose(res.quat, ref.quat, rtol=0, atol=1e-12)
 
 
 def test_a_given_offset_is_used_from_the_start_and_handed_over():
@@ -139,6 +155,60 @@ def test_the_smoother_reports_the_forward_offset():
     on = MekfParams(mag_calibration=True)
     fwd = Mekf(on, dt=dt).run(gyr, acc, mag)
     sm = MekfSmoother(on, dt=dt).run(gyr, acc, mag)
-    assert np.abs(fwd.extra["mag_offset"][-1]).max() > 0.0
+    assert np.abs(fwd.extra["mag_offset"][4000]).max() > 0.0
     np.testing.assert_array_equal(sm.extra["mag_offset"], fwd.extra["mag_offset"])
     assert "mag_offset" not in Mekf(dt=dt).run(gyr, acc).extra
+
+
+def test_the_offset_held_before_a_magnet_comes_back_when_it_goes():
+    offset = np.array([12.0, -8.0, 15.0])
+    q, res, on, f = _magnet_run(True, offset)
+    moff = res.extra["mag_offset"]
+    gone = int(np.flatnonzero(on)[-1]) + 1
+    # back to the offset in use before (zero, trusted) exactly, within seconds of turning,
+    # instead of a new fit a few tenths of a µT off; its covariance is the trusted zero
+    back = np.flatnonzero(np.all(moff[gone:] == 0.0, axis=1))
+    assert len(back) and back[0] < 800
+    assert np.all(moff[gone + back[0] :] == 0.0)
+    np.testing.assert_array_equal(f._state.mag_cal[MC.C_COV : MC.C_COV + 6], 0.0)
+    assert np.all(f._state.mag_cal[MC.C_PCOV : MC.C_PCOV + 6][[0, 3, 5]] > 0.0)
+
+
+def test_the_offset_error_seen_in_the_heading():
+    from poise.fusion._mekf_mag import mag_offset_heading_var
+    from poise.rotation.dcm import matrix_from_quaternion
+
+    rng = np.random.default_rng(5)
+    v = rng.normal(size=4)
+    rot = matrix_from_quaternion(v / np.linalg.norm(v))
+    m = rng.normal(size=3) * 30.0
+
+    def heading(b):
+        e = rot @ (m - b)
+        return np.arctan2(e[0], e[1])
+
+    e = rot @ m
+    hh = np.hypot(e[0], e[1])
+    jac = np.array([(heading(d * 1e-6) - heading(-d * 1e-6)) / 2e-6 for d in np.eye(3)])
+    a = rng.normal(size=(3, 3))
+    cov = a @ a.T
+    got = mag_offset_heading_var(
+        cov[0, 0], cov[0, 1], cov[0, 2], cov[1, 1], cov[1, 2], cov[2, 2],
+        *rot[0], *rot[1], e[0], e[1], hh,
+    )  # fmt: skip
+    assert got == pytest.approx(jac @ cov @ jac, rel=1e-6)
+
+
+def test_an_uncertain_fit_is_trusted_less_in_the_heading():
+    """With the fit's covariance in the heading update (``mag_cal_corr_time``) the first fits
+    after a magnet appears, a few µT off (soft iron, little turning), turn the heading less
+    than when taken as exact (the synthetic suite's attached magnet, one seed)."""
+    from poise.fusion.synthetic import make_trial
+
+    tr = make_trial("attached_magnet", 7)
+    err = {}
+    for tc in (0.0, 50.0):
+        p = MekfParams(mag_calibration=True, mag_cal_corr_time=tc)
+        r = Mekf(p, dt=1.0 / tr.rate_hz).run(tr.gyr, tr.acc, tr.mag)
+        err[tc] = np.sqrt(np.mean(angle_deg(r.quat, tr.quat_ref)[tr.movement] ** 2))
+    assert err[50.0] < 0.7 * err[0.0]

@@ -13,6 +13,30 @@ samples the least-squares solution is, with the window's covariance
 
 a ridge towards the offset in use :math:`b_0`, so a direction the motion has not excited (no
 turn about it) keeps its previous value: the observability gate is built into the solution.
+The ridge is solved :data:`RIDGE_ITER` times, each towards the previous solution, so that it
+leaves no bias along the directions the motion did excite (one solve kept 14 % of the way to
+a large magnet's offset along a direction at the spread gate: several µT).
+
+**Uncertainty.** The least squares' covariance is
+:math:`\Sigma_b = \sigma_e^2 (4 N C)^{-1} = r^4\,\mathrm{rel}^2\,(C + \varepsilon I)^{-1} / N`
+(:math:`\sigma_e = 2 r^2 \mathrm{rel}` the rms residual of :math:`|m|^2 - 2 m^T b - d`), with
+:math:`N` not the sample count but the window's turning time over :data:`MISFIT_TIME`: the
+misfit (soft iron, field inhomogeneity, sensor errors) is correlated, not white. It is stored
+with the offset in use (a given offset, or the starting zero, has :math:`\Sigma_b = 0`:
+trusted), and the MEKF adds its effect on the heading, :math:`g^T \Sigma_b g`
+(:func:`poise.fusion._mekf_mag.mag_offset_heading_var`), to the heading measurement's
+variance as an error correlated over ``mag_cal_corr_time`` (white-equivalent
+:math:`2\tau/\Delta t` times it): an offset a few µT off turns a 20 µT horizontal field by
+degrees, and would otherwise pull the heading there with the full weight of the magnetometer.
+
+**Regimes.** A fit that differs from the offset in use significantly (Mahalanobis² of the
+difference under both covariances ≥ :data:`PREV_CHI2`) starts a new regime; the offset in use
+before is remembered with its covariance. At every block's end the two known offsets are
+compared on the last :data:`N_BACK` blocks against the expected field norm
+(:func:`ref_residual`): when the previous one explains them markedly better
+(``mag_cal_min_gain``) it takes over at once — a magnet that went leaves the board with the
+offset it had, known exactly, within a second of turning instead of a new fit's 4 s and its
+errors; a new fit consistent with it brings it back as well.
 The sphere needs no attitude, so a wrong heading cannot corrupt the calibration and the
 calibration cannot chase the heading.
 
@@ -40,7 +64,8 @@ by degrees. The slow fit is preferred; a fast one that wins restarts the slow wi
 statistics (the older samples belong to another offset), and the slow window then refines
 the new offset as it fills.
 
-State layout (``mc``, float64, :data:`N_MCAL`): a header, the current block and a ring of
+State layout (``mc``, float64, :data:`N_MCAL`): a header (offset in use, its covariance and
+window time, the previous regime's), the current block and a ring of
 :data:`N_BLOCKS` blocks, each of :data:`NW` sums ``[n, Σm (3), Σ m mᵀ (xx, xy, xz, yy, yz,
 zz), Σ|m|², Σ m |m|² (3), Σ|m|⁴]``.
 """
@@ -59,6 +84,25 @@ N_BLOCKS = 120
 #: others moves 1 % of the way less than the plain least squares; one the motion has not
 #: excited (a turn about a single axis leaves that axis) keeps the offset in use.
 RIDGE = 0.01
+#: Ridge solves per fit, each one's ridge towards the previous solution: the bias towards
+#: ``b0`` along a direction of eigenvalue λ shrinks as ``(ε/(λ + ε))^RIDGE_ITER`` (one solve
+#: leaves 14 % of the way to a 150 µT magnet along a direction at the spread gate, 6 % of
+#: the field radius, so 20 µT; three leave 0.4 µT), while a direction the motion has not
+#: excited at all still keeps ``b0``.
+RIDGE_ITER = 3
+#: Turning time (s) over which the fit's misfit (soft iron, field inhomogeneity, the sensor's
+#: own errors) stays correlated: the offset's covariance counts one independent residual per
+#: this long, not per sample. From the synthetic suite's attached magnets (12 seeds, the
+#: adopted fits' errors against the truth): 1.5 s gives a median Mahalanobis² per axis near
+#: χ²₃'s; one per 0.5 s block underestimates the variance 2.8-fold.
+MISFIT_TIME = 1.5
+#: Mahalanobis² below which a new fit is the offset held before the last change (χ²₃'s
+#: 0.99 quantile): the magnet went, and the board is back to the offset it had.
+PREV_CHI2 = 11.34
+#: Blocks (of :data:`BLOCK` s of turning) on which the offset in use and the previous one
+#: are compared at every block's end: 1 s of turning tells two known offsets apart, where a
+#: new fit needs ``mag_cal_fast_window``.
+N_BACK = 2
 
 # header
 C_OFF = 0  # 0..2 offset in use (units of the magnetometer), body frame
@@ -70,7 +114,12 @@ C_CHANGED = 7  # 1 when the last adoption moved the offset materially (consumed 
 C_SRC_T = 8  # window time (s) behind the offset in use; inf for a given offset (trusted)
 C_HEAD = 9  # ring index of the next block to write
 C_NVALID = 10  # completed blocks that belong to the current offset regime
-N_HEAD = 11
+C_COV = 11  # 11..16 covariance of the offset in use (xx, xy, xz, yy, yz, zz), units²
+C_PREV = 17  # 17..19 the offset in use before the last change (a magnet that came)
+C_PCOV = 20  # 20..25 its covariance
+C_PSRC_T = 26  # its window time
+C_HAS_PREV = 27  # 1 when C_PREV holds one
+N_HEAD = 28
 NW = 15
 CUR = N_HEAD
 RING = N_HEAD + NW
@@ -136,22 +185,21 @@ def _central(w):  # noqa: ANN001, ANN202
 def window_fit(w, bx0, by0, bz0):  # noqa: ANN001, ANN201
     r"""Ridge sphere fit of the window means ``w`` towards the offset ``b0``.
 
-    Returns ``(bx, by, bz, r, rel, spread, ok)``: the offset, the radius, the relative rms
-    residual, the rms spread of the samples along their least-spread direction relative to r
-    (:math:`\sqrt{\lambda_{min}(C)}/r`), and False when the system is
-    singular or the fitted radius is not real.
+    Returns ``(bx, by, bz, r, rel, spread, ok, i00, i01, i02, i11, i12, i22)``: the offset,
+    the radius, the relative rms residual, the rms spread of the samples along their
+    least-spread direction relative to r (:math:`\sqrt{\lambda_{min}(C)}/r`), False when the
+    system is singular or the fitted radius is not real, and :math:`(C + \varepsilon I)^{-1}`
+    (upper triangle, 1/units²), from which :func:`calib_step` forms the offset's covariance.
+    The ridge solve is repeated :data:`RIDGE_ITER` times, each towards the previous solution.
     """
     ux, uy, uz, cxx, cxy, cxz, cyy, cyz, czz, ybar, cx, cy, cz, _ = _central(w)
     tr = cxx + cyy + czz
     if not tr > 0.0:
-        return bx0, by0, bz0, 0.0, math.inf, 0.0, False
+        return bx0, by0, bz0, 0.0, math.inf, 0.0, False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     eps = RIDGE * tr / 3.0
     a00, a01, a02 = cxx + eps, cxy, cxz
     a11, a12, a22 = cyy + eps, cyz, czz + eps
-    rx = 0.5 * cx + eps * bx0
-    ry = 0.5 * cy + eps * by0
-    rz = 0.5 * cz + eps * bz0
-    # symmetric 3×3 solve by the adjugate
+    # symmetric 3×3 inverse by the adjugate
     i00 = a11 * a22 - a12 * a12
     i01 = a02 * a12 - a01 * a22
     i02 = a01 * a12 - a02 * a11
@@ -160,17 +208,24 @@ def window_fit(w, bx0, by0, bz0):  # noqa: ANN001, ANN201
     i22 = a00 * a11 - a01 * a01
     det = a00 * i00 + a01 * i01 + a02 * i02
     if not det > 0.0:
-        return bx0, by0, bz0, 0.0, math.inf, 0.0, False
+        return bx0, by0, bz0, 0.0, math.inf, 0.0, False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     inv = 1.0 / det
-    bx = (i00 * rx + i01 * ry + i02 * rz) * inv
-    by = (i01 * rx + i11 * ry + i12 * rz) * inv
-    bz = (i02 * rx + i12 * ry + i22 * rz) * inv
+    i00, i01, i02, i11, i12, i22 = i00 * inv, i01 * inv, i02 * inv, i11 * inv, i12 * inv, i22 * inv
+    bx, by, bz = bx0, by0, bz0
+    for _ in range(RIDGE_ITER):
+        rx = 0.5 * cx + eps * bx
+        ry = 0.5 * cy + eps * by
+        rz = 0.5 * cz + eps * bz
+        bx = i00 * rx + i01 * ry + i02 * rz
+        by = i01 * rx + i11 * ry + i12 * rz
+        bz = i02 * rx + i12 * ry + i22 * rz
     rel = window_residual(w, bx, by, bz)
     r2 = ybar - 2.0 * (ux * bx + uy * by + uz * bz) + bx * bx + by * by + bz * bz
     if not r2 > 0.0 or not math.isfinite(rel):
-        return bx0, by0, bz0, 0.0, math.inf, 0.0, False
+        return bx0, by0, bz0, 0.0, math.inf, 0.0, False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     lmin = sym3_min_eigenvalue(cxx, cxy, cxz, cyy, cyz, czz)
-    return bx, by, bz, math.sqrt(r2), rel, math.sqrt(max(lmin, 0.0) / r2), True
+    spread = math.sqrt(max(lmin, 0.0) / r2)
+    return bx, by, bz, math.sqrt(r2), rel, spread, True, i00, i01, i02, i11, i12, i22
 
 
 @njit(cache=True)
@@ -210,8 +265,53 @@ def window_residual(w, bx, by, bz):  # noqa: ANN001, ANN201
     return math.sqrt(res) / (2.0 * r2)
 
 
+@njit(cache=True, inline="always")
+def _maha(dx, dy, dz, c0, c1, c2, c3, c4, c5):  # noqa: ANN001, ANN202, PLR0913
+    """``dᵀ C⁻¹ d`` for the symmetric C (upper triangle ``c0..c5``); inf when C is singular."""
+    i00 = c3 * c5 - c4 * c4
+    i01 = c2 * c4 - c1 * c5
+    i02 = c1 * c4 - c2 * c3
+    i11 = c0 * c5 - c2 * c2
+    i12 = c1 * c2 - c0 * c4
+    i22 = c0 * c3 - c1 * c1
+    det = c0 * i00 + c1 * i01 + c2 * i02
+    if not det > 0.0:
+        return math.inf
+    q = dx * (i00 * dx + 2.0 * (i01 * dy + i02 * dz)) + dy * (i11 * dy + 2.0 * i12 * dz)
+    return (q + i22 * dz * dz) / det
+
+
 @njit(cache=True)
-def calib_step(mc, mx, my, mz, h, t_slow, t_fast, fit_th, min_spread, min_gain, r_ref, r_tol, w):  # noqa: ANN001, ANN201, PLR0913
+def ref_residual(w, bx, by, bz, r_ref):  # noqa: ANN001, ANN201
+    """Relative rms ``rms(|m − b|² − r_ref²) / (2 r_ref²)`` of the window means ``w`` about
+    the expected radius ``r_ref`` (> 0) for the offset ``b``: the spread of the norm and its
+    mean's distance from ``r_ref`` together."""
+    ux, uy, uz, cxx, cxy, cxz, cyy, cyz, czz, ybar, cx, cy, cz, vy = _central(w)
+    bcb = (
+        bx * (cxx * bx + cxy * by + cxz * bz)
+        + by * (cxy * bx + cyy * by + cyz * bz)
+        + bz * (cxz * bx + cyz * by + czz * bz)
+    )
+    res = max(vy - 4.0 * (bx * cx + by * cy + bz * cz) + 4.0 * bcb, 0.0)
+    r2 = ybar - 2.0 * (ux * bx + uy * by + uz * bz) + bx * bx + by * by + bz * bz
+    d = r2 - r_ref * r_ref
+    return math.sqrt(res + d * d) / (2.0 * r_ref * r_ref)
+
+
+@njit(cache=True)
+def _swap_prev(mc):  # noqa: ANN001, ANN202
+    """Exchange the offset in use (with its covariance and window time) and the previous one."""
+    for i in range(3):
+        mc[C_OFF + i], mc[C_PREV + i] = mc[C_PREV + i], mc[C_OFF + i]
+    for i in range(6):
+        mc[C_COV + i], mc[C_PCOV + i] = mc[C_PCOV + i], mc[C_COV + i]
+    mc[C_SRC_T], mc[C_PSRC_T] = mc[C_PSRC_T], mc[C_SRC_T]
+
+
+@njit(cache=True)
+def calib_step(
+    mc, mx, my, mz, h, t_slow, t_fast, fit_th, min_spread, min_gain, r_ref, r_tol, w, chi2
+):  # noqa: ANN001, ANN201, PLR0913, PLR0915
     """Add a raw sample and, at the end of a block, refit the two windows.
 
     ``t_slow``, ``t_fast`` are the window lengths in s; ``w`` is scratch of :data:`NW`
@@ -219,12 +319,17 @@ def calib_step(mc, mx, my, mz, h, t_slow, t_fast, fit_th, min_spread, min_gain, 
     undisturbed; ≤ 0: unknown) and ``r_tol`` the relative tolerance on it: a magnet on the
     board moves the sphere, it does not change the Earth field's norm, so a fit whose radius
     is off by more than ``r_tol · r_ref`` (one mixing two offsets, or an Earth-fixed field) is
-    not a calibration. A good fit (module docstring)
-    replaces the offset in use ``b0`` when it explains the field markedly better,
-    ``sqrt(rel(b0)² − rel(b)²) ≥ min_gain`` (a change: a magnet came or went), or, within
-    10 % of r of ``b0``, when its window is 1.5 × as long as the fit in use's (a refinement
-    after a change). Updates ``mc`` in place and sets ``mc[C_CHANGED]`` when the offset moved
-    by more than 5 % of the field radius.
+    not a calibration. A good fit (module docstring) replaces the offset in use ``b0`` when it
+    explains the field markedly better, ``sqrt(rel(b0)² − rel(b)²) ≥ min_gain``, or when it
+    differs from ``b0`` significantly, ``(b − b0)ᵀ (Σ + Σ0)⁻¹ (b − b0) ≥ chi2`` (Σ, Σ0 the
+    two offsets' covariances; ``chi2`` inf: not used) — a change: a magnet came or went —
+    or, within 10 % of r of ``b0``, when its window is 1.5 × as long as the fit in use's (a
+    refinement after a change). On a change to a new regime (the fit inconsistent with
+    ``b0``: Mahalanobis² ≥ :data:`PREV_CHI2`), the offset in use before is remembered; a new
+    fit consistent with it (Mahalanobis² below :data:`PREV_CHI2`: the magnet went) brings it
+    back with its own, usually smaller, covariance instead of the new fit's. Updates ``mc``
+    in place and sets ``mc[C_CHANGED]`` when the offset moved by more than 5 % of the field
+    radius.
     """
     block_add(mc, mx, my, mz)
     mc[C_BLOCK_T] += h  # turning time: a block is BLOCK s of turning
@@ -243,31 +348,64 @@ def calib_step(mc, mx, my, mz, h, t_slow, t_fast, fit_th, min_spread, min_gain, 
     n_slow = min(max(int(round(t_slow / BLOCK)), 1), N_BLOCKS)
     n_fast = min(max(int(round(t_fast / BLOCK)), 1), N_BLOCKS)
     b0x, b0y, b0z = mc[C_OFF], mc[C_OFF + 1], mc[C_OFF + 2]
+    if mc[C_HAS_PREV] != 0.0 and r_ref > 0.0 and nv >= N_BACK and window_means(mc, N_BACK, w):
+        # the two offsets known, tested on the last blocks against the expected field norm:
+        # one that explains them markedly better than the offset in use takes over at once
+        # (a magnet went, or came back)
+        rp = ref_residual(w, mc[C_PREV], mc[C_PREV + 1], mc[C_PREV + 2], r_ref)
+        rc = ref_residual(w, b0x, b0y, b0z, r_ref)
+        if rp <= fit_th and rc * rc - rp * rp >= min_gain * min_gain:
+            _swap_prev(mc)
+            mc[C_NVALID] = N_BACK
+            mc[C_CHANGED] = 1.0
+            return
+    k0, k1, k2 = mc[C_COV], mc[C_COV + 1], mc[C_COV + 2]
+    k3, k4, k5 = mc[C_COV + 3], mc[C_COV + 4], mc[C_COV + 5]
     use = 0  # 1 slow, 2 fast
     s_good = False
-    sx = sy = sz = sr = srel = 0.0
+    sx = sy = sz = sr = srel = s0 = s1 = s2 = s3 = s4 = s5 = 0.0
     s_time = min(nv, n_slow) * BLOCK
     if 2 * nv >= n_slow and window_means(mc, min(nv, n_slow), w):
-        sx, sy, sz, sr, srel, sspr, sok = window_fit(w, b0x, b0y, b0z)
+        sx, sy, sz, sr, srel, sspr, sok, s0, s1, s2, s3, s4, s5 = window_fit(w, b0x, b0y, b0z)
         s_good = sok and srel <= fit_th and sspr >= min_spread
         if r_ref > 0.0 and abs(sr - r_ref) > r_tol * r_ref:
             s_good = False
         if s_good:
+            cs = sr * sr * sr * sr * srel * srel * MISFIT_TIME / s_time
+            s0, s1, s2, s3, s4, s5 = cs * s0, cs * s1, cs * s2, cs * s3, cs * s4, cs * s5
             r0 = window_residual(w, b0x, b0y, b0z)
             if r0 * r0 - srel * srel >= min_gain * min_gain:
                 use = 1
-    fx = fy = fz = fr = frel = 0.0
+            elif chi2 < math.inf:
+                d2 = _maha(
+                    sx - b0x, sy - b0y, sz - b0z,
+                    s0 + k0, s1 + k1, s2 + k2, s3 + k3, s4 + k4, s5 + k5,
+                )  # fmt: skip
+                if d2 >= chi2:
+                    use = 1
+    fx = fy = fz = fr = frel = f0 = f1 = f2 = f3 = f4 = f5 = 0.0
     if use == 0 and nv >= n_fast and window_means(mc, n_fast, w):
-        fx, fy, fz, fr, frel, fspr, fok = window_fit(w, b0x, b0y, b0z)
+        fx, fy, fz, fr, frel, fspr, fok, f0, f1, f2, f3, f4, f5 = window_fit(w, b0x, b0y, b0z)
         f_good = fok and frel <= fit_th and fspr >= min_spread
         if r_ref > 0.0 and abs(fr - r_ref) > r_tol * r_ref:
             f_good = False
         if f_good:
+            cs = fr * fr * fr * fr * frel * frel * MISFIT_TIME / (n_fast * BLOCK)
+            f0, f1, f2, f3, f4, f5 = cs * f0, cs * f1, cs * f2, cs * f3, cs * f4, cs * f5
             r0 = window_residual(w, b0x, b0y, b0z)
             if r0 * r0 - frel * frel >= min_gain * min_gain:
                 use = 2
+            elif chi2 < math.inf:
+                d2 = _maha(
+                    fx - b0x, fy - b0y, fz - b0z,
+                    f0 + k0, f1 + k1, f2 + k2, f3 + k3, f4 + k4, f5 + k5,
+                )  # fmt: skip
+                if d2 >= chi2:
+                    use = 2
+            if use == 2:
                 mc[C_NVALID] = n_fast  # the slow window's older blocks: another offset
                 s_time = n_fast * BLOCK
+    change = use != 0
     near = (sx - b0x) ** 2 + (sy - b0y) ** 2 + (sz - b0z) ** 2 <= (0.1 * sr) ** 2
     if use == 0 and s_good and s_time >= 1.5 * mc[C_SRC_T] and near:
         use = 1
@@ -275,12 +413,43 @@ def calib_step(mc, mx, my, mz, h, t_slow, t_fast, fit_th, min_spread, min_gain, 
         return
     if use == 2:
         bx, by, bz, r, rel = fx, fy, fz, fr, frel
+        i0, i1, i2, i3, i4, i5 = f0, f1, f2, f3, f4, f5
     else:
         bx, by, bz, r, rel = sx, sy, sz, sr, srel
+        i0, i1, i2, i3, i4, i5 = s0, s1, s2, s3, s4, s5
+    if change:  # a new regime (a magnet came or went), or a correction within one?
+        change = _maha(
+            bx - b0x, by - b0y, bz - b0z, i0 + k0, i1 + k1, i2 + k2, i3 + k3, i4 + k4, i5 + k5
+        ) >= PREV_CHI2  # fmt: skip
+    if change:
+        back = False
+        if mc[C_HAS_PREV] != 0.0:  # the offset before the last change: did the magnet go?
+            p = C_PCOV
+            d2 = _maha(
+                bx - mc[C_PREV], by - mc[C_PREV + 1], bz - mc[C_PREV + 2],
+                i0 + mc[p], i1 + mc[p + 1], i2 + mc[p + 2],
+                i3 + mc[p + 3], i4 + mc[p + 4], i5 + mc[p + 5],
+            )  # fmt: skip
+            back = d2 < PREV_CHI2
+        # remember the offset in use (swap it with the previous one when going back)
+        px, py, pz = mc[C_PREV], mc[C_PREV + 1], mc[C_PREV + 2]
+        pc0, pc1, pc2 = mc[C_PCOV], mc[C_PCOV + 1], mc[C_PCOV + 2]
+        pc3, pc4, pc5, pst = mc[C_PCOV + 3], mc[C_PCOV + 4], mc[C_PCOV + 5], mc[C_PSRC_T]
+        mc[C_PREV], mc[C_PREV + 1], mc[C_PREV + 2] = b0x, b0y, b0z
+        mc[C_PCOV], mc[C_PCOV + 1], mc[C_PCOV + 2] = k0, k1, k2
+        mc[C_PCOV + 3], mc[C_PCOV + 4], mc[C_PCOV + 5] = k3, k4, k5
+        mc[C_PSRC_T] = mc[C_SRC_T]
+        mc[C_HAS_PREV] = 1.0
+        if back:
+            bx, by, bz = px, py, pz
+            i0, i1, i2, i3, i4, i5 = pc0, pc1, pc2, pc3, pc4, pc5
+            s_time = pst
     dbx, dby, dbz = bx - b0x, by - b0y, bz - b0z
     if math.sqrt(dbx * dbx + dby * dby + dbz * dbz) > 0.05 * r:
         mc[C_CHANGED] = 1.0
     mc[C_OFF], mc[C_OFF + 1], mc[C_OFF + 2] = bx, by, bz
+    mc[C_COV], mc[C_COV + 1], mc[C_COV + 2] = i0, i1, i2
+    mc[C_COV + 3], mc[C_COV + 4], mc[C_COV + 5] = i3, i4, i5
     mc[C_VALID] = 1.0
     mc[C_RADIUS] = r
     mc[C_REL] = rel

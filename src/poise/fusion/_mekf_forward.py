@@ -28,7 +28,12 @@ from poise.fusion._mekf_guard import (
 )
 from poise.fusion._mekf_init import average_add, average_start, average_tilt
 from poise.fusion._mekf_layout import *  # the layout's names (file-level noqa above)
-from poise.fusion._mekf_mag import mag_calibrate, mag_chi2_reject, mag_return_scale
+from poise.fusion._mekf_mag import (
+    mag_calibrate,
+    mag_chi2_reject,
+    mag_offset_heading_var,
+    mag_return_scale,
+)
 from poise.fusion._mekf_math import (
     _atan2,
     _inject,
@@ -434,6 +439,13 @@ def forward_impl(  # noqa: ANN001, ANN201, PLR0912, PLR0913, PLR0915
                     else:
                         rat = mn / hh
                         r = r_mag0 * rat * rat
+                        if prot is not None and calibrate:  # (_mekf_mag: the fitted
+                            # offset's error seen in the heading, correlated over a time)
+                            r += mag_offset_heading_var(
+                                mc[MC.C_COV], mc[MC.C_COV + 1], mc[MC.C_COV + 2],
+                                mc[MC.C_COV + 3], mc[MC.C_COV + 4], mc[MC.C_COV + 5],
+                                r00, r01, r02, r10, r11, r12, ex_, ey_, hh,
+                            ) * (2.0 * prot[MAG_CAL_CORR_TIME] / h)  # fmt: skip
                         innov = zh - dx[2]
                         if chi2 < math.inf:  # (_mekf_mag)
                             disturbed = mag_chi2_reject(

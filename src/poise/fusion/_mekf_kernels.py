@@ -47,10 +47,12 @@ from poise.fusion._mekf_math import (  # noqa: F401 - re-exported helpers
 
 @njit(cache=True)
 def protections_on(prm):  # noqa: ANN001, ANN201
-    """True when any of the protections of :mod:`poise.fusion._mekf_bias` or the χ² test or
-    gradual return of :mod:`poise.fusion._mekf_mag` is switched on in ``prm``."""
+    """True when any of the protections of :mod:`poise.fusion._mekf_bias` or the χ² test,
+    gradual return or online calibration (its offset covariance in the heading update) of
+    :mod:`poise.fusion._mekf_mag` is switched on in ``prm``."""
     return (
-        prm[BIAS_STEP_K] < math.inf
+        prm[MAG_CALIBRATION] != 0.0
+        or prm[BIAS_STEP_K] < math.inf
         or prm[ACC_DYN_TH] < math.inf
         or prm[STALE_MAX] > 0.0
         or prm[MAG_CHI2] < math.inf

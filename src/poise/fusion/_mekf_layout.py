@@ -46,7 +46,9 @@ STALE_MAX = 36
 MAG_CHI2 = 37
 MAG_INNOV_TAU = 38
 MAG_RETURN_TIME = 39
-N_PRM = 40
+MAG_CAL_CORR_TIME = 40
+MAG_CAL_CHI2 = 41
+N_PRM = 42
 
 # -- auxiliary state (index into aux) --------------------------------------------------------
 A_INIT = 0  # 1 once the tilt is initialised from an accelerometer sample

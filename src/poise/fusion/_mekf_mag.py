@@ -38,6 +38,7 @@ from poise.fusion._mekf_layout import (
     A_MINNOV,
     A_MREF_N,
     A_MRET_T,
+    MAG_CAL_CHI2,
     MAG_CAL_FAST_WINDOW,
     MAG_CAL_FIT_TH,
     MAG_CAL_MIN_GAIN,
@@ -57,6 +58,7 @@ def mag_calibrate(mc, mwin, aux, prm, mx, my, mz, h):  # noqa: ANN001, ANN201, P
         mc, mx, my, mz, h, prm[MAG_CAL_WINDOW], prm[MAG_CAL_FAST_WINDOW],
         prm[MAG_CAL_FIT_TH], prm[MAG_CAL_MIN_SPREAD], prm[MAG_CAL_MIN_GAIN],
         aux[A_MREF_N] if aux[A_MAG_INIT] != 0.0 else 0.0, prm[MAG_NORM_TH], mwin,
+        prm[MAG_CAL_CHI2],
     )  # fmt: skip
     if mc[MC.C_CHANGED] != 0.0:
         mc[MC.C_CHANGED] = 0.0
@@ -88,3 +90,24 @@ def mag_return_scale(aux, r, h, t_ret):  # noqa: ANN001, ANN201
     if aux[A_MRET_T] < t_ret:
         r *= t_ret / aux[A_MRET_T]
     return r
+
+
+@njit(cache=True, inline="always")
+def mag_offset_heading_var(c00, c01, c02, c11, c12, c22, r00, r01, r02, r10, r11, r12, ex, ey, hh):  # noqa: ANN001, ANN201, PLR0913
+    r"""Variance (rad²) of the heading measurement caused by an error of the fitted offset.
+
+    ``c..`` is the offset's covariance (upper triangle, µT²), ``r..`` the first two rows of
+    R(q) and ``(ex, ey)`` the horizontal field (``hh`` its norm). The heading
+    :math:`z_h = \mathrm{atan2}(e_x, e_y)` of :math:`e = R (m - b)` moves with the offset by
+    :math:`g^T \delta b`, :math:`g = -(e_y R_{0,:} - e_x R_{1,:}) / h^2`, so its variance is
+    :math:`g^T \Sigma_b g`.
+    """
+    s = 1.0 / (hh * hh)
+    gx = (ey * r00 - ex * r10) * s
+    gy = (ey * r01 - ex * r11) * s
+    gz = (ey * r02 - ex * r12) * s
+    return (
+        gx * (c00 * gx + 2.0 * (c01 * gy + c02 * gz))
+        + gy * (c11 * gy + 2.0 * c12 * gz)
+        + c22 * gz * gz
+    )

@@ -101,13 +101,19 @@ class MekfParams:
         (all start still) change by less than 0.03°.
     mag_calibration : bool
         Estimate a hard-iron offset online (a field offset fixed to the board) and remove it
-        before the heading update (:mod:`poise.fusion._mag_calib_kernels`). Default False:
-        it has not earned its place yet. It removes a board-fixed offset (tests) and lowers
-        BROAD's attached-magnet trial from 1.71° to 1.11° total RMSE (the other shared
-        trials unchanged), but on the synthetic suite's ``attached_magnet`` (20 seeds,
-        ``poise bench synthetic``) the disturbance rejection alone does better, 1.64° mean
-        against 1.84° with it: the first fit after a magnet appears is a few µT off. An
-        offset set with :meth:`Mekf.set_mag_offset` is removed either way.
+        before the heading update (:mod:`poise.fusion._mag_calib_kernels`), its uncertainty
+        added to the heading measurement's (``mag_cal_corr_time``), the offset before a magnet
+        came brought back when it goes. Default False. On the synthetic suite's
+        ``attached_magnet`` (10 seeds) it lowers the total RMSE of ``mekf`` from 1.659° to
+        1.435° (0.865×) and of ``mekf-smooth`` from 1.386° to 1.211°; no other category
+        adopts a fit (their figures are bit for bit those without it). BROAD LOTO (9-D):
+        ``mekf`` held-out 2.242° against 2.339° (trial 32, a magnet on the board, 1.74° →
+        0.96°; no other trial adopts a fit), but ``mekf-smooth`` 2.446° against 2.398°
+        (trial 32 1.40° → 1.62–1.79°: the smoother bridges a rejection better than it uses
+        a few-µT-off offset). Not a win for both filters, which share these parameters, and
+        the first fits after a magnet appears stay 1–5 µT off (a few degrees of heading at a
+        20 µT horizontal field), so off. An offset set with :meth:`Mekf.set_mag_offset` is
+        removed either way (trusted: no added variance).
     mag_cal_window, mag_cal_fast_window : float
         Lengths in s of the slow and the fast sphere-fit windows (defaults 30 and 4, at most
         60: the slow one for a low-noise offset, the fast one to follow a magnet that appears
@@ -187,6 +193,20 @@ class MekfParams:
         synthetic suite: 3 s lowers the geometric mean of the ratio to VQF from 0.761 to 0.759
         (room_magnet 1.513 → 1.498°, attached_magnet 2.068 → 2.038°), 1 s raises it to 0.762.
         Not a win on both, so off.
+    mag_cal_corr_time : float
+        Time in s over which the heading error that a fitted offset's error causes stays
+        correlated (with ``mag_calibration``; default 50). The variance
+        :math:`g^T \Sigma_b g` of that error (rad², :math:`\Sigma_b` the fit's covariance)
+        enters the heading update as white noise of the same low-frequency density,
+        :math:`2\tau/\Delta t` times it: a constant error is not averaged away by many
+        samples. Synthetic ``attached_magnet`` (10 seeds), total RMSE: 0 s 1.74° (the fit
+        taken as exact; without calibration 1.66°), 5 s 1.51°, 20 s 1.45°, 50 and 100 s
+        1.435°; LOTO on BROAD over {20, 50, 100} picks 50 in 7 of 8 folds (``mekf``).
+    mag_cal_chi2 : float
+        Adopt a fit also when it differs from the offset in use significantly: Mahalanobis²
+        of the difference under the two covariances ≥ this (default inf: off; the fit must
+        explain the field better by ``mag_cal_min_gain``). 16.27 (χ²₃, 0.999) leaves
+        ``attached_magnet`` unchanged and raises ``office_field`` from 1.295° to 1.329°.
     """
 
     gyr_noise: float = 0.001
@@ -229,6 +249,8 @@ class MekfParams:
     mag_chi2: float = math.inf
     mag_innov_tau: float = 1.0
     mag_return_time: float = 0.0
+    mag_cal_corr_time: float = 50.0
+    mag_cal_chi2: float = math.inf
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -248,7 +270,7 @@ class MekfParams:
             elif f.name in ("mag_calibration", "acc_init_average"):
                 if not isinstance(v, bool) and v not in (0, 1):
                     raise ValueError(f"MekfParams.{f.name} must be a bool; got {v!r}")
-            elif f.name in ("gyr_rate_noise", "stale_max", "mag_return_time"):
+            elif f.name in ("gyr_rate_noise", "stale_max", "mag_return_time", "mag_cal_corr_time"):
                 if v < 0:
                     raise ValueError(f"MekfParams.{f.name} must be ≥ 0; got {v!r}")
             elif not v > 0:

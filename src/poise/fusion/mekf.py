@@ -34,11 +34,13 @@ Each sample :math:`k`:
    ``acc_reject``: a sustained acceleration (a vehicle's turn) the low-pass cannot remove.
 4. **Magnetometer (heading only)**: with ``mag_calibration`` the raw sample first feeds the
    online hard-iron fit (:mod:`poise.fusion._mag_calib_kernels`); the offset in use (zero, a
-   given one, or a fitted one) is subtracted. Then :math:`m_E = R(\hat q) m`; norm and dip
-   (:math:`\mathrm{atan2}(-m_{E,z}, |m_{E,xy}|)`) are low-passed (``mag_cur_tau``) and compared
-   with reference values learned while undisturbed (running mean, then time constant
-   ``mag_ref_tau``). Disturbed when the norm is off by more than ``mag_norm_th`` (relative)
-   or the dip by ``mag_dip_th``: the heading is held (no update, flag ``mag_disturbed``). The
+   given one, or a fitted one) is subtracted, and a fitted one's uncertainty is added to the
+   heading measurement's variance (``mag_cal_corr_time``). Then :math:`m_E = R(\hat q) m`;
+   norm and dip (:math:`\mathrm{atan2}(-m_{E,z}, |m_{E,xy}|)`) are low-passed
+   (``mag_cur_tau``) and compared with reference values learned while undisturbed (running
+   mean, then time constant ``mag_ref_tau``). Disturbed when the norm is off by more than
+   ``mag_norm_th`` (relative) or the dip by ``mag_dip_th``: the heading is held (no update,
+   flag ``mag_disturbed``). The
    rejection is time-limited: a disturbed field that stays consistent for ``mag_new_time`` s
    while turning faster than ``mag_new_min_gyr``, or any disturbance lasting
    ``mag_max_reject`` s, becomes the new reference. Undisturbed: the measurement is the
@@ -161,9 +163,10 @@ class MekfState:
         Low-pass, detector and initialisation state, the last valid gyro sample with its
         age, the repeated-sample and dynamics detectors and the heading-innovation χ² state
         (layout in :mod:`poise.fusion._mekf_layout`).
-    mag_cal : ndarray, shape (1826,)
+    mag_cal : ndarray, shape (1843,)
         Online hard-iron calibration: the offset in use (first three entries, in the
-        magnetometer's units, body frame) and the sphere-fit windows (layout in
+        magnetometer's units, body frame), its covariance, the previous regime's offset and
+        the sphere-fit windows (layout in
         :mod:`poise.fusion._mag_calib_kernels`).
     hcov : ndarray, shape (290,)
         The honest covariance's work array (:mod:`poise.fusion._mekf_consistent`): the joint
