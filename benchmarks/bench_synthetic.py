@@ -3,8 +3,9 @@
 Run:  python benchmarks/bench_synthetic.py [--seeds 5] [--duration 60] [--variant consumer]
       [--filters mekf complementary] [--peers vqf fusion] [--magcal] [--json FILE]
 
-``--magcal`` adds ``mekf-magcal``: the MEKF with its online hard-iron calibration switched on
-(``MekfParams(mag_calibration=True)``; off by default), 9-D, beside the default ``mekf``.
+``--magcal`` adds ``mekf-magcal`` (and ``mekf-smooth-magcal`` when ``mekf-smooth`` is among
+the filters): the MEKF with its online hard-iron calibration switched on
+(``MekfParams(mag_calibration=True)``; off by default), 9-D, beside the defaults.
 
 Builds every category of :mod:`poise.fusion.synthetic` (attached and room magnets, office
 field gradient, taps, vibration, fast rotation, rests, pendulum, stale pendulum) for seeds
@@ -53,7 +54,9 @@ def main() -> None:
         from poise.fusion.estimators import FilterEstimator
         from poise.fusion.mekf import MekfParams
 
-        ests.append(FilterEstimator("mekf", MekfParams(mag_calibration=True), label="mekf-magcal"))
+        on = MekfParams(mag_calibration=True)
+        for f in [f for f in args.filters if f in ("mekf", "mekf-smooth")] or ["mekf"]:
+            ests.append(FilterEstimator(f, on, label=f"{f}-magcal"))
     t0 = time.perf_counter()
     res = run_synthetic(
         ests,

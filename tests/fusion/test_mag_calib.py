@@ -212,3 +212,24 @@ def test_an_uncertain_fit_is_trusted_less_in_the_heading():
         r = Mekf(p, dt=1.0 / tr.rate_hz).run(tr.gyr, tr.acc, tr.mag)
         err[tc] = np.sqrt(np.mean(angle_deg(r.quat, tr.quat_ref)[tr.movement] ** 2))
     assert err[50.0] < 0.7 * err[0.0]
+
+
+def test_a_small_magnet_the_norm_test_misses_is_rejected():
+    """A 7 µT board magnet (the synthetic suite's attached magnet, seed 1) moves the norm by
+    less than ``mag_norm_th`` and is too little turned to be fitted; tested against the
+    offset in use on each second of turning, the field is rejected instead of used."""
+    from poise.fusion.synthetic import make_trial
+
+    tr = make_trial("attached_magnet", 1)
+    t = np.arange(len(tr.gyr)) / tr.rate_hz
+    on = (t > tr.meta["present_s"][0] + 2.0) & (t < tr.meta["present_s"][1])
+    out = {}
+    for th in (0.05, np.inf):
+        p = MekfParams(mag_calibration=True, mag_cal_reject_th=th)
+        r = Mekf(p, dt=1.0 / tr.rate_hz).run(tr.gyr, tr.acc, tr.mag)
+        err = np.sqrt(np.mean(angle_deg(r.quat, tr.quat_ref)[tr.movement] ** 2))
+        out[th] = (err, r.flags["mag_disturbed"][on].mean())
+    assert out[0.05][1] > out[np.inf][1] + 0.3
+    assert out[0.05][0] < 0.7 * out[np.inf][0]
+    with pytest.raises(ValueError, match="mag_cal_reject_th"):
+        MekfParams(mag_cal_reject_th=0.0)

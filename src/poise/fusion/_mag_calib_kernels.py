@@ -37,6 +37,12 @@ compared on the last :data:`N_BACK` blocks against the expected field norm
 (``mag_cal_min_gain``) it takes over at once — a magnet that went leaves the board with the
 offset it had, known exactly, within a second of turning instead of a new fit's 4 s and its
 errors; a new fit consistent with it brings it back as well.
+
+**Rejection.** With ``reject_th`` finite, the same test of the offset in use on the last
+blocks sets ``mc[C_SUSPECT]`` while it explains them worse than ``reject_th``
+(:func:`ref_residual`): the MEKF then skips the heading update, as for a disturbed field. A
+magnet of a few µT moves the norm by less than ``mag_norm_th`` but turns a 20 µT horizontal
+field by degrees, and a fit of it needs more turning than a test of the offset in use.
 The sphere needs no attitude, so a wrong heading cannot corrupt the calibration and the
 calibration cannot chase the heading.
 
@@ -119,7 +125,8 @@ C_PREV = 17  # 17..19 the offset in use before the last change (a magnet that ca
 C_PCOV = 20  # 20..25 its covariance
 C_PSRC_T = 26  # its window time
 C_HAS_PREV = 27  # 1 when C_PREV holds one
-N_HEAD = 28
+C_SUSPECT = 28  # 1 while the offset in use does not explain the last blocks (reject_th)
+N_HEAD = 29
 NW = 15
 CUR = N_HEAD
 RING = N_HEAD + NW
@@ -310,7 +317,21 @@ def _swap_prev(mc):  # noqa: ANN001, ANN202
 
 @njit(cache=True)
 def calib_step(
-    mc, mx, my, mz, h, t_slow, t_fast, fit_th, min_spread, min_gain, r_ref, r_tol, w, chi2
+    mc,
+    mx,
+    my,
+    mz,
+    h,
+    t_slow,
+    t_fast,
+    fit_th,
+    min_spread,
+    min_gain,
+    r_ref,
+    r_tol,
+    w,
+    chi2,
+    reject_th,
 ):  # noqa: ANN001, ANN201, PLR0913, PLR0915
     """Add a raw sample and, at the end of a block, refit the two windows.
 
@@ -324,7 +345,8 @@ def calib_step(
     differs from ``b0`` significantly, ``(b − b0)ᵀ (Σ + Σ0)⁻¹ (b − b0) ≥ chi2`` (Σ, Σ0 the
     two offsets' covariances; ``chi2`` inf: not used) — a change: a magnet came or went —
     or, within 10 % of r of ``b0``, when its window is 1.5 × as long as the fit in use's (a
-    refinement after a change). On a change to a new regime (the fit inconsistent with
+    refinement after a change). ``reject_th``: the rejection test (module docstring; inf:
+    off). On a change to a new regime (the fit inconsistent with
     ``b0``: Mahalanobis² ≥ :data:`PREV_CHI2`), the offset in use before is remembered; a new
     fit consistent with it (Mahalanobis² below :data:`PREV_CHI2`: the magnet went) brings it
     back with its own, usually smaller, covariance instead of the new fit's. Updates ``mc``
@@ -348,6 +370,11 @@ def calib_step(
     n_slow = min(max(int(round(t_slow / BLOCK)), 1), N_BLOCKS)
     n_fast = min(max(int(round(t_fast / BLOCK)), 1), N_BLOCKS)
     b0x, b0y, b0z = mc[C_OFF], mc[C_OFF + 1], mc[C_OFF + 2]
+    if reject_th < math.inf and r_ref > 0.0 and nv >= N_BACK and window_means(mc, N_BACK, w):
+        # the offset in use against the expected norm on the last blocks: a field it does not
+        # explain (a small magnet the norm test misses) is not used until it does again
+        rc = ref_residual(w, b0x, b0y, b0z, r_ref)
+        mc[C_SUSPECT] = 1.0 if rc > reject_th else 0.0
     if mc[C_HAS_PREV] != 0.0 and r_ref > 0.0 and nv >= N_BACK and window_means(mc, N_BACK, w):
         # the two offsets known, tested on the last blocks against the expected field norm:
         # one that explains them markedly better than the offset in use takes over at once
@@ -451,6 +478,7 @@ def calib_step(
     mc[C_COV], mc[C_COV + 1], mc[C_COV + 2] = i0, i1, i2
     mc[C_COV + 3], mc[C_COV + 4], mc[C_COV + 5] = i3, i4, i5
     mc[C_VALID] = 1.0
+    mc[C_SUSPECT] = 0.0
     mc[C_RADIUS] = r
     mc[C_REL] = rel
     mc[C_SRC_T] = s_time

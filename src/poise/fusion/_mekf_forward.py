@@ -391,6 +391,8 @@ def forward_impl(  # noqa: ANN001, ANN201, PLR0912, PLR0913, PLR0915
                     abs(cn - aux[A_MREF_N]) > prm[MAG_NORM_TH] * aux[A_MREF_N]
                     or abs(cd - aux[A_MREF_D]) > prm[MAG_DIP_TH]
                 )
+                if prot is not None and calibrate and mc[MC.C_SUSPECT] != 0.0:
+                    disturbed = True  # the offset in use does not explain the field (_mekf_mag)
                 if disturbed:
                     # a new homogeneous field: stable norm and dip while the sensor turns
                     if (

@@ -48,7 +48,8 @@ MAG_INNOV_TAU = 38
 MAG_RETURN_TIME = 39
 MAG_CAL_CORR_TIME = 40
 MAG_CAL_CHI2 = 41
-N_PRM = 42
+MAG_CAL_REJECT_TH = 42
+N_PRM = 43
 
 # -- auxiliary state (index into aux) --------------------------------------------------------
 A_INIT = 0  # 1 once the tilt is initialised from an accelerometer sample

@@ -22,6 +22,12 @@ Detection (the module docstring of :mod:`poise.fusion.mekf` has the norm and dip
   :math:`P_{\theta_z}` grows with the gyro noise, and a rejection lasting ``mag_max_reject``
   s ends (the field is then trusted again).
 
+With ``mag_calibration``, two more (compiled only in the protections' specialisation): the
+fitted offset's covariance adds :func:`mag_offset_heading_var` (times
+:math:`2\tau/\Delta t`, ``mag_cal_corr_time`` τ) to the heading measurement's variance, and a
+field the offset in use does not explain on the last second of turning
+(``mag_cal_reject_th``, :mod:`poise.fusion._mag_calib_kernels`) is rejected.
+
 While rejected, the heading coasts on the gyro with its estimated bias (no update; P grows).
 On return, for ``mag_return_time`` s the measurement variance is scaled by
 :math:`T/t` (t since the rejection ended), so the heading error accumulated while coasting is
@@ -43,6 +49,7 @@ from poise.fusion._mekf_layout import (
     MAG_CAL_FIT_TH,
     MAG_CAL_MIN_GAIN,
     MAG_CAL_MIN_SPREAD,
+    MAG_CAL_REJECT_TH,
     MAG_CAL_WINDOW,
     MAG_MAX_REJECT,
     MAG_NORM_TH,
@@ -58,7 +65,7 @@ def mag_calibrate(mc, mwin, aux, prm, mx, my, mz, h):  # noqa: ANN001, ANN201, P
         mc, mx, my, mz, h, prm[MAG_CAL_WINDOW], prm[MAG_CAL_FAST_WINDOW],
         prm[MAG_CAL_FIT_TH], prm[MAG_CAL_MIN_SPREAD], prm[MAG_CAL_MIN_GAIN],
         aux[A_MREF_N] if aux[A_MAG_INIT] != 0.0 else 0.0, prm[MAG_NORM_TH], mwin,
-        prm[MAG_CAL_CHI2],
+        prm[MAG_CAL_CHI2], prm[MAG_CAL_REJECT_TH],
     )  # fmt: skip
     if mc[MC.C_CHANGED] != 0.0:
         mc[MC.C_CHANGED] = 0.0

@@ -101,19 +101,21 @@ class MekfParams:
         (all start still) change by less than 0.03°.
     mag_calibration : bool
         Estimate a hard-iron offset online (a field offset fixed to the board) and remove it
-        before the heading update (:mod:`poise.fusion._mag_calib_kernels`), its uncertainty
+        before the heading update (:mod:`poise.fusion._mag_calib_kernels`): its uncertainty
         added to the heading measurement's (``mag_cal_corr_time``), the offset before a magnet
-        came brought back when it goes. Default False. On the synthetic suite's
-        ``attached_magnet`` (10 seeds) it lowers the total RMSE of ``mekf`` from 1.659° to
-        1.435° (0.865×) and of ``mekf-smooth`` from 1.386° to 1.211°; no other category
-        adopts a fit (their figures are bit for bit those without it). BROAD LOTO (9-D):
-        ``mekf`` held-out 2.242° against 2.339° (trial 32, a magnet on the board, 1.74° →
-        0.96°; no other trial adopts a fit), but ``mekf-smooth`` 2.446° against 2.398°
-        (trial 32 1.40° → 1.62–1.79°: the smoother bridges a rejection better than it uses
-        a few-µT-off offset). Not a win for both filters, which share these parameters, and
-        the first fits after a magnet appears stay 1–5 µT off (a few degrees of heading at a
-        20 µT horizontal field), so off. An offset set with :meth:`Mekf.set_mag_offset` is
-        removed either way (trusted: no added variance).
+        came brought back when it goes, and a field the offset in use does not explain not
+        used (``mag_cal_reject_th``). Default False. Synthetic suite (20 seeds, total RMSE,
+        ``poise bench synthetic``): ``attached_magnet`` ``mekf`` 1.476° → 0.973° (0.66×),
+        ``mekf-smooth`` 1.149° → 0.724° (0.63×); ``room_magnet`` ``mekf`` 1.242° → 1.165°
+        but ``mekf-smooth`` 0.768° → 0.848° (1.10×); ``office_field`` 1.097° → 1.099° and
+        0.748° → 0.752°; the other six categories bit for bit unchanged. BROAD LOTO (9-D,
+        defaults against calibration on with ``mag_cal_reject_th`` ∈ {0.05, inf}, 0.05
+        picked in every fold): ``mekf`` held-out 2.169° against 2.339° (trial 32, a magnet on
+        the board, 1.74° → 0.84°; 01 1.38° → 1.09°; 28 2.32° → 2.38°), ``mekf-smooth``
+        2.331° against 2.398° (trial 32 1.40° → 1.59°). A win on both sides for ``mekf``; the
+        smoother, which shares these parameters, loses on ``room_magnet``, so off for now. An
+        offset set with :meth:`Mekf.set_mag_offset` is removed either way (trusted: no added
+        variance).
     mag_cal_window, mag_cal_fast_window : float
         Lengths in s of the slow and the fast sphere-fit windows (defaults 30 and 4, at most
         60: the slow one for a low-noise offset, the fast one to follow a magnet that appears
@@ -199,14 +201,27 @@ class MekfParams:
         :math:`g^T \Sigma_b g` of that error (rad², :math:`\Sigma_b` the fit's covariance)
         enters the heading update as white noise of the same low-frequency density,
         :math:`2\tau/\Delta t` times it: a constant error is not averaged away by many
-        samples. Synthetic ``attached_magnet`` (10 seeds), total RMSE: 0 s 1.74° (the fit
-        taken as exact; without calibration 1.66°), 5 s 1.51°, 20 s 1.45°, 50 and 100 s
-        1.435°; LOTO on BROAD over {20, 50, 100} picks 50 in 7 of 8 folds (``mekf``).
+        samples. Synthetic ``attached_magnet`` (10 seeds, ``mag_cal_reject_th`` inf), total
+        RMSE: 0 s 1.74° (the fit taken as exact; without calibration 1.66°), 5 s 1.51°, 20 s
+        1.45°, 50 and 100 s 1.435°; LOTO on BROAD over {20, 50, 100} picks 50 in 7 of 8
+        folds (``mekf``).
     mag_cal_chi2 : float
         Adopt a fit also when it differs from the offset in use significantly: Mahalanobis²
         of the difference under the two covariances ≥ this (default inf: off; the fit must
         explain the field better by ``mag_cal_min_gain``). 16.27 (χ²₃, 0.999) leaves
         ``attached_magnet`` unchanged and raises ``office_field`` from 1.295° to 1.329°.
+    mag_cal_reject_th : float
+        With ``mag_calibration``: at each block's end (0.5 s of turning) the offset in use is
+        tested on the last 1 s of turning against the expected field norm, as the relative
+        rms :math:`\mathrm{rms}(|m - b|^2 - r^2)/(2 r^2)`; above this threshold the heading
+        update is skipped (flag ``mag_disturbed``) until a block passes or a new fit is
+        adopted (default 0.05, the same bound ``mag_cal_fit_th`` puts on a fit: noise and
+        the indoor field's inhomogeneity stay below it). It catches a magnet a few µT strong
+        that the norm test (``mag_norm_th``, 10 %) misses while it turns the heading by
+        degrees. Synthetic (10 seeds, ``mekf`` with calibration, total RMSE) at 0.03 / 0.04 /
+        0.045 / 0.05 / 0.06 / inf: ``attached_magnet`` 0.94 / 1.06 / 1.10 / 1.18 / 1.26 /
+        1.44°, ``office_field`` 1.41 / 1.37 / 1.32 / 1.30 / 1.30 / 1.30°; LOTO on BROAD picks
+        0.05 over inf in every fold (held-out 2.169° against 2.242°).
     """
 
     gyr_noise: float = 0.001
@@ -251,6 +266,7 @@ class MekfParams:
     mag_return_time: float = 0.0
     mag_cal_corr_time: float = 50.0
     mag_cal_chi2: float = math.inf
+    mag_cal_reject_th: float = 0.05
 
     def __post_init__(self) -> None:
         for f in fields(self):
