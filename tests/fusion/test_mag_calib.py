@@ -233,3 +233,32 @@ def test_a_small_magnet_the_norm_test_misses_is_rejected():
     assert out[0.05][0] < 0.7 * out[np.inf][0]
     with pytest.raises(ValueError, match="mag_cal_reject_th"):
         MekfParams(mag_cal_reject_th=0.0)
+
+
+def test_the_rejection_holds_through_a_short_rest_only():
+    """Set while turning near a small board magnet, the rejection outlasts a rest by
+    ``mag_cal_reject_hold`` s, then the norm and dip tests alone decide again."""
+    from poise.fusion.synthetic import make_trial
+
+    tr = make_trial("attached_magnet", 1)
+    dt = 1.0 / tr.rate_hz
+    p = MekfParams(mag_calibration=True)
+    r = Mekf(p, dt=dt).run(tr.gyr, tr.acc, tr.mag)
+    t = np.arange(len(tr.gyr)) * dt
+    turning = np.linalg.norm(tr.gyr, axis=1) > 0.5
+    cand = np.flatnonzero(r.flags["mag_disturbed"] & turning & (t < tr.meta["present_s"][1]))
+    for k in cand[::-20]:  # the last turning sample rejected by the test, the magnet on
+        g = Mekf(p, dt=dt)
+        g.run(tr.gyr[: k + 1], tr.acc[: k + 1], tr.mag[: k + 1])
+        if g._state.mag_cal[MC.C_SUSPECT] == 1.0:
+            break
+    assert g._state.mag_cal[MC.C_SUSPECT] == 1.0
+    n = int(6.0 * tr.rate_hz)  # 6 s still, the last sample's readings
+    rest = g.run(
+        np.zeros((n, 3)) + g.bias,
+        np.repeat(tr.acc[k : k + 1], n, 0),
+        np.repeat(tr.mag[k : k + 1], n, 0),
+    )
+    t = np.arange(n) * dt
+    assert rest.flags["mag_disturbed"][t < 2.9].all()
+    assert g._state.mag_cal[MC.C_SUSPECT] == 0.0

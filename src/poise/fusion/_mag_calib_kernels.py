@@ -42,7 +42,10 @@ errors; a new fit consistent with it brings it back as well.
 blocks sets ``mc[C_SUSPECT]`` while it explains them worse than ``reject_th``
 (:func:`ref_residual`): the MEKF then skips the heading update, as for a disturbed field. A
 magnet of a few µT moves the norm by less than ``mag_norm_th`` but turns a 20 µT horizontal
-field by degrees, and a fit of it needs more turning than a test of the offset in use.
+field by degrees, and a fit of it needs more turning than a test of the offset in use. The
+test runs on turning samples only; after ``mag_cal_reject_hold`` s without turning the MEKF
+clears the flag (:func:`still_step`), and the norm and dip tests judge the field again (a
+sensor put down away from an Earth-fixed magnet it passed).
 The sphere needs no attitude, so a wrong heading cannot corrupt the calibration and the
 calibration cannot chase the heading.
 
@@ -126,7 +129,8 @@ C_PCOV = 20  # 20..25 its covariance
 C_PSRC_T = 26  # its window time
 C_HAS_PREV = 27  # 1 when C_PREV holds one
 C_SUSPECT = 28  # 1 while the offset in use does not explain the last blocks (reject_th)
-N_HEAD = 29
+C_STILL_T = 29  # time since the last turning sample, s (the rejection's hold)
+N_HEAD = 30
 NW = 15
 CUR = N_HEAD
 RING = N_HEAD + NW
@@ -354,6 +358,7 @@ def calib_step(
     radius.
     """
     block_add(mc, mx, my, mz)
+    mc[C_STILL_T] = 0.0
     mc[C_BLOCK_T] += h  # turning time: a block is BLOCK s of turning
     if mc[C_BLOCK_T] < BLOCK:
         return
@@ -482,3 +487,12 @@ def calib_step(
     mc[C_RADIUS] = r
     mc[C_REL] = rel
     mc[C_SRC_T] = s_time
+
+
+@njit(cache=True, inline="always")
+def still_step(mc, h, hold):  # noqa: ANN001, ANN201
+    """A sample taken without turning: advance the time since the last turning one by ``h``
+    and clear the rejection flag once it exceeds ``hold`` s."""
+    mc[C_STILL_T] += h
+    if mc[C_STILL_T] > hold:
+        mc[C_SUSPECT] = 0.0

@@ -364,6 +364,8 @@ def forward_impl(  # noqa: ANN001, ANN201, PLR0912, PLR0913, PLR0915
                 wb2 = (gx - bt[0]) ** 2 + (gy - bt[1]) ** 2 + (gz - bt[2]) ** 2
                 if calibrate and gyr_ok and wb2 > new_gyr2:
                     mag_calibrate(mc, mwin, aux, prm, mx, my, mz, h)
+                elif prot is not None and calibrate:
+                    MC.still_step(mc, h, prot[MAG_CAL_REJECT_HOLD])
                 mx -= mc[MC.C_OFF]
                 my -= mc[MC.C_OFF + 1]
                 mz -= mc[MC.C_OFF + 2]

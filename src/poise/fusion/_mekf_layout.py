@@ -49,7 +49,8 @@ MAG_RETURN_TIME = 39
 MAG_CAL_CORR_TIME = 40
 MAG_CAL_CHI2 = 41
 MAG_CAL_REJECT_TH = 42
-N_PRM = 43
+MAG_CAL_REJECT_HOLD = 43
+N_PRM = 44
 
 # -- auxiliary state (index into aux) --------------------------------------------------------
 A_INIT = 0  # 1 once the tilt is initialised from an accelerometer sample

@@ -104,18 +104,18 @@ class MekfParams:
         before the heading update (:mod:`poise.fusion._mag_calib_kernels`): its uncertainty
         added to the heading measurement's (``mag_cal_corr_time``), the offset before a magnet
         came brought back when it goes, and a field the offset in use does not explain not
-        used (``mag_cal_reject_th``). Default False. Synthetic suite (20 seeds, total RMSE,
-        ``poise bench synthetic``): ``attached_magnet`` ``mekf`` 1.476° → 0.973° (0.66×),
-        ``mekf-smooth`` 1.149° → 0.724° (0.63×); ``room_magnet`` ``mekf`` 1.242° → 1.165°
-        but ``mekf-smooth`` 0.768° → 0.848° (1.10×); ``office_field`` 1.097° → 1.099° and
-        0.748° → 0.752°; the other six categories bit for bit unchanged. BROAD LOTO (9-D,
-        defaults against calibration on with ``mag_cal_reject_th`` ∈ {0.05, inf}, 0.05
-        picked in every fold): ``mekf`` held-out 2.169° against 2.339° (trial 32, a magnet on
+        used (``mag_cal_reject_th``, ``mag_cal_reject_hold``). Default False. Synthetic suite
+        (20 seeds, total RMSE, off → on, ``poise bench synthetic``): ``attached_magnet``
+        ``mekf`` 1.476° → 0.973° (0.66×), ``mekf-smooth`` 1.149° → 0.724° (0.63×);
+        ``room_magnet`` 1.242° → 1.202° and 0.768° → 0.750°; ``office_field`` 1.097° →
+        1.099° and 0.748° → 0.752°; the other six categories bit for bit unchanged. BROAD
+        LOTO (9-D, calibration on, ``mag_cal_reject_th`` ∈ {0.05, inf}: 0.05 picked in every
+        fold): ``mekf`` held-out 2.169° against the defaults' 2.339° (trial 32, a magnet on
         the board, 1.74° → 0.84°; 01 1.38° → 1.09°; 28 2.32° → 2.38°), ``mekf-smooth``
-        2.331° against 2.398° (trial 32 1.40° → 1.59°). A win on both sides for ``mekf``; the
-        smoother, which shares these parameters, loses on ``room_magnet``, so off for now. An
-        offset set with :meth:`Mekf.set_mag_offset` is removed either way (trusted: no added
-        variance).
+        2.331° against 2.398° (32 1.40° → 1.59°). It wins on both sides; it is off because it
+        costs about 18 % of the 9-D samples/s (the kernel's protections specialisation and the
+        fits). An offset set with :meth:`Mekf.set_mag_offset` is removed either way (trusted:
+        no added variance).
     mag_cal_window, mag_cal_fast_window : float
         Lengths in s of the slow and the fast sphere-fit windows (defaults 30 and 4, at most
         60: the slow one for a low-noise offset, the fast one to follow a magnet that appears
@@ -222,6 +222,15 @@ class MekfParams:
         0.045 / 0.05 / 0.06 / inf: ``attached_magnet`` 0.94 / 1.06 / 1.10 / 1.18 / 1.26 /
         1.44°, ``office_field`` 1.41 / 1.37 / 1.32 / 1.30 / 1.30 / 1.30°; LOTO on BROAD picks
         0.05 over inf in every fold (held-out 2.169° against 2.242°).
+    mag_cal_reject_hold : float
+        How long in s that rejection holds once the sensor stops turning (the test needs
+        turning samples; default 3). Then the norm and dip tests alone judge the field: a
+        sensor put down after passing an Earth-fixed magnet sees the plain Earth field, and
+        the smoother above all needs those rests. Synthetic ``room_magnet`` (20 seeds, total
+        RMSE, calibration on) at 1 / 2 / 3 / 5 / inf s: ``mekf`` 1.217 / 1.209 / 1.202 / 1.193
+        / 1.165° (off: 1.242°), ``mekf-smooth`` 0.737 / 0.741 / 0.750 / 0.775 / 0.848° (off:
+        0.768°); ``attached_magnet`` 1.002 / 0.973 / 0.973 / 0.973 / 0.973° and 0.752 / 0.725
+        / 0.724 / 0.724 / 0.724°; BROAD unchanged (LOTO over {3, inf}: identical).
     """
 
     gyr_noise: float = 0.001
@@ -267,6 +276,7 @@ class MekfParams:
     mag_cal_corr_time: float = 50.0
     mag_cal_chi2: float = math.inf
     mag_cal_reject_th: float = 0.05
+    mag_cal_reject_hold: float = 3.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
