@@ -113,7 +113,7 @@ class MekfParams:
         fold): ``mekf`` held-out 2.169° against the defaults' 2.339° (trial 32, a magnet on
         the board, 1.74° → 0.84°; 01 1.38° → 1.09°; 28 2.32° → 2.38°), ``mekf-smooth``
         2.331° against 2.398° (32 1.40° → 1.59°). It wins on both sides; it is off because it
-        costs about 18 % of the 9-D samples/s (the kernel's protections specialisation and the
+        costs 13–18 % of the 9-D samples/s (the kernel's protections specialisation and the
         fits). An offset set with :meth:`Mekf.set_mag_offset` is removed either way (trusted:
         no added variance).
     mag_cal_window, mag_cal_fast_window : float
