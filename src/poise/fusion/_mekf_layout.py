@@ -46,8 +46,12 @@ STALE_MAX = 36
 MAG_CHI2 = 37
 MAG_INNOV_TAU = 38
 MAG_RETURN_TIME = 39
-SMOOTH_TILT = 40
-N_PRM = 41
+MAG_CAL_CORR_TIME = 40
+MAG_CAL_CHI2 = 41
+MAG_CAL_REJECT_TH = 42
+MAG_CAL_REJECT_HOLD = 43
+SMOOTH_TILT = 44
+N_PRM = 45
 
 # -- auxiliary state (index into aux) --------------------------------------------------------
 A_INIT = 0  # 1 once the tilt is initialised from an accelerometer sample

@@ -22,6 +22,12 @@ Detection (the module docstring of :mod:`poise.fusion.mekf` has the norm and dip
   :math:`P_{\theta_z}` grows with the gyro noise, and a rejection lasting ``mag_max_reject``
   s ends (the field is then trusted again).
 
+With ``mag_calibration``, two more (compiled only in the protections' specialisation): the
+fitted offset's covariance adds :func:`mag_offset_heading_var` (times
+:math:`2\tau/\Delta t`, ``mag_cal_corr_time`` τ) to the heading measurement's variance, and a
+field the offset in use does not explain on the last second of turning
+(``mag_cal_reject_th``, :mod:`poise.fusion._mag_calib_kernels`) is rejected.
+
 While rejected, the heading coasts on the gyro with its estimated bias (no update; P grows).
 On return, for ``mag_return_time`` s the measurement variance is scaled by
 :math:`T/t` (t since the rejection ended), so the heading error accumulated while coasting is
@@ -38,10 +44,12 @@ from poise.fusion._mekf_layout import (
     A_MINNOV,
     A_MREF_N,
     A_MRET_T,
+    MAG_CAL_CHI2,
     MAG_CAL_FAST_WINDOW,
     MAG_CAL_FIT_TH,
     MAG_CAL_MIN_GAIN,
     MAG_CAL_MIN_SPREAD,
+    MAG_CAL_REJECT_TH,
     MAG_CAL_WINDOW,
     MAG_MAX_REJECT,
     MAG_NORM_TH,
@@ -57,6 +65,7 @@ def mag_calibrate(mc, mwin, aux, prm, mx, my, mz, h):  # noqa: ANN001, ANN201, P
         mc, mx, my, mz, h, prm[MAG_CAL_WINDOW], prm[MAG_CAL_FAST_WINDOW],
         prm[MAG_CAL_FIT_TH], prm[MAG_CAL_MIN_SPREAD], prm[MAG_CAL_MIN_GAIN],
         aux[A_MREF_N] if aux[A_MAG_INIT] != 0.0 else 0.0, prm[MAG_NORM_TH], mwin,
+        prm[MAG_CAL_CHI2], prm[MAG_CAL_REJECT_TH],
     )  # fmt: skip
     if mc[MC.C_CHANGED] != 0.0:
         mc[MC.C_CHANGED] = 0.0
@@ -88,3 +97,24 @@ def mag_return_scale(aux, r, h, t_ret):  # noqa: ANN001, ANN201
     if aux[A_MRET_T] < t_ret:
         r *= t_ret / aux[A_MRET_T]
     return r
+
+
+@njit(cache=True, inline="always")
+def mag_offset_heading_var(c00, c01, c02, c11, c12, c22, r00, r01, r02, r10, r11, r12, ex, ey, hh):  # noqa: ANN001, ANN201, PLR0913
+    r"""Variance (rad²) of the heading measurement caused by an error of the fitted offset.
+
+    ``c..`` is the offset's covariance (upper triangle, µT²), ``r..`` the first two rows of
+    R(q) and ``(ex, ey)`` the horizontal field (``hh`` its norm). The heading
+    :math:`z_h = \mathrm{atan2}(e_x, e_y)` of :math:`e = R (m - b)` moves with the offset by
+    :math:`g^T \delta b`, :math:`g = -(e_y R_{0,:} - e_x R_{1,:}) / h^2`, so its variance is
+    :math:`g^T \Sigma_b g`.
+    """
+    s = 1.0 / (hh * hh)
+    gx = (ey * r00 - ex * r10) * s
+    gy = (ey * r01 - ex * r11) * s
+    gz = (ey * r02 - ex * r12) * s
+    return (
+        gx * (c00 * gx + 2.0 * (c01 * gy + c02 * gz))
+        + gy * (c11 * gy + 2.0 * c12 * gz)
+        + c22 * gz * gz
+    )

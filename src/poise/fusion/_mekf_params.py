@@ -101,13 +101,21 @@ class MekfParams:
         (all start still) change by less than 0.03°.
     mag_calibration : bool
         Estimate a hard-iron offset online (a field offset fixed to the board) and remove it
-        before the heading update (:mod:`poise.fusion._mag_calib_kernels`). Default False:
-        it has not earned its place yet. It removes a board-fixed offset (tests) and lowers
-        BROAD's attached-magnet trial from 1.71° to 1.11° total RMSE (the other shared
-        trials unchanged), but on the synthetic suite's ``attached_magnet`` (20 seeds,
-        ``poise bench synthetic``) the disturbance rejection alone does better, 1.64° mean
-        against 1.84° with it: the first fit after a magnet appears is a few µT off. An
-        offset set with :meth:`Mekf.set_mag_offset` is removed either way.
+        before the heading update (:mod:`poise.fusion._mag_calib_kernels`): its uncertainty
+        added to the heading measurement's (``mag_cal_corr_time``), the offset before a magnet
+        came brought back when it goes, and a field the offset in use does not explain not
+        used (``mag_cal_reject_th``, ``mag_cal_reject_hold``). Default False. Synthetic suite
+        (20 seeds, total RMSE, off → on, ``poise bench synthetic``): ``attached_magnet``
+        ``mekf`` 1.476° → 0.973° (0.66×), ``mekf-smooth`` 1.149° → 0.724° (0.63×);
+        ``room_magnet`` 1.242° → 1.202° and 0.768° → 0.750°; ``office_field`` 1.097° →
+        1.099° and 0.748° → 0.752°; the other six categories bit for bit unchanged. BROAD
+        LOTO (9-D, calibration on, ``mag_cal_reject_th`` ∈ {0.05, inf}: 0.05 picked in every
+        fold): ``mekf`` held-out 2.169° against the defaults' 2.339° (trial 32, a magnet on
+        the board, 1.74° → 0.84°; 01 1.38° → 1.09°; 28 2.32° → 2.38°), ``mekf-smooth``
+        2.331° against 2.398° (32 1.40° → 1.59°). It wins on both sides; it is off because it
+        costs 13–18 % of the 9-D samples/s (the kernel's protections specialisation and the
+        fits). An offset set with :meth:`Mekf.set_mag_offset` is removed either way (trusted:
+        no added variance).
     mag_cal_window, mag_cal_fast_window : float
         Lengths in s of the slow and the fast sphere-fit windows (defaults 30 and 4, at most
         60: the slow one for a low-noise offset, the fast one to follow a magnet that appears
@@ -187,6 +195,42 @@ class MekfParams:
         synthetic suite: 3 s lowers the geometric mean of the ratio to VQF from 0.761 to 0.759
         (room_magnet 1.513 → 1.498°, attached_magnet 2.068 → 2.038°), 1 s raises it to 0.762.
         Not a win on both, so off.
+    mag_cal_corr_time : float
+        Time in s over which the heading error that a fitted offset's error causes stays
+        correlated (with ``mag_calibration``; default 50). The variance
+        :math:`g^T \Sigma_b g` of that error (rad², :math:`\Sigma_b` the fit's covariance)
+        enters the heading update as white noise of the same low-frequency density,
+        :math:`2\tau/\Delta t` times it: a constant error is not averaged away by many
+        samples. Synthetic ``attached_magnet`` (10 seeds, ``mag_cal_reject_th`` inf), total
+        RMSE: 0 s 1.74° (the fit taken as exact; without calibration 1.66°), 5 s 1.51°, 20 s
+        1.45°, 50 and 100 s 1.435°; LOTO on BROAD over {20, 50, 100} picks 50 in 7 of 8
+        folds (``mekf``).
+    mag_cal_chi2 : float
+        Adopt a fit also when it differs from the offset in use significantly: Mahalanobis²
+        of the difference under the two covariances ≥ this (default inf: off; the fit must
+        explain the field better by ``mag_cal_min_gain``). 16.27 (χ²₃, 0.999) leaves
+        ``attached_magnet`` unchanged and raises ``office_field`` from 1.295° to 1.329°.
+    mag_cal_reject_th : float
+        With ``mag_calibration``: at each block's end (0.5 s of turning) the offset in use is
+        tested on the last 1 s of turning against the expected field norm, as the relative
+        rms :math:`\mathrm{rms}(|m - b|^2 - r^2)/(2 r^2)`; above this threshold the heading
+        update is skipped (flag ``mag_disturbed``) until a block passes or a new fit is
+        adopted (default 0.05, the same bound ``mag_cal_fit_th`` puts on a fit: noise and
+        the indoor field's inhomogeneity stay below it). It catches a magnet a few µT strong
+        that the norm test (``mag_norm_th``, 10 %) misses while it turns the heading by
+        degrees. Synthetic (10 seeds, ``mekf`` with calibration, total RMSE) at 0.03 / 0.04 /
+        0.045 / 0.05 / 0.06 / inf: ``attached_magnet`` 0.94 / 1.06 / 1.10 / 1.18 / 1.26 /
+        1.44°, ``office_field`` 1.41 / 1.37 / 1.32 / 1.30 / 1.30 / 1.30°; LOTO on BROAD picks
+        0.05 over inf in every fold (held-out 2.169° against 2.242°).
+    mag_cal_reject_hold : float
+        How long in s that rejection holds once the sensor stops turning (the test needs
+        turning samples; default 3). Then the norm and dip tests alone judge the field: a
+        sensor put down after passing an Earth-fixed magnet sees the plain Earth field, and
+        the smoother above all needs those rests. Synthetic ``room_magnet`` (20 seeds, total
+        RMSE, calibration on) at 1 / 2 / 3 / 5 / inf s: ``mekf`` 1.217 / 1.209 / 1.202 / 1.193
+        / 1.165° (off: 1.242°), ``mekf-smooth`` 0.737 / 0.741 / 0.750 / 0.775 / 0.848° (off:
+        0.768°); ``attached_magnet`` 1.002 / 0.973 / 0.973 / 0.973 / 0.973° and 0.752 / 0.725
+        / 0.724 / 0.724 / 0.724°; BROAD unchanged (LOTO over {3, inf}: identical).
     smooth_tilt : int
         :class:`MekfSmoother` only (:mod:`poise.fusion._mekf_offline`): 0 — the RTS estimate;
         1 — the tilt of the zero-phase (forward–backward) low-pass of the specific force in the
@@ -244,6 +288,10 @@ class MekfParams:
     mag_chi2: float = math.inf
     mag_innov_tau: float = 1.0
     mag_return_time: float = 0.0
+    mag_cal_corr_time: float = 50.0
+    mag_cal_chi2: float = math.inf
+    mag_cal_reject_th: float = 0.05
+    mag_cal_reject_hold: float = 3.0
     smooth_tilt: int = 2
 
     def __post_init__(self) -> None:
@@ -267,7 +315,7 @@ class MekfParams:
             elif f.name in ("mag_calibration", "acc_init_average"):
                 if not isinstance(v, bool) and v not in (0, 1):
                     raise ValueError(f"MekfParams.{f.name} must be a bool; got {v!r}")
-            elif f.name in ("gyr_rate_noise", "stale_max", "mag_return_time"):
+            elif f.name in ("gyr_rate_noise", "stale_max", "mag_return_time", "mag_cal_corr_time"):
                 if v < 0:
                     raise ValueError(f"MekfParams.{f.name} must be ≥ 0; got {v!r}")
             elif not v > 0:

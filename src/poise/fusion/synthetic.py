@@ -30,12 +30,12 @@ Every trial starts with a rest (5 s in a full trial: filters converge there; it 
 and the Earth's field has 49 µT, 66° dip and no declination (magnetic north is the truth's
 north). The gyro reports the rate over the interval that ends at each sample (the step that
 turns the true orientation at the previous sample into this one), which is how every estimator
-applies it; the accelerometer and magnetometer sample at the instant. Sensor errors come from :func:`poise.sensors.presets.consumer_mems_imu` (noise
-densities, bias instability, rate random walk, quantisation, range) with residual constant
-biases drawn per trial (``variant="consumer"``), or only white Gaussian noise with the same
-densities plus the constant gyro bias (``variant="matched"``, for NEES tests); the densities,
-per-sample σ and biases used are in each trial's ``meta["sensor"]``. The physics is in
-:mod:`poise.sensors.disturbances`.
+applies it; the accelerometer and magnetometer sample at the instant. Sensor errors come from
+:func:`poise.sensors.presets.consumer_mems_imu` (noise densities, bias instability, rate random
+walk, quantisation, range) with residual constant biases drawn per trial
+(``variant="consumer"``), or only white Gaussian noise with the same densities plus the constant
+gyro bias (``variant="matched"``, for NEES tests); the densities, per-sample σ and biases used
+are in each trial's ``meta["sensor"]``. The physics is in :mod:`poise.sensors.disturbances`.
 
 Scoring is BROAD's (:func:`poise.fusion.metrics.broad_rmse` over the movement samples). A 6-D
 estimate has no absolute heading, so before scoring it is turned about the vertical by the
