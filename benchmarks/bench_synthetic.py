@@ -1,11 +1,12 @@
 """poise's filters beside VQF and imufusion on the synthetic disturbance suite (exact truth).
 
 Run:  python benchmarks/bench_synthetic.py [--seeds 5] [--duration 60] [--variant consumer]
-      [--filters mekf complementary] [--peers vqf fusion] [--magcal] [--json FILE]
+      [--filters mekf complementary] [--peers vqf fusion] [--no-magcal] [--json FILE]
 
-``--magcal`` adds ``mekf-magcal`` (and ``mekf-smooth-magcal`` when ``mekf-smooth`` is among
-the filters): the MEKF with its online hard-iron calibration switched on
-(``MekfParams(mag_calibration=True)``; off by default), 9-D, beside the defaults.
+``--no-magcal`` adds ``mekf-nocal`` (and ``mekf-smooth-nocal`` when ``mekf-smooth`` is among
+the filters): the MEKF with its online hard-iron calibration switched off
+(``MekfParams(mag_calibration=False)``; on by default), 9-D, beside the defaults — the suite
+with and without the calibration.
 
 Builds every category of :mod:`poise.fusion.synthetic` (attached and room magnets, office
 field gradient, taps, vibration, fast rotation, rests, pendulum, stale pendulum) for seeds
@@ -45,18 +46,18 @@ def main() -> None:
     ap.add_argument("--categories", nargs="*", default=list(CATEGORIES))
     ap.add_argument("--filters", nargs="*", default=["mekf", "complementary"])
     ap.add_argument("--peers", nargs="*", default=["vqf", "fusion"])
-    ap.add_argument("--magcal", action="store_true", help="add mekf with mag_calibration on")
+    ap.add_argument("--no-magcal", action="store_true", help="add mekf with mag_calibration off")
     ap.add_argument("--json", help="write all scores as JSON")
     args = ap.parse_args()
 
     ests = default_estimators(args.filters, args.peers, dims=(9, 6))
-    if args.magcal:
+    if args.no_magcal:
         from poise.fusion.estimators import FilterEstimator
         from poise.fusion.mekf import MekfParams
 
-        on = MekfParams(mag_calibration=True)
+        off = MekfParams(mag_calibration=False)
         for f in [f for f in args.filters if f in ("mekf", "mekf-smooth")] or ["mekf"]:
-            ests.append(FilterEstimator(f, on, label=f"{f}-magcal"))
+            ests.append(FilterEstimator(f, off, label=f"{f}-nocal"))
     t0 = time.perf_counter()
     res = run_synthetic(
         ests,

@@ -101,7 +101,7 @@ def test_a_board_fixed_magnet_is_calibrated_out():
     k = int(np.flatnonzero(on)[-1]) - 100  # late in the magnet phase
     np.testing.assert_allclose(moff[k], offset, atol=1.5)
     assert np.abs(moff[-1]).max() < 1.5  # removed again after the magnet went
-    settled = on & (np.arange(len(q)) >= int(np.flatnonzero(on)[0]) + 1500)  # 15 s on
+    settled = on & (np.arange(len(q)) >= int(np.flatnonzero(on)[0]) + 2500)  # 25 s on
     rms = lambda r, m=on: np.sqrt(np.mean(angle_deg(r.quat, q)[m] ** 2))  # noqa: E731
     # calibrated: once the fit is in, the heading is referenced as without the magnet;
     # rejected, it coasts on the gyro

@@ -141,7 +141,8 @@ def test_kernel_matches_numpy_reference_with_periods_gaps_and_dropouts(use_mag):
     gaps = ((300, 12.0), (560, 80.0), (900, 3.5), (950, 6.0))  # 3.5 periods: no gap
     d = irregular_periods(rng, len(gyr), DT, gaps=gaps)
     g = with_dropouts(gyr, runs=((320, 5), (600, 25), (1000, 12)))
-    p = _params(acc_range=150.0, mag_max_reject=1.5)
+    # (the reference has no online magnetometer calibration)
+    p = _params(acc_range=150.0, mag_max_reject=1.5, mag_calibration=False)
     m = mag if use_mag else None
     res = Mekf(p, DT, max_gap=4 * DT, gyr_hold_max=0.08).run(g, acc, m, dt=d)
     ref = ReferenceMekf(p, DT, use_mag, max_gap=4 * DT, hold_max=0.08)
@@ -281,14 +282,23 @@ def test_magnetic_disturbance_is_detected_and_rejected():
     clean = Mekf(p, DT).run(gyr, acc, mag)
     dist = Mekf(p, DT).run(gyr, acc, bad)
     assert dist.flags["mag_disturbed"][k0 + 50 : k1].mean() > 0.9
-    assert not dist.flags["mag_disturbed"][k1 + 50 :].any()
+    # free again 1.5 s after (the online calibration tests the field on 0.5 s blocks of the
+    # last 1 s of turning: 0.75 s here)
+    assert not dist.flags["mag_disturbed"][k1 + 150 :].any()
     _, h_clean, _ = error_angles(clean.quat[k0:k1], q[k0:k1])
     _, h_dist, _ = error_angles(dist.quat[k0:k1], q[k0:k1])
     assert _deg(h_dist.max()) < _deg(h_clean.max()) + 2.0  # the heading was held
-    # the same disturbance without detection (huge thresholds) wrecks the heading
-    blind = Mekf(dataclasses.replace(p, mag_norm_th=1e9, mag_dip_th=1e9), DT).run(gyr, acc, bad)
+    # the same disturbance without detection (huge thresholds, no calibration) wrecks the
+    # heading
+    nodet = dataclasses.replace(p, mag_norm_th=1e9, mag_dip_th=1e9)
+    blind = Mekf(dataclasses.replace(nodet, mag_calibration=False), DT).run(gyr, acc, bad)
     _, h_blind, _ = error_angles(blind.quat[k0:k1], q[k0:k1])
     assert _deg(h_blind.max()) > _deg(h_dist.max()) + 5.0
+    # without the norm and dip tests the online calibration still rejects it: the offset in
+    # use does not explain the field (mag_cal_reject_th)
+    cal = Mekf(nodet, DT).run(gyr, acc, bad)
+    _, h_cal, _ = error_angles(cal.quat[k0:k1], q[k0:k1])
+    assert _deg(h_cal.max()) < _deg(h_clean.max()) + 2.0
 
 
 def test_bad_samples_are_flagged_and_the_output_stays_valid():

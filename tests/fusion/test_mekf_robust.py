@@ -137,7 +137,9 @@ def test_chi2_rejects_a_field_turned_without_a_change_of_norm_or_dip():
     m[sl] = quat_rotate_inverse(q[sl], quat_rotate(turn, m_e))
     err = {}
     for name, th in (("chi2", 10.83), ("off", math.inf)):
-        r = Mekf(_params(mag_chi2=th), DT).run(gyr, acc, m)
+        # at the mag_noise the option was made for (0.128: the statistic is the low-passed
+        # innovation against the model's heading variance, which mag_noise sets)
+        r = Mekf(_params(mag_chi2=th, mag_noise=0.128), DT).run(gyr, acc, m)
         head = np.abs(error_angles(r.quat, q)[1])[sl]
         err[name] = (math.degrees(head.max()), r.flags["mag_disturbed"][sl].mean())
     assert err["off"][1] < 0.1 < 0.5 < err["chi2"][1]
@@ -166,10 +168,12 @@ def test_two_halves_with_every_protection_on_equal_one_run(cls):
 def test_every_protection_switches_to_the_kernel_compiled_with_them():
     from poise.fusion import _mekf_kernels as K
 
-    assert not K.protections_on(MekfParams().packed())
-    assert Mekf(MekfParams(), DT)._prot is None  # the defaults: compiled without them
+    off = MekfParams(mag_calibration=False)  # every protection off: compiled without them
+    assert not K.protections_on(off.packed())
+    assert Mekf(off, DT)._prot is None
+    assert K.protections_on(MekfParams().packed())  # the defaults calibrate the magnetometer
     for name, v in ALL_ON.items():
-        p = dataclasses.replace(MekfParams(), **{name: v})
+        p = dataclasses.replace(off, **{name: v})
         assert K.protections_on(p.packed()), name
         assert Mekf(p, DT)._prot is not None, name
 

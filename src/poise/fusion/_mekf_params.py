@@ -60,7 +60,16 @@ class MekfParams:
         Local gravity in m/s² (default :data:`poise.conventions.GRAVITY`).
     mag_noise : float
         Equivalent white noise density of the field's heading in rad/√Hz, including field
-        inhomogeneity and calibration residue (default 0.128 ≈ 3° correlated over 3 s).
+        inhomogeneity and calibration residue (default 0.181 ≈ 4° correlated over 3 s; it
+        sets how slowly the heading follows the magnetometer). Chosen with
+        ``mag_calibration`` (2026-12-18; 0.128 before): LOTO on BROAD (9-D, grid
+        ``mag_calibration`` ∈ {off, on} × ``mag_noise`` ∈ {0.128, 0.181}) picks on and
+        0.181 in every fold, held-out total RMSE 2.051° for ``mekf`` (VQF 3.433°; the old
+        defaults 2.339°, worst trial 1.05× VQF) and 2.147° for ``mekf-smooth`` (VQF offline
+        2.859°; old 2.324°); the synthetic suite (16 seeds, geometric mean of the total-RMSE
+        ratio to VQF, old → on → on and 0.181) 0.745 → 0.712 → 0.708 (``mekf``) and
+        0.559 → 0.531 → 0.515 (``mekf-smooth``). With 0.256 LOTO does better still (2.073°
+        in sample without the calibration) but the synthetic ``mekf`` worse (0.751).
     declination : float
         Heading of the field's horizontal part, rad east of the frame's north (default 0:
         the output refers to magnetic north).
@@ -104,7 +113,9 @@ class MekfParams:
         before the heading update (:mod:`poise.fusion._mag_calib_kernels`): its uncertainty
         added to the heading measurement's (``mag_cal_corr_time``), the offset before a magnet
         came brought back when it goes, and a field the offset in use does not explain not
-        used (``mag_cal_reject_th``, ``mag_cal_reject_hold``). Default False. Synthetic suite
+        used (``mag_cal_reject_th``, ``mag_cal_reject_hold``). Default True (since
+        2026-12-18; the figures that follow were measured against it off, with
+        ``mag_noise`` 0.128; the choice together with ``mag_noise``: see there). Synthetic suite
         (20 seeds, total RMSE, off → on, ``poise bench synthetic``): ``attached_magnet``
         ``mekf`` 1.476° → 0.973° (0.66×), ``mekf-smooth`` 1.149° → 0.724° (0.63×);
         ``room_magnet`` 1.242° → 1.202° and 0.768° → 0.750°; ``office_field`` 1.097° →
@@ -112,10 +123,10 @@ class MekfParams:
         LOTO (9-D, calibration on, ``mag_cal_reject_th`` ∈ {0.05, inf}: 0.05 picked in every
         fold): ``mekf`` held-out 2.169° against the defaults' 2.339° (trial 32, a magnet on
         the board, 1.74° → 0.84°; 01 1.38° → 1.09°; 28 2.32° → 2.38°), ``mekf-smooth``
-        2.331° against 2.398° (32 1.40° → 1.59°). It wins on both sides; it is off because it
-        costs 13–18 % of the 9-D samples/s (the kernel's protections specialisation and the
-        fits). An offset set with :meth:`Mekf.set_mag_offset` is removed either way (trusted:
-        no added variance).
+        2.331° against 2.398° (32 1.40° → 1.59°). It wins on both sides, and costs 13–18 %
+        of the 9-D samples/s (the kernel's protections specialisation and the fits): False
+        gives the faster filter. An offset set with :meth:`Mekf.set_mag_offset` is removed
+        either way (trusted: no added variance).
     mag_cal_window, mag_cal_fast_window : float
         Lengths in s of the slow and the fast sphere-fit windows (defaults 30 and 4, at most
         60: the slow one for a low-noise offset, the fast one to follow a magnet that appears
@@ -261,7 +272,7 @@ class MekfParams:
     acc_min_norm: float = 1.0
     acc_range: float = math.inf
     gravity: float = GRAVITY
-    mag_noise: float = 0.128
+    mag_noise: float = 0.181
     declination: float = 0.0
     mag_norm_th: float = 0.1
     mag_dip_th: float = 0.175
@@ -275,7 +286,7 @@ class MekfParams:
     rest_time: float = 1.5
     rest_tau: float = 0.5
     rest_noise: float = 0.002
-    mag_calibration: bool = False
+    mag_calibration: bool = True
     mag_cal_window: float = 30.0
     mag_cal_fast_window: float = 4.0
     mag_cal_fit_th: float = 0.05
