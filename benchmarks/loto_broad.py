@@ -1,6 +1,6 @@
 """Leave-one-trial-out (LOTO) figures of poise's MEKF on BROAD, beside VQF measured in the same run.
 
-Run:  python benchmarks/loto_broad.py [DIR] [--grid KEY=v1,v2 ...] [--factors 0.5,2]
+Run:  python benchmarks/loto_broad.py [DIR] [--grid KEY=v1,v2 ...] [--factors 0.5,1,2]
       [--filters mekf mekf-smooth] [--dims 9 6] [--metric-9d total] [--metric-6d inclination]
       [--workers 0] [--tables] [--json FILE]
 
@@ -20,15 +20,16 @@ configuration:
   same trials, the ratio of the means (< 1: poise better) and the worst per-trial ratio;
 * the candidate LOTO picked for each held-out trial.
 
-The default grid is physically motivated and small (≤ 16 sets): each of the noise levels that
+The default grid is physically motivated and small (≤ 81 sets): each of the noise levels that
 set how much the filter trusts each sensor — ``acc_noise`` (gravity direction), ``mag_noise``
 (heading), ``bias_rw`` (how fast the gyro bias may drift) and ``gyr_rate_noise`` (scale-factor
-error, trust in the gyro while turning) — at ``--factors`` (default ½ and 2) times its current
-default, so it follows the defaults when they change; ``mag_noise`` is left out in 6-D, where
-it has no effect. A parameter the filter does not have is skipped with a note. ``--grid``
-replaces the grid (repeatable, the same for every filter). ``--workers N`` runs the tasks on a
-local Dask cluster of N processes (default 0: here, one after the other — the machine may be
-shared).
+error, trust in the gyro while turning) — at ``--factors`` (default ½, 1 and 2) times its
+current default, so it follows the defaults when they change and holds them (with ½ and 2 alone
+the defaults were not a candidate, and a fold could only pick a corner); ``mag_noise`` is left
+out in 6-D, where it has no effect. A parameter the filter does not have is skipped with a
+note. ``--grid`` replaces the grid (repeatable, the same for every filter). ``--workers N``
+runs the tasks on a local Dask cluster of N processes (default 0: here, one after the other —
+the machine may be shared).
 """
 
 from __future__ import annotations
@@ -133,7 +134,7 @@ def main() -> None:
     ap.add_argument("dir", nargs="?", type=Path, default=DEFAULT_DIR, help="BROAD trial dir")
     ap.add_argument("--grid", action="append", default=[], metavar="KEY=v1,v2",
                     help="replace the default grid (repeatable)")  # fmt: skip
-    ap.add_argument("--factors", default="0.5,2", help="default grid: factors of each default")
+    ap.add_argument("--factors", default="0.5,1,2", help="default grid: factors of each default")
     ap.add_argument("--filters", nargs="+", default=["mekf", "mekf-smooth"])
     ap.add_argument("--dims", nargs="+", type=int, choices=(9, 6), default=[9, 6])
     ap.add_argument("--metric-9d", default="total", help="9-D selection metric")

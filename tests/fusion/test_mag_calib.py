@@ -92,6 +92,29 @@ def _magnet_run(calibrate, offset, seed=0):
     return q, res, on, f
 
 
+def test_an_offset_there_from_the_first_sample_is_calibrated_out():
+    """An uncalibrated magnetometer: the offset is in every sample, so the field norm the MEKF
+    learns at the start is no field norm; the fit is judged by the geomagnetic range until
+    an offset explains the field (mc[C_REF_OK])."""
+    q, gyr, acc, mag, dt = noisy_imu(seed=0, duration=80.0, rate_hz=100.0)
+    offset = np.array([12.0, -8.0, 15.0])
+    on = Mekf(MekfParams(), dt=dt).run(gyr, acc, mag + offset)
+    off = Mekf(MekfParams(mag_calibration=False), dt=dt).run(gyr, acc, mag + offset)
+    clean = Mekf(MekfParams(), dt=dt).run(gyr, acc, mag)
+    np.testing.assert_allclose(on.extra["mag_offset"][-1], offset, atol=1.0)
+    assert np.flatnonzero(np.abs(on.extra["mag_offset"][:, 0]) > 1.0)[0] * dt < 10.0
+    late = np.arange(len(q)) >= int(40 / dt)
+    rms = lambda r: np.sqrt(np.mean(angle_deg(r.quat, q)[late] ** 2))  # noqa: E731
+    assert rms(on) <= rms(clean) + 1.0
+    assert rms(on) < 0.5 * rms(off)
+    assert on.flags["mag_disturbed"].mean() < 0.2 < 0.5 < off.flags["mag_disturbed"].mean()
+    # a given offset is trusted from the start: nothing to learn
+    f = Mekf(MekfParams(), dt=dt)
+    f.set_mag_offset(offset)
+    given = f.run(gyr, acc, mag + offset)
+    assert rms(given) <= rms(clean) + 0.5
+
+
 def test_a_board_fixed_magnet_is_calibrated_out():
     offset = np.array([12.0, -8.0, 15.0])  # |b| ≈ 21 µT: a magnet at a few cm
     q, on_res, on, f = _magnet_run(True, offset)

@@ -59,7 +59,11 @@ side by side: a slow one (``mag_cal_window`` s) for a low-noise estimate, and a 
 (``mag_cal_fast_window`` s) that follows a magnet appearing or going within seconds of
 turning. At the end of each block both are solved; a fit is *good* when its window is full
 (the slow one: at least half full), its radius is the field norm the MEKF expects (within
-``mag_norm_th``: a magnet on the board moves the sphere but does not change the Earth field),
+``mag_norm_th``: a magnet on the board moves the sphere but does not change the Earth field)
+— once that norm is known to be a field norm (``mc[C_REF_OK]``: the offset in use explained a
+well-turned fast window, a fit was adopted, or the offset was given; an offset in every sample
+from the first spoils the norm the MEKF learns, and until then the radius must be a
+geomagnetic field norm, :data:`GEO_MIN`–:data:`GEO_MAX` µT, and the rejection test waits),
 the field turned enough about two axes (the rms spread of the samples along their
 least-spread direction, :math:`\sqrt{\lambda_{min}(C)}`, ≥ ``mag_cal_min_spread`` · r: an
 offset along an axis the motion barely excited is poorly determined, and the ridge would bias
@@ -112,6 +116,9 @@ PREV_CHI2 = 11.34
 #: are compared at every block's end: 1 s of turning tells two known offsets apart, where a
 #: new fit needs ``mag_cal_fast_window``.
 N_BACK = 2
+#: Field norms (µT, poise's magnetometer unit) a fit's radius may have while the reference
+#: norm is not yet known to be one: the geomagnetic field at the Earth's surface is 22–67 µT.
+GEO_MIN, GEO_MAX = 20.0, 70.0
 
 # header
 C_OFF = 0  # 0..2 offset in use (units of the magnetometer), body frame
@@ -130,7 +137,8 @@ C_PSRC_T = 26  # its window time
 C_HAS_PREV = 27  # 1 when C_PREV holds one
 C_SUSPECT = 28  # 1 while the offset in use does not explain the last blocks (reject_th)
 C_STILL_T = 29  # time since the last turning sample, s (the rejection's hold)
-N_HEAD = 30
+C_REF_OK = 30  # 1 once the MEKF's reference norm is a field norm (see calib_step)
+N_HEAD = 31
 NW = 15
 CUR = N_HEAD
 RING = N_HEAD + NW
@@ -319,6 +327,17 @@ def _swap_prev(mc):  # noqa: ANN001, ANN202
     mc[C_SRC_T], mc[C_PSRC_T] = mc[C_PSRC_T], mc[C_SRC_T]
 
 
+@njit(cache=True, inline="always")
+def _radius_ok(r, r_ref, r_tol, ref_ok):  # noqa: ANN001, ANN201
+    """A fit's radius ``r`` is a plausible field norm: within ``r_tol · r_ref`` of the
+    reference when that is known to be a field norm (``ref_ok``), else in
+    [:data:`GEO_MIN`, :data:`GEO_MAX`]; any radius while the reference is unknown
+    (``r_ref`` ≤ 0, just after a change of offset)."""
+    if not ref_ok:
+        return GEO_MIN <= r <= GEO_MAX
+    return r_ref <= 0.0 or abs(r - r_ref) <= r_tol * r_ref
+
+
 @njit(cache=True)
 def calib_step(
     mc,
@@ -375,7 +394,22 @@ def calib_step(
     n_slow = min(max(int(round(t_slow / BLOCK)), 1), N_BLOCKS)
     n_fast = min(max(int(round(t_fast / BLOCK)), 1), N_BLOCKS)
     b0x, b0y, b0z = mc[C_OFF], mc[C_OFF + 1], mc[C_OFF + 2]
-    if reject_th < math.inf and r_ref > 0.0 and nv >= N_BACK and window_means(mc, N_BACK, w):
+    ref_ok = mc[C_REF_OK] != 0.0
+    if not ref_ok and nv >= n_fast and window_means(mc, n_fast, w):
+        # the offset in use explains a well-turned window (the fast one's turning): the norm
+        # the MEKF learned through it is the field's (with an offset there from the start,
+        # it is not)
+        fit = window_fit(w, b0x, b0y, b0z)
+        if fit[6] and fit[5] >= min_spread and window_residual(w, b0x, b0y, b0z) <= fit_th:
+            mc[C_REF_OK] = 1.0
+            ref_ok = True
+    if (
+        reject_th < math.inf
+        and r_ref > 0.0
+        and ref_ok
+        and nv >= N_BACK
+        and window_means(mc, N_BACK, w)
+    ):
         # the offset in use against the expected norm on the last blocks: a field it does not
         # explain (a small magnet the norm test misses) is not used until it does again
         rc = ref_residual(w, b0x, b0y, b0z, r_ref)
@@ -400,7 +434,7 @@ def calib_step(
     if 2 * nv >= n_slow and window_means(mc, min(nv, n_slow), w):
         sx, sy, sz, sr, srel, sspr, sok, s0, s1, s2, s3, s4, s5 = window_fit(w, b0x, b0y, b0z)
         s_good = sok and srel <= fit_th and sspr >= min_spread
-        if r_ref > 0.0 and abs(sr - r_ref) > r_tol * r_ref:
+        if not _radius_ok(sr, r_ref, r_tol, ref_ok):
             s_good = False
         if s_good:
             cs = sr * sr * sr * sr * srel * srel * MISFIT_TIME / s_time
@@ -419,7 +453,7 @@ def calib_step(
     if use == 0 and nv >= n_fast and window_means(mc, n_fast, w):
         fx, fy, fz, fr, frel, fspr, fok, f0, f1, f2, f3, f4, f5 = window_fit(w, b0x, b0y, b0z)
         f_good = fok and frel <= fit_th and fspr >= min_spread
-        if r_ref > 0.0 and abs(fr - r_ref) > r_tol * r_ref:
+        if not _radius_ok(fr, r_ref, r_tol, ref_ok):
             f_good = False
         if f_good:
             cs = fr * fr * fr * fr * frel * frel * MISFIT_TIME / (n_fast * BLOCK)
@@ -483,6 +517,7 @@ def calib_step(
     mc[C_COV], mc[C_COV + 1], mc[C_COV + 2] = i0, i1, i2
     mc[C_COV + 3], mc[C_COV + 4], mc[C_COV + 5] = i3, i4, i5
     mc[C_VALID] = 1.0
+    mc[C_REF_OK] = 1.0  # the MEKF learns its reference anew, through this offset
     mc[C_SUSPECT] = 0.0
     mc[C_RADIUS] = r
     mc[C_REL] = rel

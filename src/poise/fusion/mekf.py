@@ -337,6 +337,7 @@ class Mekf(AttitudeFilter[MekfParams, MekfState]):
             raise ValueError(f"mag offset must be 3 finite numbers; got {offset!r}")
         self._state.mag_cal[:] = _initial_mag_cal()
         self._state.mag_cal[MC.C_OFF : MC.C_OFF + 3] = b
+        self._state.mag_cal[MC.C_REF_OK] = 1.0  # trusted: the field seen through it is the field
 
     def _kernel(
         self, gyr: Array, acc: Array, mag: Array | None, dt: Array, *, pdiag: bool, store: bool
