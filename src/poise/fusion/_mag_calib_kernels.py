@@ -200,6 +200,19 @@ def _central(w):  # noqa: ANN001, ANN202
     )  # fmt: skip
 
 
+@njit(cache=True, inline="always")
+def _adjugate3(c0, c1, c2, c3, c4, c5):  # noqa: ANN001, ANN202, PLR0913
+    """Adjugate (upper triangle ``i00, i01, i02, i11, i12, i22``) and determinant of the
+    symmetric 3×3 matrix with upper triangle ``c0, c1, c2`` (row 0), ``c3, c4`` (row 1), ``c5``."""
+    i00 = c3 * c5 - c4 * c4
+    i01 = c2 * c4 - c1 * c5
+    i02 = c1 * c4 - c2 * c3
+    i11 = c0 * c5 - c2 * c2
+    i12 = c1 * c2 - c0 * c4
+    i22 = c0 * c3 - c1 * c1
+    return i00, i01, i02, i11, i12, i22, c0 * i00 + c1 * i01 + c2 * i02
+
+
 @njit(cache=True)
 def window_fit(w, bx0, by0, bz0):  # noqa: ANN001, ANN201
     r"""Ridge sphere fit of the window means ``w`` towards the offset ``b0``.
@@ -219,13 +232,7 @@ def window_fit(w, bx0, by0, bz0):  # noqa: ANN001, ANN201
     a00, a01, a02 = cxx + eps, cxy, cxz
     a11, a12, a22 = cyy + eps, cyz, czz + eps
     # symmetric 3×3 inverse by the adjugate
-    i00 = a11 * a22 - a12 * a12
-    i01 = a02 * a12 - a01 * a22
-    i02 = a01 * a12 - a02 * a11
-    i11 = a00 * a22 - a02 * a02
-    i12 = a01 * a02 - a00 * a12
-    i22 = a00 * a11 - a01 * a01
-    det = a00 * i00 + a01 * i01 + a02 * i02
+    i00, i01, i02, i11, i12, i22, det = _adjugate3(a00, a01, a02, a11, a12, a22)
     if not det > 0.0:
         return bx0, by0, bz0, 0.0, math.inf, 0.0, False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     inv = 1.0 / det
@@ -287,13 +294,7 @@ def window_residual(w, bx, by, bz):  # noqa: ANN001, ANN201
 @njit(cache=True, inline="always")
 def _maha(dx, dy, dz, c0, c1, c2, c3, c4, c5):  # noqa: ANN001, ANN202, PLR0913
     """``dᵀ C⁻¹ d`` for the symmetric C (upper triangle ``c0..c5``); inf when C is singular."""
-    i00 = c3 * c5 - c4 * c4
-    i01 = c2 * c4 - c1 * c5
-    i02 = c1 * c4 - c2 * c3
-    i11 = c0 * c5 - c2 * c2
-    i12 = c1 * c2 - c0 * c4
-    i22 = c0 * c3 - c1 * c1
-    det = c0 * i00 + c1 * i01 + c2 * i02
+    i00, i01, i02, i11, i12, i22, det = _adjugate3(c0, c1, c2, c3, c4, c5)
     if not det > 0.0:
         return math.inf
     q = dx * (i00 * dx + 2.0 * (i01 * dy + i02 * dz)) + dy * (i11 * dy + 2.0 * i12 * dz)
